@@ -1,0 +1,109 @@
+"""The controllers: LQR, SMC, the reference's COC (`coc-paper`), allocation, and the factory that builds them.
+
+Every controller has `step(x12, x_ref) -> ControlStep` and `reset()`; the state x12 = [η; ν] uses zyx Euler
+angles. Settings default to the vehicle preset's `[control]` table.
+"""
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.coc_paper import COCPaper
+from autopilot.control.linearize import linearize
+from autopilot.control.lqr import LQR, continuous_lqr, discrete_lqr
+from autopilot.control.smc import SMC
+from autopilot.control.step import ControlStep, tracking_error
+from sim.dynamics import VehicleDynamics
+from sim.vehicle import PRESET_DIR, Vehicle
+
+CONTROLLERS = ("lqr", "smc", "coc-paper")
+
+__all__ = [
+    "CONTROLLERS",
+    "ControlSettings",
+    "ControlStep",
+    "Gains",
+    "make_controller",
+    "solve_gains",
+    "tracking_error",
+]
+
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Controller tuning. q_diag: LQR state weights (12,); r_weight: scalar R (R·I); riccati: "continuous"
+    (CARE, as the reference) or "discrete" (DARE on the ZOH model at dt_s); design current d* and the
+    reference's linearisation quirk (see `linearize`)."""
+
+    q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    r_weight: float = 1e-4
+    riccati: str = "continuous"
+    dt_s: float = 1.0
+    smc_c: float = 2.5
+    smc_rho: float = 0.2
+    smc_boundary_layer: float = 0.0
+    coc_window: int = 12
+    coc_det_threshold: float = 1e-75
+    coc_warmup: str = "lqr"
+    design_current_ned_m_s: tuple[float, float, float] | None = None
+    paper_power_quirk: bool = False
+
+    @staticmethod
+    def for_vehicle(vehicle: Vehicle, **overrides) -> "ControlSettings":
+        """The preset's `[control]` table, then `overrides`; dt_s defaults to 1 / the preset's control rate."""
+        path = PRESET_DIR / f"{vehicle.name}.toml"
+        table = {}
+        if path.exists():
+            with path.open("rb") as f:
+                table = tomllib.load(f).get("control", {})
+        fields = {f.name for f in dataclasses.fields(ControlSettings)}
+        values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in fields}
+        values.setdefault("dt_s", 1.0 / vehicle.control_rate_hz)
+        values.update(overrides)
+        return ControlSettings(**values)
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Linearisation about hover and the LQR solution: A (12×12), B (12×6), K (6×12), P (12×12), Q (12×12)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+    Q: np.ndarray
+
+
+def solve_gains(dyn: VehicleDynamics, settings: ControlSettings) -> Gains:
+    """Linearise the nominal model about hover at rest and solve the Riccati equation of `settings`."""
+    d_star = None if settings.design_current_ned_m_s is None else np.array(settings.design_current_ned_m_s)
+    A, B = linearize(dyn, np.zeros(12), d_star, settings.paper_power_quirk)
+    Q = np.diag(settings.q_diag)
+    R = settings.r_weight * np.eye(6)
+    if settings.riccati == "continuous":
+        K, P = continuous_lqr(A, B, Q, R)
+    elif settings.riccati == "discrete":
+        K, P = discrete_lqr(A, B, Q, R, settings.dt_s)
+    else:
+        raise ValueError(f"riccati must be 'continuous' or 'discrete', not {settings.riccati!r}")
+    return Gains(A, B, K, P, Q)
+
+
+def make_controller(name: str, vehicle: Vehicle, settings: ControlSettings | None = None, gains: Gains | None = None):
+    """Build controller `name` (one of CONTROLLERS) for the nominal model of `vehicle`."""
+    settings = settings or ControlSettings.for_vehicle(vehicle)
+    dyn = VehicleDynamics(vehicle)
+    smc = SMC(dyn, settings.smc_c, settings.smc_rho, settings.smc_boundary_layer)
+    if name == "smc":
+        return smc
+    gains = gains or solve_gains(dyn, settings)
+    if name == "lqr":
+        return LQR(gains.K)
+    if name == "coc-paper":
+        return COCPaper(
+            gains.K, gains.P, gains.B, gains.Q, settings.r_weight, smc,
+            settings.coc_window, settings.coc_det_threshold, settings.coc_warmup,
+        )
+    raise ValueError(f"unknown controller {name!r}; choose from {', '.join(CONTROLLERS)}")

@@ -1,0 +1,38 @@
+"""What every controller step returns: the generalised force and the internals behind it."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.kinematics import wrap_angle
+
+
+@dataclass
+class ControlStep:
+    """One controller step (body FRD, SI).
+
+    tau : (6,) commanded generalised force [X, Y, Z, K, M, N] [N, N·m]
+    x_delta, x_eps : (12,) the error split into the disturbance part (handled by SMC) and the hovering part
+        (handled by LQR); x_delta + x_eps = e
+    tau_delta, tau_eps : (6,) the two sub-controllers' forces, tau = tau_delta + tau_eps
+    j_k : the COC transition cost J_k (0 for other controllers)
+    det : det(L_window) of COC's separation (0 for other controllers and in warm-up)
+    active : whether COC's disturbance branch (Φ) is on
+    """
+
+    tau: np.ndarray
+    x_delta: np.ndarray
+    x_eps: np.ndarray
+    tau_delta: np.ndarray
+    tau_eps: np.ndarray
+    j_k: float = 0.0
+    det: float = 0.0
+    active: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
+    """e = x - x_ref on the 12-state, with the three angle errors wrapped to [-π, π)."""
+    e = np.asarray(x12, float) - x_ref
+    e[3:6] = wrap_angle(e[3:6])
+    return e

@@ -1,0 +1,1 @@
+"""In-process experiments: plant and controllers in one loop, no networking (`tidehold-experiment`)."""

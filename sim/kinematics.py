@@ -1,0 +1,99 @@
+"""Rigid-body kinematics: rotations, Euler angles and unit quaternions (world NED, body FRD).
+
+Equation numbers refer to T. I. Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*,
+2nd ed., Wiley 2021 (chapter 2). Quaternions are scalar-first, q = [η, ε1, ε2, ε3], and rotate body → NED.
+Euler angles are zyx (roll φ, pitch θ, yaw ψ) in rad and appear only as inputs and outputs.
+"""
+
+import math
+
+import numpy as np
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrix S(a) with S(a) b = a × b (Fossen eq. 2.10)."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+def rotation_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Body → NED rotation R_zyx(φ, θ, ψ) (Fossen eq. 2.31)."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    return np.array(
+        [
+            [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
+            [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
+            [-sth, cth * sphi, cth * cphi],
+        ]
+    )
+
+
+def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
+    """T(φ, θ) mapping body rates [p, q, r] to Euler-angle rates (Fossen eq. 2.41); singular at θ = ±90°."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, tth = math.cos(theta), math.tan(theta)
+    return np.array([[1.0, sphi * tth, cphi * tth], [0.0, cphi, -sphi], [0.0, sphi / cth, cphi / cth]])
+
+
+def kinematics_matrix(eta: np.ndarray) -> np.ndarray:
+    """J(η) = blkdiag(R(Θ), T(Θ)) of η̇ = J(η) ν, for η = [x, y, z, φ, θ, ψ] (Fossen eq. 2.53)."""
+    J = np.zeros((6, 6))
+    J[:3, :3] = rotation_from_euler(eta[3], eta[4], eta[5])
+    J[3:, 3:] = euler_rate_matrix(eta[3], eta[4])
+    return J
+
+
+def rotation_from_quat(q: np.ndarray) -> np.ndarray:
+    """Body → NED rotation R(q) of a unit quaternion (Fossen eq. 2.72)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Unit quaternion of the zyx Euler angles (Fossen eq. 2.83 in closed form)."""
+    cr, sr = math.cos(phi / 2), math.sin(phi / 2)
+    cp, sp = math.cos(theta / 2), math.sin(theta / 2)
+    cy, sy = math.cos(psi / 2), math.sin(psi / 2)
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def euler_from_quat(q: np.ndarray) -> np.ndarray:
+    """zyx Euler angles [φ, θ, ψ] (rad) of a unit quaternion (Fossen eq. 2.91-2.93)."""
+    w, x, y, z = q
+    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z))))
+    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.array([phi, theta, psi])
+
+
+def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
+    """q̇ = ½ q ⊗ [0, ω] for body angular rate ω (rad/s) (Fossen eq. 2.86)."""
+    w, x, y, z = q
+    p, r_q, r = omega_body
+    return 0.5 * np.array(
+        [
+            -x * p - y * r_q - z * r,
+            w * p - z * r_q + y * r,
+            z * p + w * r_q - x * r,
+            -y * p + x * r_q + w * r,
+        ]
+    )
+
+
+def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
+    """Angle wrapped to [-π, π)."""
+    return (np.asarray(angle_rad) + math.pi) % (2 * math.pi) - math.pi

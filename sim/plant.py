@@ -1,0 +1,174 @@
+"""The plant: one vehicle's 6-DOF state advanced under held thruster commands and environment.
+
+Two integrators share the same model (`sim.dynamics`):
+
+* ``"nonlinear"``: classical RK4 on [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and
+  the quaternion renormalised after each step (attitude never passes through Euler angles).
+* ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
+  freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
+  ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
+  exponential.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import expm
+
+from sim.dynamics import VehicleDynamics
+from sim.kinematics import (
+    euler_from_quat,
+    kinematics_matrix,
+    quat_from_euler,
+    quat_rate,
+    rotation_from_quat,
+)
+from sim.thrusters import ThrusterBank
+from sim.vehicle import Vehicle
+
+INTEGRATORS = ("nonlinear", "paper")
+
+
+@dataclass
+class PlantState:
+    """Vehicle state at time t_s: position in world NED [m], attitude body→NED, body FRD velocity."""
+
+    t_s: float
+    pos_ned_m: np.ndarray
+    quat: np.ndarray  # unit quaternion [w, x, y, z], body FRD → NED
+    nu_body: np.ndarray  # [u, v, w] m/s, [p, q, r] rad/s
+
+    @staticmethod
+    def from_eta(eta: np.ndarray, nu_body: np.ndarray, t_s: float = 0.0) -> "PlantState":
+        """State from η = [x, y, z, φ, θ, ψ] (m, rad) and ν."""
+        eta = np.asarray(eta, float)
+        return PlantState(t_s, eta[:3].copy(), quat_from_euler(*eta[3:]), np.asarray(nu_body, float).copy())
+
+    @property
+    def euler_rad(self) -> np.ndarray:
+        return euler_from_quat(self.quat)
+
+    @property
+    def eta(self) -> np.ndarray:
+        """[x, y, z, φ, θ, ψ]: NED position (m) and zyx Euler angles (rad)."""
+        return np.concatenate([self.pos_ned_m, self.euler_rad])
+
+    @property
+    def x12(self) -> np.ndarray:
+        """The controllers' 12-state [η; ν]."""
+        return np.concatenate([self.eta, self.nu_body])
+
+    def copy(self) -> "PlantState":
+        return PlantState(self.t_s, self.pos_ned_m.copy(), self.quat.copy(), self.nu_body.copy())
+
+
+@dataclass(frozen=True)
+class Environment:
+    """What acts on the vehicle during one step, held constant over it.
+
+    current_ned_m_s : (3,) water velocity in world NED [m/s]
+    coupling : "relative-velocity" (Fossen: hydrodynamics act on ν_r = ν - ν_c) or "paper-drag" (the reference
+        code's sign-less drag τ_c = κ ⊙ (Rᵀ c)², subtracted, κ = ½·1050·0.38·[π/4, 1.5, π/4] N/(m/s)²)
+    mass_kg : the vehicle's mass during this step (None: the preset's)
+    thrust_noise_n : (n,) additive noise on the produced thruster forces [N] (None: none)
+    """
+
+    current_ned_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    coupling: str = "relative-velocity"
+    mass_kg: float | None = None
+    thrust_noise_n: np.ndarray | None = None
+
+
+PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])  # GRM:229-237
+
+
+def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
+    """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z body)."""
+    c_body = R_body_to_ned.T @ current_ned_m_s
+    return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
+
+
+class Plant:
+    """A vehicle, its thrusters and its state; `step(command, dt, env)` advances it and returns the new state."""
+
+    def __init__(self, vehicle: Vehicle, state: PlantState, integrator: str = "nonlinear"):
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, not {integrator!r}")
+        self.vehicle = vehicle
+        self.integrator = integrator
+        self.state = state.copy()
+        self.thrusters = ThrusterBank(vehicle.thrusters)
+        self._dynamics = VehicleDynamics(vehicle)
+        self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
+        self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
+
+    def dynamics_for(self, mass_kg: float | None) -> VehicleDynamics:
+        if mass_kg is not None and mass_kg != self._dynamics.vehicle.mass_kg:
+            self._dynamics = VehicleDynamics(self.vehicle.with_mass(mass_kg))
+        return self._dynamics
+
+    def reset(self, state: PlantState) -> None:
+        self.state = state.copy()
+        self.thrusters.reset()
+
+    def step(self, thrust_command_n: np.ndarray, dt_s: float, env: Environment | None = None) -> PlantState:
+        """Advance by dt_s with the thruster commands [N] held (zero-order hold)."""
+        env = env or Environment()
+        dyn = self.dynamics_for(env.mass_kg)
+        thrust = self.thrusters.step(np.asarray(thrust_command_n, float), dt_s)
+        if env.thrust_noise_n is not None:
+            thrust = thrust + env.thrust_noise_n
+        self.tau_thrust = self.vehicle.thrusters.allocation @ thrust
+        R = rotation_from_quat(self.state.quat)
+        if env.coupling == "paper-drag":
+            self.tau_env, current = paper_drag_wrench(R, env.current_ned_m_s), None
+        elif env.coupling == "relative-velocity":
+            self.tau_env, current = np.zeros(6), (env.current_ned_m_s if np.any(env.current_ned_m_s) else None)
+        else:
+            raise ValueError(f"unknown current coupling {env.coupling!r}")
+        tau = self.tau_thrust + self.tau_env
+        if self.integrator == "paper":
+            self.state = self._step_paper(dyn, tau, current, dt_s)
+        else:
+            self.state = self._step_rk4(dyn, tau, current, dt_s)
+        return self.state
+
+    def _step_rk4(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
+        s = self.state
+
+        def deriv(p, q, nu):
+            R = rotation_from_quat(q)
+            return R @ nu[:3], quat_rate(q, nu[3:]), dyn.acceleration(nu, R, tau, current)
+
+        p0, q0, n0 = s.pos_ned_m, s.quat, s.nu_body
+        k1 = deriv(p0, q0, n0)
+        k2 = deriv(p0 + 0.5 * dt_s * k1[0], q0 + 0.5 * dt_s * k1[1], n0 + 0.5 * dt_s * k1[2])
+        k3 = deriv(p0 + 0.5 * dt_s * k2[0], q0 + 0.5 * dt_s * k2[1], n0 + 0.5 * dt_s * k2[2])
+        k4 = deriv(p0 + dt_s * k3[0], q0 + dt_s * k3[1], n0 + dt_s * k3[2])
+        w = dt_s / 6.0
+        p = p0 + w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+        q = q0 + w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+        nu = n0 + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
+        return PlantState(s.t_s + dt_s, p, q / np.linalg.norm(q), nu)
+
+    def _step_paper(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
+        s = self.state
+        eta, nu = s.eta, s.nu_body
+        R = rotation_from_quat(s.quat)
+        # A current acting through ν_r is frozen too: its effect at the step start, as a held wrench.
+        if current is not None:
+            tau = tau + dyn.M @ (dyn.acceleration(nu, R, tau, current) - dyn.acceleration(nu, R, tau))
+        Z = np.zeros((13, 13))
+        Z[:6, 6:12] = kinematics_matrix(eta)
+        Z[6:12, 6:12] = -dyn.M_inv @ (dyn.coriolis(nu) + dyn.damping(nu))
+        Z[6:12, 12] = dyn.M_inv @ (tau - dyn.restoring(R))
+        x = expm(Z * dt_s) @ np.concatenate([eta, nu, [1.0]])
+        return PlantState.from_eta(x[:6], x[6:12], s.t_s + dt_s)
+
+    def specific_force_body(self) -> np.ndarray:
+        """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v)."""
+        s, dyn = self.state, self._dynamics
+        R = rotation_from_quat(s.quat)
+        nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env)
+        gravity_body = R[2, :] * self.vehicle.gravity_m_s2
+        return nu_dot[:3] + np.cross(s.nu_body[3:], s.nu_body[:3]) - gravity_body

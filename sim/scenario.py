@@ -1,0 +1,119 @@
+"""Scenarios: a vehicle, where it starts, where it should hover, and what disturbs it, step by step.
+
+`paper_scenario(kind)` builds the paper's hover experiment (REFERENCE-IMPLEMENTATION S3, S4, S11): 1999
+iterations of 1 s from x₀ = [45, 45, 110, 0, 0, 0 | 1, 1, 1, 0, 0, 0] to the target [50, 50, 100, 0, 0, 0].
+`Scenario.environment(n, t_s)` tells the plant what acts during step n.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from sim import disturbances as dist
+from sim.plant import Environment, PlantState
+from sim.vehicle import Vehicle, load_vehicle
+
+PAPER_KINDS = ("current", "increasing", "load-change", "ocean-current", "constant", "gauss-markov")
+PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
+PAPER_CURRENT_ONSET_STEP = 999  # the drag is applied for MATLAB index i > 999 (GRM:229-237)
+
+
+@dataclass
+class Scenario:
+    """Everything but the controller: vehicle, timing, start, target and disturbances.
+
+    current : any object with `velocity_ned(n, t_s)` (see `sim.disturbances`), or None
+    current_onset_step : steps before this one see no current
+    control_overrides : `ControlSettings` fields this scenario changes (the paper's variants retune R, ε, …)
+    cost_q_factor : the factor on Q in the reported cost (supplementary S.4-S.6 weight it differently)
+    """
+
+    name: str
+    vehicle: Vehicle
+    dt_s: float
+    steps: int
+    initial: PlantState
+    target_pose: np.ndarray  # [x, y, z] NED m, [φ, θ, ψ] rad
+    current: object | None = None
+    current_coupling: str = "relative-velocity"
+    current_onset_step: int = 1
+    mass_schedule: object | None = None  # callable n -> kg
+    thrust_noise: dist.ThrusterNoise | None = None
+    control_overrides: dict = field(default_factory=dict)
+    cost_q_factor: np.ndarray | float = 1.0
+
+    @property
+    def x_ref(self) -> np.ndarray:
+        return np.concatenate([self.target_pose, np.zeros(6)])
+
+    def environment(self, n: int, t_s: float) -> Environment:
+        current = np.zeros(3)
+        if self.current is not None and n >= self.current_onset_step:
+            current = np.asarray(self.current.velocity_ned(n, t_s), float)
+        return Environment(
+            current_ned_m_s=current,
+            coupling=self.current_coupling,
+            mass_kg=None if self.mass_schedule is None else self.mass_schedule(n),
+            thrust_noise_n=None if self.thrust_noise is None else self.thrust_noise.value(n),
+        )
+
+
+def paper_scenario(
+    kind: str = "current",
+    seed: int = 0,
+    current_file: str | Path | None = None,
+    vehicle: Vehicle | str = "paper-auv",
+    thrust_noise_std_n: float = 0.0,
+) -> Scenario:
+    """The paper's hover experiment with the disturbance `kind` (one of PAPER_KINDS).
+
+    current: the main experiment's current (generated with the statistics of the stored series, or replayed
+    from `current_file`), on from step 999; increasing: the [INC] variant (R = 1e-3, zero-thrust warm-up);
+    ocean-current: supplementary S.4; load-change: S.6 (mass ramp 4825 → 2665 kg, small uniform current from
+    the first step); constant: 0.5 m/s along [1, 1, 1]/√3 from step 999; gauss-markov: a Gauss–Markov
+    current about that mean (σ 0.3 m/s, T 100 s) from step 999.
+    """
+    if kind not in PAPER_KINDS:
+        raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(PAPER_KINDS)}")
+    vehicle = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    onset = PAPER_CURRENT_ONSET_STEP
+    mass_schedule = None
+    overrides: dict = {}
+    q_factor: float = 1.0
+    variant_r = {"r_weight": 1e-3, "coc_warmup": "zero"}
+    if kind == "current":
+        current = dist.PaperCurrent(seed)
+    elif kind == "increasing":
+        current, overrides = dist.IncreasingCurrent(seed), variant_r
+    elif kind == "ocean-current":
+        current = dist.OceanCurrent(seed)
+        overrides = {**variant_r, "coc_det_threshold": 1e-80,
+                     "design_current_ned_m_s": tuple(0.5 * dist.UNIT_CURRENT_DIRECTION)}
+        q_factor = 1000.0
+    elif kind == "load-change":
+        current, onset, mass_schedule = dist.UniformCurrent(seed), 1, dist.load_change_mass_kg
+        overrides, q_factor = variant_r, 200.0
+    elif kind == "constant":
+        current = dist.ConstantCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION)
+    else:
+        current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, 0.3, 100.0, 1.0, seed)
+    if current_file is not None:
+        current = dist.RecordedCurrent(current_file)
+    noise = dist.ThrusterNoise(vehicle.thrusters.count, thrust_noise_std_n, seed + 1) if thrust_noise_std_n else None
+    return Scenario(
+        name=f"paper-{kind}",
+        vehicle=vehicle,
+        dt_s=1.0,
+        steps=1999,
+        initial=PlantState.from_eta(PAPER_X0[:6], PAPER_X0[6:]),
+        target_pose=PAPER_TARGET.copy(),
+        current=current,
+        current_coupling="paper-drag",
+        current_onset_step=onset,
+        mass_schedule=mass_schedule,
+        thrust_noise=noise,
+        control_overrides=overrides,
+        cost_q_factor=q_factor,
+    )
