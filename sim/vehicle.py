@@ -15,6 +15,7 @@ import numpy as np
 from sim.kinematics import skew
 
 PRESET_DIR = Path(__file__).parent / "vehicles"
+NEUTRAL_PWM_US = 1500.0  # ESC neutral: no thrust (ArduSub, Blue Robotics Basic ESC)
 
 
 @dataclass(frozen=True)
@@ -30,9 +31,10 @@ class Thrusters:
     time_constant_s : float
         First-order lag of the produced thrust (0: none).
     pwm_us, pwm_thrust_n : (k,) ndarray
-        The PWM → thrust table of the ESC + thruster (empty for ideal thrusters).
+        The PWM [µs] → thrust [N] table of the ESC + thruster, non-decreasing, exactly zero over the deadband
+        (empty for ideal thrusters).
     deadband_us : float
-        Half-width of the band around 1500 µs that produces no thrust.
+        Half-width of the band around 1500 µs that produces no thrust [µs].
     """
 
     names: tuple[str, ...]
@@ -141,23 +143,41 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
         r_b_m=np.array(rb["r_b_m"], float),
         gravity_m_s2=float(rb["gravity_m_s2"]),
         buoyancy_n=float(rb["buoyancy_n"]),
-        added_mass=np.array(hydro["added_mass"], float),
-        linear_damping=np.array(hydro["linear_damping"], float),
+        added_mass=_matrix_6x6(hydro["added_mass"]),
+        linear_damping=_matrix_6x6(hydro["linear_damping"]),
         quadratic_damping=np.array(hydro["quadratic_damping"], float),
         coriolis=hydro["coriolis"],
         thrusters=_load_thrusters(data["thrusters"], path.parent),
     )
 
 
+def _matrix_6x6(value: list) -> np.ndarray:
+    """A 6×6 matrix given in full, or by its diagonal (6 numbers)."""
+    m = np.array(value, float)
+    return np.diag(m) if m.shape == (6,) else m
+
+
+def _with_deadband(pwm_us: np.ndarray, thrust_n: np.ndarray, deadband_us: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ESC table with its zero-thrust band made exact: rows inside the band replaced by zero-thrust points at
+    its edges, so that linear interpolation is flat in the band and continuous at its edges."""
+    outside = np.abs(pwm_us - NEUTRAL_PWM_US) > deadband_us
+    edges = NEUTRAL_PWM_US + np.array([-deadband_us, deadband_us])
+    pwm = np.concatenate([pwm_us[outside], edges])
+    order = np.argsort(pwm)
+    return pwm[order], np.concatenate([thrust_n[outside], np.zeros(2)])[order]
+
+
 def _load_thrusters(t: dict, folder: Path) -> Thrusters:
     positions = np.array(t["position_m"], float)
     directions = np.array(t["direction"], float)
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
     n = len(positions)
     allocation = np.vstack([directions.T, np.cross(positions, directions).T])
     pwm_us = pwm_thrust_n = np.zeros(0)
+    deadband_us = float(t.get("deadband_us", 0.0))
     if "pwm_thrust_table" in t:
         table = np.loadtxt(folder / t["pwm_thrust_table"], delimiter=",", comments="#")
-        pwm_us, pwm_thrust_n = table[:, 0], table[:, 1]
+        pwm_us, pwm_thrust_n = _with_deadband(table[:, 0], table[:, 1], deadband_us)
 
     def limit(key: str, default: float) -> np.ndarray:
         return np.full(n, float(t[key])) if key in t else np.full(n, default)
@@ -171,5 +191,5 @@ def _load_thrusters(t: dict, folder: Path) -> Thrusters:
         time_constant_s=float(t.get("time_constant_s", 0.0)),
         pwm_us=pwm_us,
         pwm_thrust_n=pwm_thrust_n,
-        deadband_us=float(t.get("deadband_us", 0.0)),
+        deadband_us=deadband_us,
     )
