@@ -1,0 +1,381 @@
+"""The autopilot's pure state machine: arming, modes, targets, missions, failsafe, and one control step.
+
+Pure and deterministic: no sockets, no clocks, no globals. Time is only ever the sim's `time_usec` of the state
+frames given to `control_step`. Every request returns a `Result` and changes nothing when it is refused; what
+happens is told as events `(MAV_SEVERITY, text)` in `events`, which the links drain into STATUSTEXT.
+World NED, body FRD, SI.
+"""
+
+import dataclasses
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
+from autopilot.control.allocation import Allocator
+from autopilot.modes import FREE_XY, FREE_XYZ, FREE_YAW, Mode, Setpoint, heading_frame, pilot_wrench_scale
+from sim.vehicle import Vehicle
+
+__all__ = ["AutopilotCore", "Mode", "Result", "Target", "Waypoint"]
+
+# MAV_SEVERITY of the events
+CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
+EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
+
+
+@dataclass(frozen=True)
+class Result:
+    """The answer to a request: ok, or why it was refused (≤ 50 chars: it becomes a STATUSTEXT)."""
+
+    ok: bool
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Target:
+    """A hover setpoint: position in world NED [m] (3,) and heading [rad]."""
+
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """A hover waypoint of a mission, local NED.
+
+    pos_ned_m : (3,) [m]; yaw_rad : heading [rad], nan to keep the yaw it has when the waypoint starts;
+    hold_s : time to hold once reached [s of sim time] (MAV_CMD_NAV_WAYPOINT param1);
+    acceptance_radius_m : reached within this distance [m] (param2; 0 = the core's default)
+    """
+
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    hold_s: float = 0.0
+    acceptance_radius_m: float = 0.0
+
+
+OK = Result(True)
+
+
+def _vector(values, n: int) -> np.ndarray | None:
+    """`values` as a finite float array of shape (n,), or None when it is not one."""
+    try:
+        v = np.array(values, float)
+    except (TypeError, ValueError):
+        return None
+    return v if v.shape == (n,) and np.all(np.isfinite(v)) else None
+
+
+def _number(value) -> float | None:
+    """`value` as a float (nan allowed), or None when it is not a real number."""
+    if isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+class AutopilotCore:
+    """One vehicle's autopilot: feed it state frames with `control_step`, ask it things with the requests.
+
+    Parameters
+    ----------
+    vehicle : the preset whose nominal model the controllers use and whose thrusters are commanded
+    controller : one of `autopilot.control.CONTROLLERS`
+    settings : controller tuning (default: `ControlSettings.for_vehicle(vehicle)`)
+    blend_s : crossfade time of a controller or settings switch [s of sim time]; 0 switches at once
+    default_acceptance_radius_m : a waypoint's acceptance radius when it gives 0 [m] (param WP_RADIUS)
+    depth_rate_m_s : DEPTH_HOLD's target depth rate at full pilot z [m/s]
+    """
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        controller: str,
+        settings: ControlSettings | None = None,
+        blend_s: float = 1.0,
+        default_acceptance_radius_m: float = 0.5,
+        depth_rate_m_s: float = 0.5,
+    ):
+        self.vehicle = vehicle
+        self.settings = settings or ControlSettings.for_vehicle(vehicle)
+        self.controller_name = controller
+        self._controller = make_controller(controller, vehicle, self.settings)
+        self._allocator = Allocator(vehicle.thrusters)
+        self._pilot_scale = pilot_wrench_scale(vehicle)
+        self.blend_s = float(blend_s)
+        self.default_acceptance_radius_m = float(default_acceptance_radius_m)
+        self.depth_rate_m_s = float(depth_rate_m_s)
+
+        self.armed = False
+        self.mode = Mode.POSITION_HOLD
+        self.target = Target(np.zeros(3), 0.0)
+        self.failsafe: str | None = None
+        self.time_usec = 0
+        self.x12 = np.full(12, np.nan)
+        self.last_step: ControlStep | None = None
+        self.thrust_n = np.zeros(vehicle.thrusters.count)
+        self.mission: list[Waypoint] = []
+        self.mission_current = 0
+        self.events: deque[tuple[int, str]] = deque(maxlen=EVENTS_KEPT)
+        self.mission_reached: deque[int] = deque(maxlen=EVENTS_KEPT)  # seqs for MISSION_ITEM_REACHED
+        self.manual_input = np.zeros(4)  # pilot x, y, z, r in -1..1 (FRD: forward, right, down, yaw right)
+
+        self._frames = 0
+        self._reached_usec: int | None = None  # when the current waypoint was reached
+        self._mission_done = False
+        self._blend_from = None  # the previous controller during a crossfade
+        self._blend_start_usec: int | None = None
+
+    # ---- the control loop -------------------------------------------------------------------------------
+
+    def control_step(self, time_usec: int, x12: np.ndarray) -> np.ndarray:
+        """One control step on the state frame x12 (12,) at sim time time_usec; returns thrust_n (n,) [N].
+
+        Zero thrust, and the controller's memory not advanced, when disarmed, in failsafe or on a non-finite
+        state.
+        """
+        dt_s = max(time_usec - self.time_usec, 0) * 1e-6 if self._frames else 0.0
+        self.time_usec, self.x12 = int(time_usec), np.array(x12, float).reshape(12)
+        self._frames += 1
+        self.last_step = None
+        if not self.armed or self.failsafe is not None or not np.all(np.isfinite(self.x12)):
+            self.thrust_n = np.zeros(self.vehicle.thrusters.count)
+            return self.thrust_n
+        setpoint = self._setpoint(dt_s)
+        if setpoint is None:  # MANUAL: the pilot's wrench alone
+            tau = self._pilot_wrench(z=True)
+        else:
+            self.last_step = self._run_controller(*heading_frame(self.x12, setpoint))
+            tau = self.last_step.tau + setpoint.wrench_ff
+        self.thrust_n = self._allocator.allocate(tau)
+        return self.thrust_n
+
+    def plant_reset(self) -> None:
+        """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
+        self._reset_controller()
+        self._reached_usec = None
+
+    def set_sim_link(self, alive: bool) -> None:
+        """The HIL link's health: losing it raises the failsafe (zero thrust), its return clears it."""
+        if not alive and self.failsafe is None:
+            self.failsafe = "sim link lost"
+            self._event(CRITICAL, "Failsafe: sim link lost")
+        elif alive and self.failsafe is not None:
+            self.failsafe = None
+            self._event(NOTICE, "Failsafe cleared: sim link back")
+
+    # ---- requests ---------------------------------------------------------------------------------------
+
+    def arm(self) -> Result:
+        """Arm after the pre-arm checks: state frames received, sim link alive, state finite."""
+        if self.armed:
+            return OK
+        if not self._frames:
+            return self._refuse("Arm: no state from the sim yet")
+        if self.failsafe is not None:
+            return self._refuse(f"Arm: {self.failsafe}")
+        if not np.all(np.isfinite(self.x12)):
+            return self._refuse("Arm: state not finite")
+        self.armed = True
+        self._reset_controller()
+        self._enter(self.mode)
+        self._event(INFO, "Armed")
+        return OK
+
+    def disarm(self) -> Result:
+        """Disarm (always allowed): zero thrust from the next step."""
+        if self.armed:
+            self.armed = False
+            self._event(INFO, "Disarmed")
+        return OK
+
+    def set_mode(self, mode: Mode) -> Result:
+        """Switch mode; AUTO needs a mission. POSITION_HOLD and GUIDED hold where the vehicle is."""
+        if not isinstance(mode, Mode):
+            return self._refuse(f"Unknown mode {mode!r}"[:50])
+        if mode is Mode.AUTO and not self.mission:
+            return self._refuse("AUTO: no mission loaded")
+        if mode is self.mode:
+            return OK
+        if self.mode is Mode.MANUAL:
+            self._reset_controller()  # it did not run in MANUAL: its memory is stale
+        self.mode = mode
+        self._enter(mode)
+        self._event(INFO, f"Mode {mode.value}")
+        return OK
+
+    def set_target(self, target: Target) -> Result:
+        """A new hover target (GUIDED only, finite values). The controller's memory carries over."""
+        if self.mode is not Mode.GUIDED:
+            return self._refuse("Target refused: not in GUIDED")
+        pos = _vector(getattr(target, "pos_ned_m", None), 3)
+        yaw = _number(getattr(target, "yaw_rad", None))
+        if pos is None or yaw is None or not math.isfinite(yaw):
+            return self._refuse("Target refused: not finite")
+        self.target = Target(pos, yaw)
+        return OK
+
+    def set_manual_input(self, x: float, y: float, z: float, r: float) -> Result:
+        """The pilot's sticks, each in -1..1 (0 neutral): x forward, y right, z down, r yaw right (body FRD).
+
+        They act in MANUAL, STABILIZE and DEPTH_HOLD. Refused, and the previous input kept, when not in range.
+        """
+        sticks = _vector([_number(v) for v in (x, y, z, r)], 4)
+        if sticks is None or np.any(np.abs(sticks) > 1.0):
+            return self._refuse("Pilot input refused: not in -1..1")
+        self.manual_input = sticks
+        return OK
+
+    def set_mission(self, waypoints: list[Waypoint]) -> Result:
+        """Store a mission (validated: finite positions, yaw finite or nan, hold and radius ≥ 0); restarts at 0.
+
+        An empty list clears the mission, refused while flying it in AUTO.
+        """
+        try:
+            mission = [self._checked_waypoint(wp) for wp in waypoints]
+        except (TypeError, ValueError) as error:
+            return self._refuse(f"Mission refused: {error}"[:50])
+        if not mission and self.mode is Mode.AUTO:
+            return self._refuse("Mission refused: in AUTO")
+        self.mission = mission
+        self._start_waypoint(0)
+        return OK
+
+    def set_mission_current(self, seq: int) -> Result:
+        """Fly the mission from waypoint seq (0-based)."""
+        if isinstance(seq, bool) or not isinstance(seq, int | np.integer) or not 0 <= seq < len(self.mission):
+            return self._refuse(f"Mission item {seq} out of range"[:50])
+        self._start_waypoint(int(seq))
+        return OK
+
+    def set_controller(self, name: str) -> Result:
+        """Switch to controller `name` (one of CONTROLLERS), crossfading over blend_s."""
+        if name not in CONTROLLERS:
+            return self._refuse(f"Unknown controller {name!r}"[:50])
+        return self._switch(name, self.settings)
+
+    def set_settings(self, settings: ControlSettings) -> Result:
+        """New controller tuning: the gains are re-solved; crossfades over blend_s."""
+        if not isinstance(settings, ControlSettings):
+            return self._refuse("Settings refused: not ControlSettings")
+        return self._switch(self.controller_name, settings)
+
+    # ---- internals --------------------------------------------------------------------------------------
+
+    def _event(self, severity: int, text: str) -> None:
+        self.events.append((severity, text))
+
+    def _refuse(self, reason: str) -> Result:
+        self._event(WARNING, reason)
+        return Result(False, reason)
+
+    def _hold_here(self) -> None:
+        if np.all(np.isfinite(self.x12)):
+            self.target = Target(self.x12[:3].copy(), float(self.x12[5]))
+
+    def _enter(self, mode: Mode) -> None:
+        """Set up the holds of `mode` from the current state."""
+        if mode is Mode.AUTO:
+            self._start_waypoint(self.mission_current)
+        else:
+            self._hold_here()
+
+    def _start_waypoint(self, seq: int) -> None:
+        self.mission_current = seq
+        self._reached_usec = None
+        self._mission_done = False
+        if self.mode is Mode.AUTO and self.mission:
+            wp = self.mission[seq]
+            yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[5])
+            self.target = Target(wp.pos_ned_m, yaw)
+
+    def _checked_waypoint(self, wp: Waypoint) -> Waypoint:
+        pos = _vector(getattr(wp, "pos_ned_m", None), 3)
+        yaw, hold, radius = (_number(getattr(wp, f, None)) for f in ("yaw_rad", "hold_s", "acceptance_radius_m"))
+        if pos is None or yaw is None or math.isinf(yaw):
+            raise ValueError("position or yaw not finite")
+        if hold is None or not hold >= 0 or not math.isfinite(hold):
+            raise ValueError("hold time must be ≥ 0")
+        if radius is None or not radius >= 0 or not math.isfinite(radius):
+            raise ValueError("acceptance radius must be ≥ 0")
+        return Waypoint(pos, yaw, hold, radius)
+
+    def _setpoint(self, dt_s: float) -> Setpoint | None:
+        """The active mode's setpoint for this step (None in MANUAL), advancing its holds and the mission."""
+        no_ff, none_free = np.zeros(6), np.zeros(12, bool)
+        if self.mode is Mode.MANUAL:
+            return None
+        if self.mode is Mode.AUTO:
+            self._advance_mission()
+        if self.mode in (Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO):
+            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, none_free, no_ff)
+        # STABILIZE, DEPTH_HOLD: attitude held; yaw follows the state while the pilot yaws
+        yawing = self.manual_input[3] != 0.0
+        yaw = float(self.x12[5]) if yawing else self.target.yaw_rad
+        free = FREE_XYZ if self.mode is Mode.STABILIZE else FREE_XY
+        if self.mode is Mode.DEPTH_HOLD:
+            depth = self.target.pos_ned_m[2] + self.manual_input[2] * self.depth_rate_m_s * dt_s
+        else:
+            depth = self.x12[2]
+        self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)
+        free = free | FREE_YAW if yawing else free
+        return Setpoint(self.target.pos_ned_m, yaw, free, self._pilot_wrench(z=self.mode is Mode.STABILIZE))
+
+    def _pilot_wrench(self, z: bool) -> np.ndarray:
+        """Body wrench of the pilot's sticks [N, N·m]; z: whether the z stick is a force (not a depth rate)."""
+        x, y, zs, r = self.manual_input
+        return self._pilot_scale * np.array([x, y, zs if z else 0.0, 0.0, 0.0, r])
+
+    def _advance_mission(self) -> None:
+        """Reached (within the acceptance radius), held hold_s, next; after the last, hold there."""
+        if self._mission_done:
+            return
+        seq = self.mission_current
+        wp = self.mission[seq]
+        if self._reached_usec is None:
+            radius = wp.acceptance_radius_m or self.default_acceptance_radius_m
+            if np.linalg.norm(self.x12[:3] - wp.pos_ned_m) <= radius:
+                self._reached_usec = self.time_usec
+                self.mission_reached.append(seq)
+                self._event(INFO, f"Reached waypoint #{seq}")
+        if self._reached_usec is not None and (self.time_usec - self._reached_usec) * 1e-6 >= wp.hold_s:
+            if seq + 1 < len(self.mission):
+                self._start_waypoint(seq + 1)
+            else:
+                self._mission_done = True
+                self._event(NOTICE, "Mission complete")
+
+    def _run_controller(self, x_h: np.ndarray, ref_h: np.ndarray) -> ControlStep:
+        """The controller's step, crossfaded from the previous controller's during a switch."""
+        new = self._controller.step(x_h, ref_h)
+        if self._blend_from is None:
+            return new
+        old = self._blend_from.step(x_h, ref_h)
+        if self._blend_start_usec is None:
+            self._blend_start_usec = self.time_usec
+        alpha = (self.time_usec - self._blend_start_usec) * 1e-6 / self.blend_s
+        if alpha >= 1.0:
+            self._blend_from = None
+            return new
+        mix = {f: (1 - alpha) * getattr(old, f) + alpha * getattr(new, f)
+               for f in ("tau", "x_delta", "x_eps", "tau_delta", "tau_eps")}
+        return dataclasses.replace(new, **mix)
+
+    def _switch(self, name: str, settings: ControlSettings) -> Result:
+        try:
+            controller = make_controller(name, self.vehicle, settings)
+        except (TypeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as error:
+            return self._refuse(f"Controller refused: {error}"[:50])
+        if self.armed and self.blend_s > 0:
+            self._blend_from, self._blend_start_usec = self._controller, None
+        self._controller, self.controller_name, self.settings = controller, name, settings
+        self._event(INFO, f"Controller {name}")
+        return OK
+
+    def _reset_controller(self) -> None:
+        self._controller.reset()
+        self._blend_from = None

@@ -1,0 +1,99 @@
+"""Flight modes, and what a mode asks of the controller at one step.
+
+A mode turns into a `Setpoint`: a pose to hold, the components of the 12-state it leaves to the pilot, and the
+pilot's feed-forward wrench. The controller sees the pose error in the setpoint's heading frame (`heading_frame`),
+so gains linearised at yaw 0 serve every heading. Pure functions over arrays; world NED, body FRD, SI.
+"""
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.dynamics import VehicleDynamics
+from sim.vehicle import Vehicle
+
+# Full stick on a vehicle with unlimited thrusters: the wrench that holds these speeds against its damping.
+PILOT_FULL_SPEED_M_S = 1.0
+PILOT_FULL_RATE_RAD_S = 0.5
+
+# x12 components a pilot axis frees: position and velocity along it.
+FREE_XY = np.zeros(12, bool)
+FREE_XY[[0, 1, 6, 7]] = True
+FREE_XYZ = FREE_XY.copy()
+FREE_XYZ[[2, 8]] = True
+FREE_YAW = np.zeros(12, bool)
+FREE_YAW[[5, 11]] = True
+
+
+class Mode(enum.Enum):
+    """The autopilot's modes; the GCS identities map them to ArduSub or PX4 mode numbers."""
+
+    MANUAL = "MANUAL"  # pilot input → body wrench, no controller
+    STABILIZE = "STABILIZE"  # attitude held, pilot forces and yaw rate
+    DEPTH_HOLD = "DEPTH_HOLD"  # attitude and depth held, pilot surge/sway forces, yaw rate and depth rate
+    POSITION_HOLD = "POSITION_HOLD"  # the pose where the mode was entered
+    GUIDED = "GUIDED"  # the GCS's target
+    AUTO = "AUTO"  # the mission's waypoints
+
+    @property
+    def pilot(self) -> bool:
+        """Whether the pilot's input acts in this mode."""
+        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """What the active mode asks of the controller at one step.
+
+    pos_ned_m : (3,) position to hold, world NED [m]
+    yaw_rad : heading to hold [rad]; also the heading frame of the position error
+    free : (12,) bool, the x12 components left to the pilot (their reference follows the state: zero error)
+    wrench_ff : (6,) the pilot's feed-forward body FRD wrench, added to the controller's [N, N·m]
+    """
+
+    pos_ned_m: np.ndarray
+    yaw_rad: float
+    free: np.ndarray
+    wrench_ff: np.ndarray
+
+
+def heading_frame(x12: np.ndarray, setpoint: Setpoint) -> tuple[np.ndarray, np.ndarray]:
+    """The state and the reference as the controller sees them, in the setpoint's heading frame.
+
+    State x12' = [Rz(ψ_ref)ᵀ p, φ, θ, ψ - ψ_ref, ν] and reference [Rz(ψ_ref)ᵀ p_ref, 0, …, 0], with the
+    free components of the reference set to the state's. For ψ_ref = 0 this is exactly the identity: ψ - ψ_ref
+    is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and use ψ only in
+    periodic functions, so wrapping here would only change the last bits of their numbers.
+    """
+    c, s = np.cos(setpoint.yaw_rad), np.sin(setpoint.yaw_rad)
+    Rz_T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    x_h = np.array(x12, float)
+    x_h[:3] = Rz_T @ x12[:3]
+    x_h[5] = x12[5] - setpoint.yaw_rad
+    ref_h = np.zeros(12)
+    ref_h[:3] = Rz_T @ setpoint.pos_ned_m
+    ref_h[setpoint.free] = x_h[setpoint.free]
+    return x_h, ref_h
+
+
+def pilot_wrench_scale(vehicle: Vehicle) -> np.ndarray:
+    """Body wrench of full stick on each axis, (6,) [N, N·m].
+
+    Limited thrusters: the largest wrench along each axis, in both directions, that the minimum-norm
+    allocation gives within the thrusters' limits. Unlimited thrusters (paper-auv): the wrench that holds
+    PILOT_FULL_SPEED_M_S (translation) or PILOT_FULL_RATE_RAD_S (rotation) against the vehicle's damping.
+    """
+    thrusters = vehicle.thrusters
+    if not thrusters.limited:
+        speed = np.array([PILOT_FULL_SPEED_M_S] * 3 + [PILOT_FULL_RATE_RAD_S] * 3)
+        dyn = VehicleDynamics(vehicle)
+        return np.array([(dyn.damping(nu) @ nu)[i] for i, nu in enumerate(np.diag(speed))])
+    per_unit = np.linalg.pinv(thrusters.allocation)  # (n, 6): thrust per unit wrench on each axis
+    hi, lo = thrusters.max_thrust_n[:, None], thrusters.min_thrust_n[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(per_unit > 0, hi / per_unit, lo / per_unit)  # +axis: f = t·per_unit within [lo, hi]
+        down = np.where(per_unit > 0, -lo / per_unit, -hi / per_unit)  # -axis
+    reach = np.where(np.abs(per_unit) > 1e-12, np.minimum(up, down), np.inf)
+    return reach.min(axis=0)
+

@@ -1,0 +1,364 @@
+"""The autopilot core closed around the plant in process: arming, modes, targets, missions, failsafe, switching."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from autopilot.control import ControlSettings, make_controller
+from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Mode, Target, Waypoint
+from autopilot.modes import Setpoint, heading_frame, pilot_wrench_scale
+from sim.experiment.run import run
+from sim.plant import Plant, PlantState
+from sim.scenario import paper_scenario
+from sim.vehicle import load_vehicle
+
+BLUEROV = load_vehicle("bluerov2-heavy")
+PAPER_AUV = load_vehicle("paper-auv")
+BLUEROV_DT_S = 1.0 / BLUEROV.control_rate_hz
+
+
+def usec(t_s: float) -> int:
+    return round(t_s * 1e6)
+
+
+def fly(core: AutopilotCore, plant: Plant, steps: int, dt_s: float, env=None) -> list[np.ndarray]:
+    """Close the loop for `steps` control steps; returns the thrust commands [N]."""
+    thrusts = []
+    for n in range(1, steps + 1):
+        state = plant.state
+        thrusts.append(core.control_step(usec(state.t_s), state.x12).copy())
+        plant.step(thrusts[-1], dt_s, None if env is None else env(n, state.t_s))
+    return thrusts
+
+
+def at_rest(pose=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> PlantState:
+    return PlantState.from_eta(np.array(pose, float), np.zeros(6))
+
+
+def armed_core(vehicle=BLUEROV, controller="lqr", mode=Mode.GUIDED, pose=(0, 0, 0, 0, 0, 0), integrator="nonlinear",
+               **kwargs) -> tuple[AutopilotCore, Plant]:
+    core = AutopilotCore(vehicle, controller, **kwargs)
+    plant = Plant(vehicle, at_rest(pose), integrator)
+    core.control_step(0, plant.state.x12)
+    assert core.set_mode(mode).ok
+    assert core.arm().ok
+    return core, plant
+
+
+def snapshot(core: AutopilotCore) -> tuple:
+    """Everything a request may change (events aside)."""
+    return (
+        core.armed, core.mode, core.target.pos_ned_m.tolist(), core.target.yaw_rad, core.controller_name,
+        core.settings, core.failsafe, [dataclasses.astuple(w) for w in core.mission], core.mission_current,
+        core.manual_input.tolist(), len(core.mission_reached),
+    )
+
+
+def assert_refused(core: AutopilotCore, request, *args):
+    before = snapshot(core)
+    result = request(*args)
+    assert not result.ok
+    assert 0 < len(result.reason) <= 50
+    assert core.events[-1] == (WARNING, result.reason)
+    assert repr(snapshot(core)) == repr(before)
+
+
+# ---- requests and their refusals ----------------------------------------------------------------------------
+
+
+def test_arming_needs_state_from_a_live_sim_link_and_a_finite_state():
+    core = AutopilotCore(BLUEROV, "lqr")
+    assert_refused(core, core.arm)  # no state frame yet
+    core.control_step(0, np.full(12, np.nan))
+    assert_refused(core, core.arm)  # state not finite
+    core.control_step(20_000, np.zeros(12))
+    core.set_sim_link(False)
+    assert_refused(core, core.arm)
+    core.set_sim_link(True)
+    assert core.arm() == (ok := core.arm()) and ok.ok and core.armed
+    assert (INFO, "Armed") in core.events
+    assert core.disarm().ok and not core.armed
+    assert core.events[-1] == (INFO, "Disarmed")
+    assert core.disarm().ok  # always allowed
+
+
+def test_every_refused_request_leaves_the_state_unchanged():
+    core, plant = armed_core(mode=Mode.POSITION_HOLD)
+    fly(core, plant, 5, BLUEROV_DT_S)
+    good = Waypoint(np.array([1.0, 0.0, 0.5]), 0.0, 1.0, 0.2)
+    assert core.set_mission([good, good]).ok
+    assert_refused(core, core.set_mode, "GUIDED")
+    assert_refused(core, core.set_target, Target(np.array([1.0, 2.0, 3.0]), 0.0))  # not in GUIDED
+    core.set_mode(Mode.GUIDED)
+    for bad in (
+        Target(np.array([np.nan, 0.0, 0.0]), 0.0),
+        Target(np.array([1.0, 2.0]), 0.0),
+        Target(np.array([1.0, 2.0, 3.0]), np.inf),
+        Target("here", 0.0),
+        None,
+    ):
+        assert_refused(core, core.set_target, bad)
+    for sticks in ((2.0, 0, 0, 0), (0, np.nan, 0, 0), (0, 0, "up", 0)):
+        assert_refused(core, core.set_manual_input, *sticks)
+    for bad in (
+        [good, Waypoint(np.array([np.nan, 0.0, 0.0]), 0.0)],
+        [Waypoint(np.array([1.0, 0.0, 0.0]), np.inf)],
+        [Waypoint(np.array([1.0, 0.0, 0.0]), 0.0, hold_s=-1.0)],
+        [Waypoint(np.array([1.0, 0.0, 0.0]), 0.0, acceptance_radius_m=-0.1)],
+        [Waypoint(np.array([1.0, 0.0, 0.0]), 0.0, acceptance_radius_m=np.nan)],
+        [good, "waypoint"],
+        None,
+    ):
+        assert_refused(core, core.set_mission, bad)
+    for seq in (-1, 2, True, 1.0, "1"):
+        assert_refused(core, core.set_mission_current, seq)
+    assert_refused(core, core.set_controller, "pid")
+    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, riccati="bogus"))
+    assert_refused(core, core.set_settings, {"r_weight": 1.0})
+    core.set_mode(Mode.AUTO)
+    assert_refused(core, core.set_mission, [])  # cannot clear the mission it is flying
+
+
+def test_auto_is_refused_without_a_mission():
+    core, _ = armed_core(mode=Mode.POSITION_HOLD)
+    assert_refused(core, core.set_mode, Mode.AUTO)
+
+
+def test_arming_and_entering_a_hold_hold_the_current_pose():
+    pose = (1.0, -2.0, 3.0, 0.0, 0.0, 0.7)
+    for mode in (Mode.POSITION_HOLD, Mode.GUIDED):
+        core, plant = armed_core(mode=mode, pose=pose)
+        assert core.target.pos_ned_m.tolist() == [1.0, -2.0, 3.0] and core.target.yaw_rad == pytest.approx(0.7)
+    assert (INFO, "Mode GUIDED") in core.events
+    core.set_mode(Mode.MANUAL)
+    assert core.set_manual_input(0.5, 0.0, 0.0, 0.0).ok
+    fly(core, plant, 50, BLUEROV_DT_S)
+    assert core.set_mode(Mode.POSITION_HOLD).ok
+    assert core.target.pos_ned_m.tolist() == core.x12[:3].tolist()  # where it is now, not at arming
+    assert core.target.pos_ned_m[0] > 1.05
+
+
+# ---- the control step -------------------------------------------------------------------------------------
+
+
+def test_guided_reaches_a_target_with_yaw_90_degrees():
+    core, plant = armed_core()
+    target = Target(np.array([2.0, 1.0, 1.0]), np.pi / 2)
+    assert core.set_target(target).ok
+    fly(core, plant, 25 * BLUEROV.control_rate_hz.__int__(), BLUEROV_DT_S)
+    state = plant.state
+    assert np.linalg.norm(state.pos_ned_m - target.pos_ned_m) < 0.03
+    assert state.euler_rad[2] == pytest.approx(np.pi / 2, abs=np.radians(1))
+    assert np.abs(state.euler_rad[:2]).max() < np.radians(1)
+    assert np.abs(state.nu_body).max() < 0.01
+
+
+@pytest.mark.parametrize(("controller", "steps"), [("lqr", 1100), ("coc-paper", 200)])
+def test_the_paper_experiment_through_the_core_gives_the_runners_thrusts_exactly(controller, steps):
+    scenario = dataclasses.replace(paper_scenario("current"), steps=steps)  # lqr: past the current's onset
+    expected = run(scenario, controller).columns(["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"])
+    vehicle = scenario.vehicle
+    settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s, **scenario.control_overrides)
+    core = AutopilotCore(vehicle, controller, settings)
+    plant = Plant(vehicle, scenario.initial, "paper")
+    core.control_step(0, plant.state.x12)
+    core.set_mode(Mode.GUIDED)
+    core.arm()
+    assert core.set_target(Target(np.array([50.0, 50.0, 100.0]), 0.0)).ok
+    taus = []
+    for n in range(1, steps + 1):
+        state = plant.state
+        thrust = core.control_step(usec(state.t_s), state.x12)
+        taus.append(core.last_step.tau)
+        plant.step(thrust, scenario.dt_s, scenario.environment(n, state.t_s))
+    np.testing.assert_array_equal(np.array(taus), expected)
+
+
+def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_controller():
+    frames = [np.r_[0.3 * np.sin(0.1 * k), 0.1, 0.2, 0.0, 0.0, 0.05, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
+              for k in range(30)]
+    core, _ = armed_core(controller="coc-paper")
+    reference, _ = armed_core(controller="coc-paper")  # never loses the link
+    for k in range(20):
+        reference.control_step(usec(k * BLUEROV_DT_S), frames[k])
+        core.control_step(usec(k * BLUEROV_DT_S), frames[k])
+    core.set_sim_link(False)
+    assert core.failsafe == "sim link lost" and core.events[-1] == (CRITICAL, "Failsafe: sim link lost")
+    for k in range(20, 25):
+        assert not core.control_step(usec(k * BLUEROV_DT_S), frames[k]).any()
+        assert core.last_step is None and core.armed
+    core.set_sim_link(True)
+    assert core.failsafe is None and core.events[-1][0] == NOTICE
+    for k in (25, 26):
+        thrust = core.control_step(usec(k * BLUEROV_DT_S), frames[k])
+        np.testing.assert_array_equal(thrust, reference.control_step(usec(k * BLUEROV_DT_S), frames[k]))
+    core.disarm()
+    assert not core.control_step(usec(27 * BLUEROV_DT_S), frames[27]).any()
+    assert not core.thrust_n.any()
+
+
+def test_plant_reset_clears_the_controller_memory():
+    core, plant = armed_core(controller="coc-paper")
+    fly(core, plant, 30, BLUEROV_DT_S)
+    core.plant_reset()
+    fresh, _ = armed_core(controller="coc-paper")
+    x = plant.state.x12
+    fresh.set_target(core.target)
+    np.testing.assert_array_equal(core.control_step(0, x), fresh.control_step(0, x))
+
+
+def test_retargeting_keeps_the_controller_memory():
+    """The core's steps equal one COC stepped without interruption through the target change."""
+    core, plant = armed_core(controller="coc-paper")
+    coc = make_controller("coc-paper", BLUEROV, core.settings)
+    for target in (Target(np.array([0.5, 0.0, 0.2]), 0.0), Target(np.array([0.0, 0.5, 0.0]), 1.0)):
+        core.set_target(target)
+        for _ in range(40):
+            state = plant.state
+            thrust = core.control_step(usec(state.t_s), state.x12)
+            setpoint = Setpoint(target.pos_ned_m, target.yaw_rad, np.zeros(12, bool), np.zeros(6))
+            np.testing.assert_array_equal(core.last_step.tau, coc.step(*heading_frame(state.x12, setpoint)).tau)
+            plant.step(thrust, BLUEROV_DT_S)
+
+
+def test_heading_frame_is_the_identity_at_yaw_0_and_rotates_the_position_error():
+    x12 = np.arange(12.0) / 10
+    setpoint = Setpoint(np.array([1.0, 2.0, 3.0]), 0.0, np.zeros(12, bool), np.zeros(6))
+    x_h, ref_h = heading_frame(x12, setpoint)
+    np.testing.assert_array_equal(x_h, x12)
+    np.testing.assert_array_equal(ref_h, np.r_[1.0, 2.0, 3.0, np.zeros(9)])
+    # target heading east: 1 m east of the target is 1 m to the right (-y in the frame... +y is right of north)
+    east = Setpoint(np.array([0.0, 0.0, 0.0]), np.pi / 2, np.zeros(12, bool), np.zeros(6))
+    x_h, _ = heading_frame(np.r_[0.0, 1.0, 0.0, 0.0, 0.0, np.pi / 2, np.zeros(6)], east)
+    np.testing.assert_allclose(x_h[:6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], atol=1e-15)
+
+
+# ---- missions -------------------------------------------------------------------------------------------
+
+
+def test_auto_flies_a_three_waypoint_mission_in_order():
+    core, plant = armed_core(mode=Mode.POSITION_HOLD)
+    mission = [
+        Waypoint(np.array([1.0, 0.0, 0.5]), 0.0, hold_s=2.0, acceptance_radius_m=0.0),  # default radius 0.5 m
+        Waypoint(np.array([1.0, 1.0, 0.5]), np.nan, hold_s=0.0, acceptance_radius_m=0.1),
+        Waypoint(np.array([0.0, 1.0, 1.0]), np.pi / 2, hold_s=1.0, acceptance_radius_m=0.1),
+    ]
+    assert core.set_mission(mission).ok
+    assert core.set_mode(Mode.AUTO).ok
+    reached_at = {}
+    for n in range(int(40 / BLUEROV_DT_S)):
+        fly(core, plant, 1, BLUEROV_DT_S)
+        while core.mission_reached:
+            seq = core.mission_reached.popleft()
+            reached_at[seq] = plant.state.t_s
+            radius = mission[seq].acceptance_radius_m or 0.5
+            assert np.linalg.norm(plant.state.pos_ned_m - mission[seq].pos_ned_m) <= radius + 0.01
+        if (NOTICE, "Mission complete") in core.events:
+            break
+    texts = [text for _, text in core.events if text.startswith(("Reached", "Mission"))]
+    assert texts == ["Reached waypoint #0", "Reached waypoint #1", "Reached waypoint #2", "Mission complete"]
+    assert list(reached_at) == [0, 1, 2]
+    assert reached_at[1] - reached_at[0] > 2.0  # held waypoint 0 for its hold_s before going on
+    assert core.mission_current == 2
+    fly(core, plant, int(10 / BLUEROV_DT_S), BLUEROV_DT_S)  # and holds at the last one
+    assert np.linalg.norm(plant.state.pos_ned_m - mission[2].pos_ned_m) < 0.03
+    assert plant.state.euler_rad[2] == pytest.approx(np.pi / 2, abs=np.radians(1))
+    assert not core.mission_reached
+
+
+def test_set_mission_current_restarts_from_that_waypoint():
+    core, plant = armed_core(mode=Mode.POSITION_HOLD)
+    mission = [Waypoint(np.array([5.0, 0.0, 0.0]), 0.0), Waypoint(np.array([0.0, 0.0, 0.3]), 0.0)]
+    core.set_mission(mission)
+    assert core.set_mission_current(1).ok
+    core.set_mode(Mode.AUTO)
+    assert core.target.pos_ned_m.tolist() == [0.0, 0.0, 0.3]
+    fly(core, plant, int(5 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert list(core.mission_reached) == [1]
+
+
+# ---- pilot modes -------------------------------------------------------------------------------------------
+
+
+def test_manual_maps_full_stick_to_the_largest_wrench_the_thrusters_give():
+    scale = pilot_wrench_scale(BLUEROV)
+    core, _ = armed_core(mode=Mode.MANUAL)
+    B, lo, hi = BLUEROV.thrusters.allocation, BLUEROV.thrusters.min_thrust_n, BLUEROV.thrusters.max_thrust_n
+    for axis, stick in ((0, 0), (1, 1), (2, 2), (5, 3)):
+        at_limit = False
+        for sign in (1.0, -1.0):
+            sticks = np.zeros(4)
+            sticks[stick] = sign
+            assert core.set_manual_input(*sticks).ok
+            thrust = core.control_step(core.time_usec + 20_000, np.zeros(12))
+            np.testing.assert_allclose(B @ thrust, sign * scale[axis] * np.eye(6)[axis], atol=1e-9)
+            assert np.all(thrust <= hi + 1e-9) and np.all(thrust >= lo - 1e-9)
+            at_limit |= bool(np.any(np.isclose(thrust, hi) | np.isclose(thrust, lo)))
+        assert at_limit  # no more is available along that axis, in one of its directions
+
+
+def test_manual_full_surge_on_unlimited_thrusters_drives_one_metre_per_second():
+    core, plant = armed_core(vehicle=PAPER_AUV, mode=Mode.MANUAL, integrator="paper")
+    core.set_manual_input(1.0, 0.0, 0.0, 0.0)
+    fly(core, plant, 300, 1.0)
+    assert plant.state.nu_body[0] == pytest.approx(1.0, rel=0.05)  # 1 m/s against the surge damping alone
+
+
+def test_stabilize_holds_attitude_while_the_pilot_drives_and_yaws():
+    core, plant = armed_core(mode=Mode.STABILIZE, pose=(0, 0, 1.0, 0, 0, 0.3))
+    core.set_manual_input(0.5, 0.0, 0.0, 0.0)
+    fly(core, plant, int(3 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert plant.state.pos_ned_m[0] > 0.5  # it goes forward
+    assert plant.state.euler_rad[2] == pytest.approx(0.3, abs=np.radians(1))
+    core.set_manual_input(0.0, 0.0, 0.0, 0.1)
+    fly(core, plant, int(0.5 / BLUEROV_DT_S), BLUEROV_DT_S)
+    yaw_released = plant.state.euler_rad[2]
+    assert 0.3 + np.radians(10) < yaw_released < 0.3 + np.radians(90)  # yaw input turns it
+    core.set_manual_input(0.0, 0.0, 0.0, 0.0)
+    fly(core, plant, int(3 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert plant.state.euler_rad[2] == pytest.approx(core.target.yaw_rad, abs=np.radians(1))
+    assert abs(core.target.yaw_rad - yaw_released) < np.radians(3)  # held where the pilot let go (± a step)
+    assert np.abs(plant.state.euler_rad[:2]).max() < np.radians(2)
+
+
+def test_depth_hold_holds_depth_and_the_pilot_changes_it_at_a_rate():
+    core, plant = armed_core(mode=Mode.DEPTH_HOLD, pose=(0, 0, 1.0, 0, 0, 0), depth_rate_m_s=0.2)
+    core.set_manual_input(0.6, 0.0, 0.0, 0.0)
+    fly(core, plant, int(4 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert plant.state.pos_ned_m[0] > 1.0
+    assert plant.state.pos_ned_m[2] == pytest.approx(1.0, abs=0.03)
+    core.set_manual_input(0.0, 0.0, 1.0, 0.0)  # full down for 2 s: 0.4 m deeper
+    fly(core, plant, int(2 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert core.target.pos_ned_m[2] == pytest.approx(1.4, abs=1e-6)
+    core.set_manual_input(0.0, 0.0, 0.0, 0.0)
+    fly(core, plant, int(3 / BLUEROV_DT_S), BLUEROV_DT_S)
+    assert plant.state.pos_ned_m[2] == pytest.approx(1.4, abs=0.03)
+
+
+# ---- switching controllers ---------------------------------------------------------------------------------
+
+
+def max_thrust_jump_around_a_switch(blend_s: float, switch) -> float:
+    """Largest step-to-step thrust change [N] when `switch` happens with a 0.1 m error, below saturation."""
+    core, plant = armed_core(controller="lqr", blend_s=blend_s)
+    core.set_target(Target(np.array([0.1, 0.0, 0.1]), 0.0))
+    before = fly(core, plant, 5, BLUEROV_DT_S)
+    assert switch(core).ok
+    after = fly(core, plant, int(1.5 / BLUEROV_DT_S), BLUEROV_DT_S)
+    thrusts = np.array(before + after)
+    assert np.all(thrusts < BLUEROV.thrusters.max_thrust_n) and np.all(thrusts > BLUEROV.thrusters.min_thrust_n)
+    return np.abs(np.diff(thrusts, axis=0)).max()
+
+
+@pytest.mark.parametrize(
+    "switch",
+    [lambda core: core.set_controller("smc"),
+     lambda core: core.set_settings(dataclasses.replace(core.settings, r_weight=1.0))],
+    ids=["controller", "settings"],
+)
+def test_switching_crossfades_the_thrust(switch):
+    direct = max_thrust_jump_around_a_switch(0.0, switch)
+    blended = max_thrust_jump_around_a_switch(1.0, switch)
+    assert blended < 0.2 * direct
+    assert direct > 2.0  # N: the jump the crossfade removes
