@@ -1,8 +1,9 @@
 """The autopilot's pure state machine: arming, modes, targets, missions, failsafe, and one control step.
 
-Pure and deterministic: no sockets, no clocks, no globals. Time is only ever the sim's `time_usec` of the state
-frames given to `control_step`. Every request returns a `Result` and changes nothing when it is refused; what
-happens is told as events `(MAV_SEVERITY, text)` in `events`, which the links drain into STATUSTEXT.
+Pure and deterministic: no sockets, no clocks, no globals. Time is only ever the sim's `time_usec` of the
+state frames given to `control_step`. Every request returns a `Result` and changes nothing when it is
+refused; what happens is told as events `(MAV_SEVERITY, text)` in `events`, which the links drain into
+STATUSTEXT.
 World NED, body FRD, SI.
 """
 
@@ -231,7 +232,7 @@ class AutopilotCore:
         return OK
 
     def set_mission(self, waypoints: list[Waypoint]) -> Result:
-        """Store a mission (validated: finite positions, yaw finite or nan, hold and radius ≥ 0); restarts at 0.
+        """Store a mission, validated (finite positions, yaw finite or nan, hold and radius ≥ 0); starts at 0.
 
         An empty list clears the mission, refused while flying it in AUTO.
         """
@@ -253,16 +254,20 @@ class AutopilotCore:
         return OK
 
     def set_controller(self, name: str) -> Result:
-        """Switch to controller `name` (one of CONTROLLERS), crossfading over blend_s."""
+        """Switch to controller `name` (one of CONTROLLERS), crossfading over blend_s; the same: no-op."""
         if name not in CONTROLLERS:
             return self._refuse(f"Unknown controller {name!r}"[:50])
-        return self._switch(name, self.settings)
+        if name == self.controller_name:
+            return OK
+        return self._switch(name, self.settings, f"Controller {name}")
 
     def set_settings(self, settings: ControlSettings) -> Result:
-        """New controller tuning: the gains are re-solved; crossfades over blend_s."""
+        """New controller tuning: gains re-solved, crossfading over blend_s; the same: no-op."""
         if not isinstance(settings, ControlSettings):
             return self._refuse("Settings refused: not ControlSettings")
-        return self._switch(self.controller_name, settings)
+        if settings == self.settings:
+            return OK
+        return self._switch(self.controller_name, settings, "Controller settings changed")
 
     # ---- internals --------------------------------------------------------------------------------------
 
@@ -295,7 +300,8 @@ class AutopilotCore:
 
     def _checked_waypoint(self, wp: Waypoint) -> Waypoint:
         pos = _vector(getattr(wp, "pos_ned_m", None), 3)
-        yaw, hold, radius = (_number(getattr(wp, f, None)) for f in ("yaw_rad", "hold_s", "acceptance_radius_m"))
+        fields = ("yaw_rad", "hold_s", "acceptance_radius_m")
+        yaw, hold, radius = (_number(getattr(wp, f, None)) for f in fields)
         if pos is None or yaw is None or math.isinf(yaw):
             raise ValueError("position or yaw not finite")
         if hold is None or not hold >= 0 or not math.isfinite(hold):
@@ -326,7 +332,7 @@ class AutopilotCore:
         return Setpoint(self.target.pos_ned_m, yaw, free, self._pilot_wrench(z=self.mode is Mode.STABILIZE))
 
     def _pilot_wrench(self, z: bool) -> np.ndarray:
-        """Body wrench of the pilot's sticks [N, N·m]; z: whether the z stick is a force (not a depth rate)."""
+        """Body wrench of the pilot's sticks [N, N·m]; z: whether the z stick is a force, not a depth rate."""
         x, y, zs, r = self.manual_input
         return self._pilot_scale * np.array([x, y, zs if z else 0.0, 0.0, 0.0, r])
 
@@ -365,7 +371,8 @@ class AutopilotCore:
                for f in ("tau", "x_delta", "x_eps", "tau_delta", "tau_eps")}
         return dataclasses.replace(new, **mix)
 
-    def _switch(self, name: str, settings: ControlSettings) -> Result:
+    def _switch(self, name: str, settings: ControlSettings, announcement: str) -> Result:
+        """Build the new controller (refused when its gains cannot be solved); crossfade to it when armed."""
         try:
             controller = make_controller(name, self.vehicle, settings)
         except (TypeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as error:
@@ -373,7 +380,7 @@ class AutopilotCore:
         if self.armed and self.blend_s > 0:
             self._blend_from, self._blend_start_usec = self._controller, None
         self._controller, self.controller_name, self.settings = controller, name, settings
-        self._event(INFO, f"Controller {name}")
+        self._event(INFO, announcement)
         return OK
 
     def _reset_controller(self) -> None:

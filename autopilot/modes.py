@@ -1,8 +1,9 @@
 """Flight modes, and what a mode asks of the controller at one step.
 
-A mode turns into a `Setpoint`: a pose to hold, the components of the 12-state it leaves to the pilot, and the
-pilot's feed-forward wrench. The controller sees the pose error in the setpoint's heading frame (`heading_frame`),
-so gains linearised at yaw 0 serve every heading. Pure functions over arrays; world NED, body FRD, SI.
+A mode turns into a `Setpoint`: a pose to hold, the components of the 12-state it leaves to the pilot, and
+the pilot's feed-forward wrench. The controller sees the pose error in the setpoint's heading frame
+(`heading_frame`), so gains linearised at yaw 0 serve every heading. Pure functions over arrays; world NED,
+body FRD, SI.
 """
 
 import enum
@@ -36,11 +37,6 @@ class Mode(enum.Enum):
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
 
-    @property
-    def pilot(self) -> bool:
-        """Whether the pilot's input acts in this mode."""
-        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD)
-
 
 @dataclass(frozen=True)
 class Setpoint:
@@ -61,10 +57,10 @@ class Setpoint:
 def heading_frame(x12: np.ndarray, setpoint: Setpoint) -> tuple[np.ndarray, np.ndarray]:
     """The state and the reference as the controller sees them, in the setpoint's heading frame.
 
-    State x12' = [Rz(ψ_ref)ᵀ p, φ, θ, ψ - ψ_ref, ν] and reference [Rz(ψ_ref)ᵀ p_ref, 0, …, 0], with the
-    free components of the reference set to the state's. For ψ_ref = 0 this is exactly the identity: ψ - ψ_ref
-    is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and use ψ only in
-    periodic functions, so wrapping here would only change the last bits of their numbers.
+    State x12' = [Rz(ψ_ref)ᵀ p, φ, θ, ψ - ψ_ref, ν] and reference [Rz(ψ_ref)ᵀ p_ref, 0, …, 0], with
+    the free components of the reference set to the state's. For ψ_ref = 0 this is exactly the identity:
+    ψ - ψ_ref is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and
+    use ψ only in periodic functions, so wrapping here would only change the last bits of their numbers.
     """
     c, s = np.cos(setpoint.yaw_rad), np.sin(setpoint.yaw_rad)
     Rz_T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -1,4 +1,4 @@
-"""The autopilot core closed around the plant in process: arming, modes, targets, missions, failsafe, switching."""
+"""The autopilot core closed around the plant in process: arming, modes, targets, missions, failsafe."""
 
 import dataclasses
 
@@ -36,8 +36,8 @@ def at_rest(pose=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> PlantState:
     return PlantState.from_eta(np.array(pose, float), np.zeros(6))
 
 
-def armed_core(vehicle=BLUEROV, controller="lqr", mode=Mode.GUIDED, pose=(0, 0, 0, 0, 0, 0), integrator="nonlinear",
-               **kwargs) -> tuple[AutopilotCore, Plant]:
+def armed_core(vehicle=BLUEROV, controller="lqr", mode=Mode.GUIDED, pose=(0, 0, 0, 0, 0, 0),
+               integrator="nonlinear", **kwargs) -> tuple[AutopilotCore, Plant]:
     core = AutopilotCore(vehicle, controller, **kwargs)
     plant = Plant(vehicle, at_rest(pose), integrator)
     core.control_step(0, plant.state.x12)
@@ -64,7 +64,7 @@ def assert_refused(core: AutopilotCore, request, *args):
     assert repr(snapshot(core)) == repr(before)
 
 
-# ---- requests and their refusals ----------------------------------------------------------------------------
+# ---- requests and their refusals ------------------------------------------------------------------------
 
 
 def test_arming_needs_state_from_a_live_sim_link_and_a_finite_state():
@@ -76,7 +76,8 @@ def test_arming_needs_state_from_a_live_sim_link_and_a_finite_state():
     core.set_sim_link(False)
     assert_refused(core, core.arm)
     core.set_sim_link(True)
-    assert core.arm() == (ok := core.arm()) and ok.ok and core.armed
+    assert core.arm().ok and core.armed
+    assert core.arm().ok  # already armed: nothing to do
     assert (INFO, "Armed") in core.events
     assert core.disarm().ok and not core.armed
     assert core.events[-1] == (INFO, "Disarmed")
@@ -129,7 +130,8 @@ def test_arming_and_entering_a_hold_hold_the_current_pose():
     pose = (1.0, -2.0, 3.0, 0.0, 0.0, 0.7)
     for mode in (Mode.POSITION_HOLD, Mode.GUIDED):
         core, plant = armed_core(mode=mode, pose=pose)
-        assert core.target.pos_ned_m.tolist() == [1.0, -2.0, 3.0] and core.target.yaw_rad == pytest.approx(0.7)
+        assert core.target.pos_ned_m.tolist() == [1.0, -2.0, 3.0]
+        assert core.target.yaw_rad == pytest.approx(0.7)
     assert (INFO, "Mode GUIDED") in core.events
     core.set_mode(Mode.MANUAL)
     assert core.set_manual_input(0.5, 0.0, 0.0, 0.0).ok
@@ -146,7 +148,7 @@ def test_guided_reaches_a_target_with_yaw_90_degrees():
     core, plant = armed_core()
     target = Target(np.array([2.0, 1.0, 1.0]), np.pi / 2)
     assert core.set_target(target).ok
-    fly(core, plant, 25 * BLUEROV.control_rate_hz.__int__(), BLUEROV_DT_S)
+    fly(core, plant, int(25 / BLUEROV_DT_S), BLUEROV_DT_S)
     state = plant.state
     assert np.linalg.norm(state.pos_ned_m - target.pos_ned_m) < 0.03
     assert state.euler_rad[2] == pytest.approx(np.pi / 2, abs=np.radians(1))
@@ -218,7 +220,8 @@ def test_retargeting_keeps_the_controller_memory():
             state = plant.state
             thrust = core.control_step(usec(state.t_s), state.x12)
             setpoint = Setpoint(target.pos_ned_m, target.yaw_rad, np.zeros(12, bool), np.zeros(6))
-            np.testing.assert_array_equal(core.last_step.tau, coc.step(*heading_frame(state.x12, setpoint)).tau)
+            expected = coc.step(*heading_frame(state.x12, setpoint)).tau
+            np.testing.assert_array_equal(core.last_step.tau, expected)
             plant.step(thrust, BLUEROV_DT_S)
 
 
@@ -228,7 +231,7 @@ def test_heading_frame_is_the_identity_at_yaw_0_and_rotates_the_position_error()
     x_h, ref_h = heading_frame(x12, setpoint)
     np.testing.assert_array_equal(x_h, x12)
     np.testing.assert_array_equal(ref_h, np.r_[1.0, 2.0, 3.0, np.zeros(9)])
-    # target heading east: 1 m east of the target is 1 m to the right (-y in the frame... +y is right of north)
+    # target heading east: 1 m east of it is 1 m ahead, and the vehicle heading east has zero yaw error
     east = Setpoint(np.array([0.0, 0.0, 0.0]), np.pi / 2, np.zeros(12, bool), np.zeros(6))
     x_h, _ = heading_frame(np.r_[0.0, 1.0, 0.0, 0.0, 0.0, np.pi / 2, np.zeros(6)], east)
     np.testing.assert_allclose(x_h[:6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], atol=1e-15)
@@ -347,7 +350,8 @@ def max_thrust_jump_around_a_switch(blend_s: float, switch) -> float:
     assert switch(core).ok
     after = fly(core, plant, int(1.5 / BLUEROV_DT_S), BLUEROV_DT_S)
     thrusts = np.array(before + after)
-    assert np.all(thrusts < BLUEROV.thrusters.max_thrust_n) and np.all(thrusts > BLUEROV.thrusters.min_thrust_n)
+    thrusters = BLUEROV.thrusters
+    assert np.all(thrusts < thrusters.max_thrust_n) and np.all(thrusts > thrusters.min_thrust_n)
     return np.abs(np.diff(thrusts, axis=0)).max()
 
 
