@@ -69,6 +69,11 @@ def paper_scenario(
 ) -> Scenario:
     """The paper's hover experiment with the disturbance `kind` (one of PAPER_KINDS).
 
+    The experiment keeps the paper's 1999 iterations (current from iteration 999, ten 200-iteration cost
+    segments) on any vehicle; an iteration is one control step, 1 / `vehicle.control_rate_hz` (1 s for
+    paper-auv, 0.02 s, so 40 s in all, for a 50 Hz ROV). The current acts through the code's sign-less drag
+    on paper-auv, whose hull its coefficients describe, and through the relative velocity (Fossen) on others.
+
     current: the main experiment's current (generated with the statistics of the stored series, or replayed
     from `current_file`), on from step 999; increasing: the [INC] variant (R = 1e-3, zero-thrust warm-up);
     ocean-current: supplementary S.4; load-change: S.6 (mass ramp 4825 → 2665 kg, small uniform current from
@@ -78,6 +83,11 @@ def paper_scenario(
     if kind not in PAPER_KINDS:
         raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(PAPER_KINDS)}")
     vehicle = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    is_paper_auv = vehicle.name == "paper-auv"
+    if kind == "load-change" and not is_paper_auv:
+        raise ValueError("scenario 'load-change' is paper-auv's mass schedule (4825 → 2665 kg); not for "
+                         f"{vehicle.name}")
+    dt_s = 1.0 / vehicle.control_rate_hz
     onset = PAPER_CURRENT_ONSET_STEP
     mass_schedule = None
     overrides: dict = {}
@@ -98,19 +108,19 @@ def paper_scenario(
     elif kind == "constant":
         current = dist.ConstantCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION)
     else:
-        current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, 0.3, 100.0, 1.0, seed)
+        current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, 0.3, 100.0, dt_s, seed)
     if current_file is not None:
         current = dist.RecordedCurrent(current_file)
     noise = dist.ThrusterNoise(vehicle.thrusters.count, thrust_noise_std_n, seed + 1) if thrust_noise_std_n else None
     return Scenario(
         name=f"paper-{kind}",
         vehicle=vehicle,
-        dt_s=1.0,
+        dt_s=dt_s,
         steps=1999,
         initial=PlantState.from_eta(PAPER_X0[:6], PAPER_X0[6:]),
         target_pose=PAPER_TARGET.copy(),
         current=current,
-        current_coupling="paper-drag",
+        current_coupling="paper-drag" if is_paper_auv else "relative-velocity",
         current_onset_step=onset,
         mass_schedule=mass_schedule,
         thrust_noise=noise,

@@ -14,21 +14,9 @@ from autopilot.control.allocation import Allocator
 from sim.dynamics import VehicleDynamics
 from sim.plant import Plant
 from sim.scenario import Scenario
+from sim.steplog import COLUMNS, ERROR_COLUMNS
 
-ERROR_COLUMNS = ["e_x", "e_y", "e_z", "e_phi", "e_theta", "e_psi", "e_u", "e_v", "e_w", "e_p", "e_q", "e_r"]
-TAU_COLUMNS = ["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"]
-THRUST_COLUMNS = [f"F{i}" for i in range(1, 9)]
-LEADING_COLUMNS = ["step", "t", *ERROR_COLUMNS, *TAU_COLUMNS, *THRUST_COLUMNS, "J_step"]
-INTERNAL_COLUMNS = [
-    *(f"xdelta_{c[2:]}" for c in ERROR_COLUMNS),
-    *(f"xeps_{c[2:]}" for c in ERROR_COLUMNS),
-    *(f"taudelta_{c[4:]}" for c in TAU_COLUMNS),
-    *(f"taueps_{c[4:]}" for c in TAU_COLUMNS),
-    "J_k",
-    "det_L",
-    "active",
-]
-COLUMNS = LEADING_COLUMNS + INTERNAL_COLUMNS
+__all__ = ["COLUMNS", "ERROR_COLUMNS", "Run", "run", "segment_sums"]
 
 
 @dataclass
@@ -73,7 +61,10 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
     return Run(controller, scenario.name, table)
 
 
-def segment_sums(run: Run, segment_steps: int = 200, segments: int = 10) -> np.ndarray:
-    """Raw per-segment cost sums (S9): segment s sums J_step over iterations 200(s-1)+1 … 200s-1."""
-    j = run.column("J_step")
-    return np.array([j[s * segment_steps : (s + 1) * segment_steps - 1].sum() for s in range(segments)])
+def segment_sums(run: Run, segment_steps: int = 200, segments: int = 10, column: str = "J_step") -> np.ndarray:
+    """Per-segment sums of `column` (S9): segment s sums iterations 200(s-1)+1 … 200s-1.
+
+    The J_step sums are the raw Fig. 6 costs; over "active" they count COC's steps with its switch on.
+    """
+    values = run.column(column)
+    return np.array([values[s * segment_steps : (s + 1) * segment_steps - 1].sum() for s in range(segments)])

@@ -1,0 +1,214 @@
+"""`tidehold-experiment`: the paper's experiments in one process, with CSV logs, a report and figures.
+
+    tidehold-experiment paper --out DIR [--controllers lqr,smc,coc-paper] [--scenario current] ...
+
+Bad input ends with a one-line message and exit status 2 (1 when a file cannot be read or written), never a
+traceback.
+"""
+
+import argparse
+import csv
+import sys
+import time
+from pathlib import Path
+
+from autopilot.control import CONTROLLERS
+from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report
+from sim.experiment.run import Run, run, segment_sums
+from sim.plant import INTEGRATORS
+from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
+from sim.steplog import StepLog
+from sim.vehicle import preset_names
+
+PROG = "tidehold-experiment"
+PAPER_VEHICLE = "paper-auv"
+
+PAPER_EPILOG = f"""\
+Each controller flies the paper's hover (REFERENCE-IMPLEMENTATION S3): 1999 iterations from
+[45, 45, 110, 0, 0, 0] with body velocity (1, 1, 1) m/s to the target [50, 50, 100, 0, 0, 0], the current
+from iteration 999. On {PAPER_VEHICLE} an iteration is the paper's 1 s step and the default integrator is
+"paper" (the exact frozen-matrix step that reproduces the paper's numbers). On any other vehicle an
+iteration is one control step, 1 / control_rate_hz (0.02 s for bluerov2-heavy: 40 s in all, 20 s to reach
+the target and 20 s against the current), the default integrator is "nonlinear", and the current acts
+through the relative velocity. Keeping the 1999 iterations keeps the meaning of everything the paper
+counts in iterations: the current's onset, the ten 200-iteration cost segments and the current series.
+
+Writes into DIR: <controller>.csv (one row per iteration, SI units and rad), segments.csv (raw
+segment cost sums), report.md and the figures fig3-fig6 as PNG (these need matplotlib, the "report"
+extra).
+"""
+
+
+class Progress:
+    """A plain-text progress bar on stderr, drawn only once the work has run for more than `delay_s`.
+
+    Parameters
+    ----------
+    total : int
+        Units of work in all.
+    stream : text file
+        Where to draw (stderr by default).
+    delay_s : float
+        Quick jobs finish before this and draw nothing.
+    """
+
+    WIDTH = 30
+    REDRAW_S = 0.2
+
+    def __init__(self, total: int, stream=None, delay_s: float = 1.0):
+        self.total, self.done = total, 0
+        self.stream = stream or sys.stderr
+        self.label = ""
+        self._start = time.monotonic()
+        self._delay_s = delay_s
+        self._drawn_at: float | None = None
+
+    def advance(self) -> None:
+        """One more unit done."""
+        self.done += 1
+        now = time.monotonic()
+        if now - self._start < self._delay_s:
+            return
+        if self._drawn_at is None or now - self._drawn_at >= self.REDRAW_S or self.done == self.total:
+            self._draw(now)
+
+    def _draw(self, now: float) -> None:
+        filled = self.WIDTH * self.done // self.total
+        bar = "#" * filled + "." * (self.WIDTH - filled)
+        percent = 100 * self.done // self.total
+        self.stream.write(f"\r{PROG}: [{bar}] {percent:3d}% {now - self._start:5.1f} s  {self.label:<12}")
+        self.stream.flush()
+        self._drawn_at = now
+
+    def close(self) -> None:
+        """End the bar's line, if one was drawn."""
+        if self._drawn_at is not None:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _controller_list(text: str) -> list[str]:
+    """argparse type of --controllers: a comma-separated list of known controllers, duplicates dropped."""
+    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"unknown controller {', '.join(map(repr, unknown)) or repr(text)}; choose from {', '.join(CONTROLLERS)}"
+        )
+    return names
+
+
+def _vehicle_name(text: str) -> str:
+    """argparse type of --vehicle: a shipped preset."""
+    if text not in preset_names():
+        raise argparse.ArgumentTypeError(f"unknown vehicle {text!r}; presets: {', '.join(preset_names())}")
+    return text
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description="Tidehold's in-process experiments.")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    paper = commands.add_parser(
+        "paper",
+        help="the paper's hover experiment (Figs. 3-6)",
+        description="Run the hover experiment of Luan et al. 2025 for each controller and write logs, a report "
+        "and figures.",
+        epilog=PAPER_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    paper.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (created if needed)")
+    paper.add_argument(
+        "--controllers", type=_controller_list, default=list(CONTROLLERS), metavar="LIST",
+        help=f"comma-separated, from {', '.join(CONTROLLERS)} (default: all)",
+    )
+    paper.add_argument("--scenario", choices=PAPER_KINDS, default="current", help="disturbance (default: current)")
+    paper.add_argument(
+        "--current-file", type=Path, metavar="CSV",
+        help="replay this current instead: header 'iteration,cx,cy,cz' or 't,cx,cy,cz', world NED m/s",
+    )
+    paper.add_argument("--seed", type=int, default=0, help="seed of the generated disturbances (default: 0)")
+    paper.add_argument(
+        "--vehicle", type=_vehicle_name, default=PAPER_VEHICLE, help=f"vehicle preset (default: {PAPER_VEHICLE})",
+    )
+    paper.add_argument(
+        "--integrator", choices=INTEGRATORS,
+        help=f"plant integrator (default: paper on {PAPER_VEHICLE}, nonlinear on other vehicles)",
+    )
+    return parser
+
+
+def _run_all(scenario: Scenario, controllers: list[str], integrator: str) -> tuple[dict[str, Run], dict[str, float]]:
+    """Each controller through the scenario, with a progress bar; returns the runs and their wall times [s]."""
+    runs, wall_s = {}, {}
+    bar = Progress(scenario.steps * len(controllers))
+    try:
+        for name in controllers:
+            bar.label = name
+            start = time.perf_counter()
+            runs[name] = run(scenario, name, integrator, progress=lambda n: bar.advance())
+            wall_s[name] = time.perf_counter() - start
+    finally:
+        bar.close()
+    return runs, wall_s
+
+
+def _write_segments(path: Path, segments: dict) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["controller", *(f"seg{s + 1}" for s in range(10))])
+        for name, sums in segments.items():
+            writer.writerow([name, *(repr(float(v)) for v in sums)])
+
+
+def _figures(out: Path, runs: dict, segments: dict, setup: Setup) -> tuple[list[str], str]:
+    """Draw the figures; without matplotlib, say so instead."""
+    try:
+        from sim.experiment.figures import write_figures
+    except ImportError as exc:
+        return [], f"Figures not drawn: {exc} (install the 'report' extra)."
+    paper_log10 = AUTHORS_LOG10_SEGMENT_COST if setup.scenario == "current" and setup.vehicle == PAPER_VEHICLE else None
+    return write_figures(out, runs, segments, setup.vehicle == PAPER_VEHICLE, paper_log10), ""
+
+
+def paper_command(args: argparse.Namespace) -> int:
+    """`tidehold-experiment paper`: run, then write logs, segments, figures and the report into args.out."""
+    scenario = paper_scenario(args.scenario, args.seed, args.current_file, args.vehicle)
+    integrator = args.integrator or ("paper" if args.vehicle == PAPER_VEHICLE else "nonlinear")
+    setup = Setup(args.scenario, args.vehicle, scenario.dt_s, scenario.steps, integrator, args.seed,
+                  None if args.current_file is None else str(args.current_file))
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    runs, wall_s = _run_all(scenario, args.controllers, integrator)
+    segments = {name: segment_sums(r) for name, r in runs.items()}
+    for name, r in runs.items():
+        with StepLog(out / f"{name}.csv") as log:
+            for row in r.table:
+                log.write(row)
+    _write_segments(out / "segments.csv", segments)
+    figures, note = _figures(out, runs, segments, setup)
+    if note:
+        print(f"{PROG}: {note}", file=sys.stderr)
+    (out / "report.md").write_text(build_report(setup, runs, segments, wall_s, figures, note), encoding="utf-8")
+    print(f"{PROG}: wrote {len(runs)} runs, segments.csv, {len(figures)} figures and report.md into {out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return paper_command(args)
+    except ValueError as exc:  # what the scenario, vehicle and current file say about bad input
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"\n{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

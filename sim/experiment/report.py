@@ -1,0 +1,229 @@
+"""The experiment's report (Markdown): this run's numbers beside the paper's, and why they differ where they do.
+
+Pure: `build_report` turns runs into text; the CLI writes it. The paper's numbers below are copied from the
+reference notes (REFERENCE-RESULTS.md §2, §3 and §5; raw sums in its data/segment_costs.csv): the authors'
+2025-01-11 MATLAB run, whose `data.mat` holds exactly the bar heights of the published Fig. 6.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.experiment.run import Run, segment_sums
+
+PAPER_NAME = {"lqr": "LQR", "smc": "SMC", "coc-paper": "COC"}
+
+# log10 of the per-segment cost sums, authors 2025-01-11 (= Fig. 6; REFERENCE-RESULTS §2, segment_costs.csv).
+AUTHORS_LOG10_SEGMENT_COST = {
+    "lqr": (5.8201, 5.2696, 5.0659, 4.8655, 4.6677, 4.6405, 4.5916, 4.4900, 4.3527, 4.2851),
+    "smc": (8.5689, 8.1445, 7.9380, 7.7631, 7.3070, 6.5993, 7.0392, 6.8042, 6.5094, 6.3045),
+    "coc-paper": (7.0721, 5.8904, 1.3502, 1.0741, 0.7953, 4.0717, 4.2570, 4.2379, 4.1451, 4.1397),
+}
+# The authors' second run (2025-02-19, `Data/`): the same code, a COC 100× apart after step 1000 (§2).
+AUTHORS_0219_LOG10_COC = (7.0219, 5.9455, 0.2115, 0.0033, -0.1957, 4.0703, 5.7624, 6.1153, 6.0259, 6.0047)
+# An independent Python re-implementation with the same exact (expm) step as ours (§2).
+PYTHON_EXPM_LOG10_SMC = (8.5693, 8.1550, 7.9417, 7.8331, 7.5336, 6.9361, 7.0179, 6.7346, 6.6168, 6.4270)
+# COC steps with det(L_win) ≥ 1e-75 per segment, authors 2025-01-11 (§5).
+AUTHORS_COC_ACTIVE_PER_SEGMENT = (93, 73, 0, 0, 0, 0, 0, 0, 0, 0)
+# Final errors (iteration 1999) and max |F| over the 8 thrusters, authors 2025-01-11 (§3).
+AUTHORS_FINAL = {
+    "lqr": ((-0.562, -0.422, -0.148), (-0.54, 2.17, -0.15), 4371.0),
+    "smc": ((-0.090, -0.035, -0.068), (-0.04, 0.03, -0.11), 232193.0),
+    "coc-paper": ((-0.442, -0.375, -0.285), (-0.53, 0.42, -0.48), 79314.0),
+}
+DETERMINISTIC_SEGMENTS = 5  # the current starts at iteration 999: segments 1-5 see no disturbance
+
+INTEGRATOR_TEXT = {
+    "paper": "paper (matrices frozen over each step, solved exactly with a matrix exponential; the authors "
+    "use ode15s on the same frozen ODE)",
+    "nonlinear": "nonlinear (RK4 on the full Fossen model, quaternion attitude)",
+}
+
+
+@dataclass(frozen=True)
+class Setup:
+    """How the experiment was run.
+
+    scenario : a `sim.scenario.PAPER_KINDS` name
+    vehicle : preset name
+    dt_s : control and plant step [s]
+    steps : iterations
+    integrator : "paper" or "nonlinear"
+    seed : seed of the generated disturbances
+    current_file : the replayed current CSV, or None
+    """
+
+    scenario: str
+    vehicle: str
+    dt_s: float
+    steps: int
+    integrator: str
+    seed: int
+    current_file: str | None
+
+
+def _row(cells) -> str:
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _table(header: list[str], rows: list[list]) -> list[str]:
+    return [_row(header), _row(["---"] * len(header)), *(_row(r) for r in rows)]
+
+
+def _log10(sums: np.ndarray) -> np.ndarray:
+    return np.log10(np.maximum(sums, np.finfo(float).tiny))
+
+
+def _fmt(values, digits: int = 3) -> list[str]:
+    return [f"{v:.{digits}f}" for v in values]
+
+
+def _compares_to_paper(setup: Setup) -> bool:
+    return setup.scenario == "current" and setup.vehicle == "paper-auv"
+
+
+def _current_text(setup: Setup) -> str:
+    if setup.current_file is not None:
+        return f"replayed from `{setup.current_file}`"
+    if setup.scenario == "current":
+        return f"generated with the statistics of the authors' stored series (seed {setup.seed})"
+    return f"generated (seed {setup.seed})"
+
+
+def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
+    header = ["controller", "source", *(f"seg{s + 1}" for s in range(10))]
+    rows = []
+    for name, sums in segments.items():
+        ours = _log10(sums)
+        rows.append([PAPER_NAME.get(name, name), "this run", *_fmt(ours)])
+        if _compares_to_paper(setup) and name in AUTHORS_LOG10_SEGMENT_COST:
+            paper = np.array(AUTHORS_LOG10_SEGMENT_COST[name])
+            rows.append(["", "authors 2025-01-11 (Fig. 6)", *_fmt(paper)])
+            rows.append(["", "difference", *(f"{d:+.3f}" for d in ours - paper)])
+    lines = [
+        "## Segment costs, log10",
+        "",
+        "Segment s sums J_step = eᵀQe + R‖τ‖² over iterations 200(s−1)+1 … 200s−1 (REFERENCE-IMPLEMENTATION S9);",
+        "raw sums are in `segments.csv`.",
+        "",
+        *_table(header, rows),
+    ]
+    if not _compares_to_paper(setup):
+        lines += ["", "The paper's values are for the main scenario (`--scenario current` on paper-auv) only."]
+    return lines
+
+
+def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: dict[str, Run]) -> list[str]:
+    k = DETERMINISTIC_SEGMENTS
+    lines = ["## What differs, and why", ""]
+    for name, sums in segments.items():
+        if name not in AUTHORS_LOG10_SEGMENT_COST:
+            continue
+        diff = np.abs(_log10(sums) - np.array(AUTHORS_LOG10_SEGMENT_COST[name]))
+        if name == "lqr":
+            lines.append(
+                f"* **LQR** is deterministic and reproduces the paper: segments 1–{k} (no current yet) differ by at "
+                f"most {diff[:k].max():.4f}. Segments {k + 1}–10 (by up to {diff[k:].max():.3f}) follow the current "
+                f"series, which here is {_current_text(setup)}; the authors' come from their stored realisation."
+            )
+        elif name == "smc":
+            lines.append(
+                f"* **SMC** matches in segments 1–3 (within {diff[:3].max():.3f}), then drifts by up to "
+                f"{diff[3:k].max():.3f} before the current: its sign() switching makes it sensitive to the "
+                "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3) where "
+                "this run is exact. An independent Python re-implementation with the same exact step gets "
+                f"{' '.join(_fmt(PYTHON_EXPM_LOG10_SMC[:k]))} for segments 1–{k} (REFERENCE-RESULTS §2)."
+            )
+        else:
+            active = segment_sums(runs[name], column="active").astype(int)
+            lines.append(
+                "* **COC** is chaotic: its switch compares a *signed* det(L_win) of a 12×12 window against 1e-75, "
+                "and the SMC branch chatters, so rounding-level differences decide which branch runs. Its costs "
+                "after the first segments differ between any two implementations, even between the authors' own "
+                f"two runs (2025-02-19: {' '.join(_fmt(AUTHORS_0219_LOG10_COC))}). Compare its shape instead: "
+                f"the branch is on in {active.tolist()} steps per segment here, "
+                f"{list(AUTHORS_COC_ACTIVE_PER_SEGMENT)} in the authors' 2025-01-11 run."
+            )
+    return lines + [""] if len(lines) > 2 else []
+
+
+def _activation_section(runs: dict[str, Run]) -> list[str]:
+    if "coc-paper" not in runs:
+        return []
+    active = segment_sums(runs["coc-paper"], column="active").astype(int)
+    rows = [["this run", *active, int(active.sum())]]
+    rows.append(["authors 2025-01-11", *AUTHORS_COC_ACTIVE_PER_SEGMENT, sum(AUTHORS_COC_ACTIVE_PER_SEGMENT)])
+    return [
+        "## COC: steps with the disturbance branch on (det(L_win) ≥ ε), per segment",
+        "",
+        *_table(["source", *(f"seg{s + 1}" for s in range(10)), "total"], rows),
+        "",
+    ]
+
+
+def _final_section(setup: Setup, runs: dict[str, Run]) -> list[str]:
+    rows = []
+    for name, run in runs.items():
+        pos = run.columns(["e_x", "e_y", "e_z"])[-1]
+        ang = np.degrees(run.columns(["e_phi", "e_theta", "e_psi"])[-1])
+        max_f = np.abs(run.columns([f"F{i}" for i in range(1, 9)])).max()
+        rows.append([PAPER_NAME.get(name, name), "this run", " ".join(_fmt(pos)), " ".join(_fmt(ang, 2)), f"{max_f:.0f}"])
+        if _compares_to_paper(setup) and name in AUTHORS_FINAL:
+            p_pos, p_ang, p_f = AUTHORS_FINAL[name]
+            rows.append(["", "authors 2025-01-11", " ".join(_fmt(p_pos)), " ".join(_fmt(p_ang, 2)), f"{p_f:.0f}"])
+    return [
+        f"## Final errors (iteration {setup.steps}) and thrust",
+        "",
+        *_table(["controller", "source", "e_x e_y e_z [m]", "e_φ e_θ e_ψ [deg]", "max |F| [N]"], rows),
+        "",
+        "max |F| is over the 8 thrusters and the whole run (the paper's Fig. 5 plots F/500).",
+        "",
+    ]
+
+
+def build_report(
+    setup: Setup,
+    runs: dict[str, Run],
+    segments: dict[str, np.ndarray],
+    wall_s: dict[str, float],
+    figures: list[str],
+    figures_note: str = "",
+) -> str:
+    """The report as Markdown.
+
+    Parameters
+    ----------
+    setup : Setup
+    runs : dict of controller name → Run, in run order
+    segments : dict of controller name → (10,) raw segment cost sums (`segment_sums`)
+    wall_s : dict of controller name → wall time of its run [s]
+    figures : file names of the figures written beside the report
+    figures_note : why figures are missing, if they are
+    """
+    wall = ", ".join(f"{PAPER_NAME.get(n, n)} {t:.2f} s" for n, t in wall_s.items())
+    info = [
+        ["scenario", f"`{setup.scenario}` (paper hover: start [45, 45, 110, 0, 0, 0] m/rad with body velocity "
+                     "(1, 1, 1) m/s, target [50, 50, 100, 0, 0, 0])"],
+        ["current", _current_text(setup)],
+        ["vehicle", f"`{setup.vehicle}`, {setup.steps} iterations of {setup.dt_s:g} s"],
+        ["integrator", INTEGRATOR_TEXT[setup.integrator]],
+        ["seed", setup.seed],
+        ["wall time", f"{wall} (total {sum(wall_s.values()):.2f} s)"],
+    ]
+    lines = [
+        "# Tidehold: the paper's hover experiment",
+        "",
+        *_table(["", ""], info),
+        "",
+        *_cost_section(setup, segments),
+        "",
+        *(_differences_section(setup, segments, runs) if _compares_to_paper(setup) else []),
+        *_activation_section(runs),
+        *_final_section(setup, runs),
+        "## Figures",
+        "",
+        *(f"![{f}]({f})" for f in figures),
+        *([figures_note] if figures_note else []),
+        "",
+    ]
+    return "\n".join(lines)
