@@ -1,0 +1,141 @@
+"""COMMAND_LONG / COMMAND_INT: what each supported MAV_CMD does and the MAV_RESULT it answers.
+
+A handler takes the link (`.core`, `.identity`, `.mission_seq_offset`, `.set_interval(peer, msg_id, us)`,
+`.refuse(text)`) , the requesting peer and the seven parameters (COMMAND_INT's x, y as numbers), and returns
+(MAV_RESULT, messages to send to the requester after the COMMAND_ACK). Anything else is UNSUPPORTED.
+"""
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import development
+
+from autopilot.core import Mode
+from autopilot.gcs_link import streams
+from autopilot.gcs_link.identity import STANDARD_MODES
+
+__all__ = ["handle_command"]
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+DENIED = mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
+FAILED = mavlink.MAV_RESULT_FAILED
+
+
+def _core_result(result) -> int:
+    return ACCEPTED if result.ok else FAILED
+
+
+def arm_disarm(link, peer, p):
+    if p[0] == 1:
+        return _core_result(link.core.arm()), []
+    if p[0] == 0:
+        return _core_result(link.core.disarm()), []
+    link.refuse(f"Arm/disarm: param1 must be 0 or 1, not {p[0]:g}")
+    return DENIED, []
+
+
+def do_set_mode(link, peer, p):
+    if not math.isfinite(p[0]) or not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        link.refuse("Set mode: only custom modes are supported")
+        return DENIED, []
+    mode = link.identity.mode_from_command(p[1], p[2])
+    if mode is None:
+        link.refuse(f"Set mode: unknown mode {p[1]:g}/{p[2]:g}")
+        return DENIED, []
+    return _core_result(link.core.set_mode(mode)), []
+
+
+def do_set_standard_mode(link, peer, p):
+    modes = [m for m, standard in STANDARD_MODES.items() if standard == p[0]]
+    if not modes:
+        link.refuse(f"Set mode: standard mode {p[0]:g} unsupported")
+        return DENIED, []
+    return _core_result(link.core.set_mode(modes[0])), []
+
+
+def request_message(link, peer, p):
+    msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+    if msg_id == development.MAVLINK_MSG_ID_AVAILABLE_MODES:
+        messages = streams.available_modes(link)
+        index = int(p[1]) if math.isfinite(p[1]) else -1
+        if index == 0:
+            return ACCEPTED, messages
+        if 1 <= index <= len(messages):
+            return ACCEPTED, [messages[index - 1]]
+        return DENIED, []
+    builder = streams.BUILDERS.get(msg_id)
+    if builder is None:
+        return UNSUPPORTED, []
+    message = builder(link)
+    return (ACCEPTED, [message]) if message is not None else (TEMPORARILY_REJECTED, [])
+
+
+def set_message_interval(link, peer, p):
+    msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+    if msg_id not in streams.BUILDERS:
+        return UNSUPPORTED, []
+    interval_us = p[1]
+    if not math.isfinite(interval_us) or (interval_us < 0 and interval_us != -1):
+        link.refuse(f"Message interval {interval_us:g} us invalid")
+        return DENIED, []
+    link.set_interval(peer, msg_id, interval_us)
+    return ACCEPTED, []
+
+
+def get_message_interval(link, peer, p):
+    msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+    if msg_id not in streams.BUILDERS:
+        return UNSUPPORTED, []
+    interval_s = peer.intervals_s.get(msg_id)
+    interval_us = -1 if interval_s is None else round(interval_s * 1e6)
+    return ACCEPTED, [mavlink.MAVLink_message_interval_message(msg_id, interval_us)]
+
+
+def get_home_position(link, peer, p):
+    return ACCEPTED, [streams.home_position(link)]
+
+
+def autopilot_capabilities(link, peer, p):
+    return ACCEPTED, [streams.autopilot_version(link)]
+
+
+def mission_start(link, peer, p):
+    """Fly the mission in AUTO, from item param1 when given (0 and the home item: from the first waypoint)."""
+    first = p[0] if math.isfinite(p[0]) else 0
+    if first != int(first):
+        return DENIED, []
+    seq = max(int(first) - link.mission_seq_offset, 0)
+    if first and not link.core.set_mission_current(seq).ok:
+        return DENIED, []
+    return _core_result(link.core.set_mode(Mode.AUTO)), []
+
+
+def set_mission_current(link, peer, p):
+    seq = p[0] - link.mission_seq_offset if math.isfinite(p[0]) else -1
+    if seq != int(seq) or not link.core.set_mission_current(int(seq)).ok:
+        return DENIED, []
+    return ACCEPTED, [streams.mission_current(link)]
+
+
+HANDLERS = {
+    mavlink.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
+    mavlink.MAV_CMD_DO_SET_MODE: do_set_mode,
+    mavlink.MAV_CMD_DO_SET_STANDARD_MODE: do_set_standard_mode,
+    mavlink.MAV_CMD_REQUEST_MESSAGE: request_message,
+    mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: set_message_interval,
+    mavlink.MAV_CMD_GET_MESSAGE_INTERVAL: get_message_interval,
+    mavlink.MAV_CMD_GET_HOME_POSITION: get_home_position,
+    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: autopilot_capabilities,
+    mavlink.MAV_CMD_MISSION_START: mission_start,
+    mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: set_mission_current,
+}
+
+
+def handle_command(link, peer, command: int, params: tuple[float, ...]) -> tuple[int, list]:
+    """Run `command` with its seven parameters; returns (MAV_RESULT, messages for the requester)."""
+    handler = HANDLERS.get(command)
+    if handler is None:
+        return UNSUPPORTED, []
+    return handler(link, peer, [float(v) for v in params])

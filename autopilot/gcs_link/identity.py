@@ -1,0 +1,142 @@
+"""Identity profiles: how the autopilot presents itself to ground stations.
+
+The identity decides HEARTBEAT.autopilot, the custom-mode encoding of the internal modes, the encoding of
+integer parameters and whether mission item 0 is the home position. `ardusub` (the default) is what MAVProxy,
+pymavlink and QGroundControl know for a submarine; `px4` is what MAVSDK needs to switch to offboard mode.
+"""
+
+import math
+import struct
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.core import Mode
+
+__all__ = ["IDENTITIES", "Identity"]
+
+# MAV_STANDARD_MODE of the internal modes (the Standard Modes protocol); the others are non-standard (0).
+STANDARD_MODES = {
+    Mode.POSITION_HOLD: mavlink.MAV_STANDARD_MODE_POSITION_HOLD,
+    Mode.DEPTH_HOLD: mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD,
+    Mode.AUTO: mavlink.MAV_STANDARD_MODE_MISSION,
+}
+
+
+def px4_custom_mode(main: int, sub: int = 0) -> int:
+    """PX4's custom_mode word: main mode in byte 2, sub mode in byte 3."""
+    return (main << 16) | (sub << 24)
+
+
+@dataclass(frozen=True)
+class Identity:
+    """One profile.
+
+    autopilot : MAV_AUTOPILOT of the heartbeat
+    modes : internal mode → (custom_mode, name) that the heartbeat reports
+    aliases : further custom_mode words that select an internal mode (e.g. PX4's AUTO.LOITER, MAVSDK's hold)
+    bytewise_ints : integer parameters travel as their int32 bits in the float (PX4) rather than cast (ArduPilot)
+    home_item : mission item 0 is the home position (ArduPilot), not a waypoint
+    """
+
+    name: str
+    autopilot: int
+    modes: dict
+    aliases: dict
+    bytewise_ints: bool
+    home_item: bool
+
+    def custom_mode(self, mode: Mode) -> int:
+        return self.modes[mode][0]
+
+    def mode_name(self, mode: Mode) -> str:
+        return self.modes[mode][1]
+
+    def mode_from_custom(self, custom_mode: int) -> Mode | None:
+        """The internal mode a custom_mode word selects (None: not one of ours)."""
+        for mode, (number, _) in self.modes.items():
+            if number == custom_mode:
+                return mode
+        return self.aliases.get(custom_mode)
+
+    def mode_from_command(self, param2: float, param3: float) -> Mode | None:
+        """The mode of MAV_CMD_DO_SET_MODE's custom main mode (param2) and sub mode (param3, PX4)."""
+        if not math.isfinite(param3):
+            param3 = 0.0  # ArduPilot ignores the sub mode; some ground stations send NaN there
+        if not math.isfinite(param2) or param2 != int(param2) or param3 != int(param3):
+            return None
+        main, sub = int(param2), int(param3)
+        if not (0 <= main < 256 and 0 <= sub < 256):
+            return None
+        if self.bytewise_ints:
+            return self.mode_from_custom(px4_custom_mode(main, sub))
+        return self.mode_from_custom(main) if sub == 0 else None
+
+    def encode_int(self, value: int) -> float:
+        """The PARAM_VALUE float carrying an integer parameter."""
+        if self.bytewise_ints:
+            return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+        return float(value)
+
+    def decode_int(self, value: float) -> float:
+        """The integer a PARAM_SET float carries (as a float: it is validated afterwards)."""
+        if self.bytewise_ints:
+            return float(struct.unpack("<i", struct.pack("<f", value))[0])
+        return value
+
+    @property
+    def capabilities(self) -> int:
+        """AUTOPILOT_VERSION capability bits: only what this link implements."""
+        encode = (
+            mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            if self.bytewise_ints
+            else mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        )
+        return (
+            mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+            | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+            | encode
+        )
+
+
+ARDUSUB = Identity(
+    name="ardusub",
+    autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+    modes={  # ArduSub/mode.h Mode::Number
+        Mode.STABILIZE: (0, "STABILIZE"),
+        Mode.DEPTH_HOLD: (2, "ALT_HOLD"),
+        Mode.AUTO: (3, "AUTO"),
+        Mode.GUIDED: (4, "GUIDED"),
+        Mode.POSITION_HOLD: (16, "POSHOLD"),
+        Mode.MANUAL: (19, "MANUAL"),
+    },
+    aliases={},
+    bytewise_ints=False,
+    home_item=True,
+)
+
+PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
+PX4_MAIN_OFFBOARD, PX4_MAIN_STABILIZED = 6, 7
+PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_MISSION = 3, 4
+
+PX4 = Identity(
+    name="px4",
+    autopilot=mavlink.MAV_AUTOPILOT_PX4,
+    modes={  # px4_custom_mode.h
+        Mode.MANUAL: (px4_custom_mode(PX4_MAIN_MANUAL), "MANUAL"),
+        Mode.DEPTH_HOLD: (px4_custom_mode(PX4_MAIN_ALTCTL), "ALTCTL"),
+        Mode.POSITION_HOLD: (px4_custom_mode(PX4_MAIN_POSCTL), "POSCTL"),
+        Mode.AUTO: (px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_MISSION), "MISSION"),
+        Mode.GUIDED: (px4_custom_mode(PX4_MAIN_OFFBOARD), "OFFBOARD"),
+        Mode.STABILIZE: (px4_custom_mode(PX4_MAIN_STABILIZED), "STABILIZED"),
+    },
+    aliases={px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER): Mode.POSITION_HOLD},
+    bytewise_ints=True,
+    home_item=False,
+)
+
+IDENTITIES = {i.name: i for i in (ARDUSUB, PX4)}

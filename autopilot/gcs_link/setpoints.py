@@ -1,0 +1,114 @@
+"""What the GCS asks the vehicle to do: position-target setpoints and the pilot's joystick, decoded.
+
+Pure functions from MAVLink messages to world NED targets, following ArduSub's handling
+(`GCS_MAVLink_Sub.cpp`): frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD
+(body frames rotated by the current heading, offset frames added to the current position, yaw relative only
+in BODY_OFFSET_NED); position + yaw, or velocity; anything using acceleration is refused.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.gcs_link.geodetic import Origin
+
+__all__ = ["Command", "from_global_int", "from_local_ned", "pilot_sticks"]
+
+POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0x7, 0x38, 0x1C0
+YAW_IGNORE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+BODY_FRAMES = (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED, mavlink.MAV_FRAME_BODY_FRD)
+OFFSET_FRAMES = (mavlink.MAV_FRAME_LOCAL_OFFSET_NED, *BODY_FRAMES)
+LOCAL_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *OFFSET_FRAMES)
+GLOBAL_ABSOLUTE = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
+GLOBAL_RELATIVE = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+JOYSTICK_FULL = 1000.0
+JOYSTICK_Z_NEUTRAL = 500.0
+AXIS_UNUSED = 32767  # INT16_MAX: MANUAL_CONTROL's "this axis is invalid"
+
+
+@dataclass(frozen=True)
+class Command:
+    """A decoded setpoint: a position to hold, or a velocity to move the target at (world NED), and a yaw.
+
+    pos_ned_m : (3,) [m] or None; vel_ned_m_s : (3,) [m/s] or None (only one of the two is set);
+    yaw_rad : heading [rad], or None to keep the target's
+    """
+
+    pos_ned_m: np.ndarray | None
+    vel_ned_m_s: np.ndarray | None
+    yaw_rad: float | None
+
+
+def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
+    """(use position, use velocity), or why the mask cannot be followed."""
+    if type_mask & ACC_IGNORE != ACC_IGNORE:
+        return "acceleration setpoints unsupported"
+    parts = []
+    for bits, what in ((POS_IGNORE, "position"), (VEL_IGNORE, "velocity")):
+        if type_mask & bits not in (0, bits):
+            return f"{what} must be set on all three axes"
+        parts.append(type_mask & bits == 0)
+    if not any(parts):
+        return "neither position nor velocity set"
+    return parts[0], parts[1]
+
+
+def _decode(type_mask: int, pos, vel, yaw: float) -> tuple[np.ndarray | None, np.ndarray | None, float | None] | str:
+    parts = _mask_parts(type_mask)
+    if isinstance(parts, str):
+        return parts
+    use_pos, use_vel = parts
+    pos = np.array(pos, float) if use_pos else None
+    vel = np.array(vel, float) if use_vel and not use_pos else None  # position wins: a hover holds it
+    yaw = None if type_mask & YAW_IGNORE else float(yaw)
+    values = [v for v in (pos, vel) if v is not None] + ([np.array([yaw])] if yaw is not None else [])
+    if not all(np.all(np.isfinite(v)) for v in values):
+        return "setpoint not finite"
+    return pos, vel, yaw
+
+
+def from_local_ned(msg, x12: np.ndarray) -> Command | str:
+    """SET_POSITION_TARGET_LOCAL_NED relative to the current state x12; or why it is refused."""
+    if msg.coordinate_frame not in LOCAL_FRAMES:
+        return f"setpoint frame {msg.coordinate_frame} unsupported"
+    decoded = _decode(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.yaw)
+    if isinstance(decoded, str):
+        return decoded
+    pos, vel, yaw = decoded
+    if msg.coordinate_frame in BODY_FRAMES:
+        c, s = math.cos(x12[5]), math.sin(x12[5])
+        heading = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        pos = None if pos is None else heading @ pos
+        vel = None if vel is None else heading @ vel
+    if pos is not None and msg.coordinate_frame in OFFSET_FRAMES:
+        pos = pos + x12[:3]
+    if yaw is not None and msg.coordinate_frame == mavlink.MAV_FRAME_BODY_OFFSET_NED:
+        yaw += float(x12[5])
+    return Command(pos, vel, yaw)
+
+
+def from_global_int(msg, origin: Origin) -> Command | str:
+    """SET_POSITION_TARGET_GLOBAL_INT (lat, lon degE7; alt AMSL or above home); or why it is refused."""
+    if msg.coordinate_frame not in (*GLOBAL_ABSOLUTE, *GLOBAL_RELATIVE):
+        return f"setpoint frame {msg.coordinate_frame} unsupported"
+    decoded = _decode(msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz), msg.yaw)
+    if isinstance(decoded, str):
+        return decoded
+    pos, vel, yaw = decoded
+    if pos is not None:
+        alt = pos[2] if msg.coordinate_frame in GLOBAL_ABSOLUTE else origin.alt_m + pos[2]
+        pos = origin.to_ned(pos[0] * 1e-7, pos[1] * 1e-7, alt)
+    return Command(pos, vel, yaw)
+
+
+def pilot_sticks(msg) -> tuple[float, float, float, float] | str:
+    """MANUAL_CONTROL → (x forward, y right, z down, r yaw right) in -1..1, with ArduSub's scaling: x, y, r in
+    -1000..1000, z in 0..1000 with 500 neutral and up positive. An unused axis (INT16_MAX) is neutral."""
+    raw = [msg.x, msg.y, msg.z, msg.r]
+    neutral = [0, 0, JOYSTICK_Z_NEUTRAL, 0]
+    x, y, z, r = (n if v == AXIS_UNUSED else v for v, n in zip(raw, neutral, strict=True))
+    if not (all(abs(v) <= JOYSTICK_FULL for v in (x, y, r)) and 0 <= z <= JOYSTICK_FULL):
+        return "joystick input out of range"
+    return x / JOYSTICK_FULL, y / JOYSTICK_FULL, (JOYSTICK_Z_NEUTRAL - z) / JOYSTICK_Z_NEUTRAL, r / JOYSTICK_FULL

@@ -1,0 +1,229 @@
+"""The parameter registry: every controller, mode and failsafe setting as a named, bounded number.
+
+Pure apart from the file it persists to. Names are at most 16 characters (MAVLink's `param_id`) and keep their
+index (definition order) across runs. Values are validated (finite, within bounds, whole for integer
+parameters) before they are stored; a refused value leaves the registry as it was. The file is ArduPilot's
+`.parm` text (one `NAME VALUE` per line, `#` comments), so MAVProxy's `param load` reads it too.
+"""
+
+import dataclasses
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from autopilot.control import CONTROLLERS, ControlSettings
+
+__all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core"]
+
+NAME_MAX_CHARS = 16
+Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
+SETTINGS_PREFIXES = ("LQR_", "SMC_", "COC_")
+
+
+@dataclass(frozen=True)
+class ParamDef:
+    """One parameter: name (≤ 16 chars), default, inclusive bounds, whether whole, unit and meaning."""
+
+    name: str
+    default: float
+    min: float
+    max: float
+    integer: bool = False
+    units: str = ""
+    description: str = ""
+    restart: bool = False  # takes effect at the next start only
+
+
+def definitions(
+    settings: ControlSettings,
+    controller: str,
+    acceptance_radius_m: float = 0.5,
+    depth_rate_m_s: float = 0.5,
+    blend_s: float = 1.0,
+) -> list[ParamDef]:
+    """The autopilot's parameters, defaulting to the given controller tuning and core settings."""
+    q = [
+        ParamDef(f"LQR_Q_{axis}", settings.q_diag[i], 0.0, 1e9, description=f"LQR state weight Q on {axis.lower()}")
+        for i, axis in enumerate(Q_NAMES)
+    ]
+    return [
+        ParamDef("CTRL_TYPE", CONTROLLERS.index(controller), 0, len(CONTROLLERS) - 1, True,
+                 description="controller: " + ", ".join(f"{i} {n}" for i, n in enumerate(CONTROLLERS))),
+        ParamDef("CTRL_BLEND_S", blend_s, 0.0, 10.0, units="s", description="crossfade on a controller change"),
+        *q,
+        ParamDef("LQR_R", settings.r_weight, 1e-9, 1e6, description="LQR input weight (R = LQR_R I)"),
+        ParamDef("SMC_C", settings.smc_c, 0.01, 100.0, units="s", description="SMC surface s = e + c nu"),
+        ParamDef("SMC_RHO", settings.smc_rho, 0.0, 100.0, description="SMC switching gain rho"),
+        ParamDef("SMC_BLAYER", settings.smc_boundary_layer, 0.0, 10.0, description="SMC boundary layer (0: sign)"),
+        # The reference's separation takes det() of the square window: 12 rows for the 12-state.
+        ParamDef("COC_WINDOW", settings.coc_window, 12, 12, True, description="COC window rows (fixed: 12)"),
+        ParamDef("COC_DET_LOG10", math.log10(settings.coc_det_threshold), -300.0, 300.0,
+                 description="COC switch threshold: log10 of det(L)"),
+        ParamDef("THR_MIN_N", 0.0, -1e6, 0.0, units="N", restart=True,
+                 description="thruster reverse limit (0: the preset's)"),
+        ParamDef("THR_MAX_N", 0.0, 0.0, 1e6, units="N", restart=True,
+                 description="thruster forward limit (0: the preset's)"),
+        ParamDef("FS_SIM_TMO_S", 0.5, 0.05, 60.0, units="s", description="sim link silence before failsafe"),
+        ParamDef("FS_PILOT_TMO_S", 3.0, 0.1, 60.0, units="s",
+                 description="pilot input silence before sticks go neutral"),
+        ParamDef("ORIGIN_LAT", 47.0, -90.0, 90.0, units="deg", description="geodetic origin of local NED"),
+        ParamDef("ORIGIN_LON", 8.0, -180.0, 180.0, units="deg", description="geodetic origin of local NED"),
+        ParamDef("ORIGIN_ALT_M", 0.0, -11000.0, 9000.0, units="m", description="origin altitude AMSL"),
+        ParamDef("WP_RADIUS_M", acceptance_radius_m, 0.01, 100.0, units="m",
+                 description="waypoint acceptance radius when the item gives 0"),
+        ParamDef("PILOT_DEPTH_RATE", depth_rate_m_s, 0.01, 5.0, units="m/s",
+                 description="depth hold: target depth rate at full stick"),
+    ]
+
+
+class Params:
+    """Values of a fixed list of parameters, validated on every change and saved to `path` when given."""
+
+    def __init__(self, defs: list[ParamDef], path: Path | None = None):
+        for d in defs:
+            if len(d.name) > NAME_MAX_CHARS:
+                raise ValueError(f"parameter name {d.name!r} longer than {NAME_MAX_CHARS}")
+        self.defs = list(defs)
+        self._index = {d.name: i for i, d in enumerate(self.defs)}
+        self._values = [float(d.default) for d in self.defs]
+        self.path = Path(path) if path is not None else None
+
+    def __len__(self) -> int:
+        return len(self.defs)
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._index
+
+    def index(self, name: str) -> int:
+        """Index of `name` (KeyError when unknown)."""
+        return self._index[name]
+
+    def value(self, name: str) -> float:
+        return self._values[self._index[name]]
+
+    def by_index(self, index: int) -> tuple[ParamDef, float]:
+        return self.defs[index], self._values[index]
+
+    def check(self, name: str, value) -> str:
+        """Why `value` may not be stored in `name` ("" when it may)."""
+        if name not in self._index:
+            return f"unknown parameter {name}"
+        d = self.defs[self._index[name]]
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            return f"{name}: not a number"
+        if not math.isfinite(v):
+            return f"{name}: not finite"
+        if not d.min <= v <= d.max:
+            return f"{name}: out of range {d.min:g}..{d.max:g}"
+        if d.integer and v != round(v):
+            return f"{name}: must be a whole number"
+        return ""
+
+    def set(self, name: str, value) -> str:
+        """Store `value` after `check`; returns the refusal ("" when stored). Saves when a path is set."""
+        reason = self.check(name, value)
+        if reason:
+            return reason
+        self._values[self._index[name]] = float(value)
+        if self.path is not None:
+            self.save(self.path)
+        return ""
+
+    def save(self, path: Path) -> None:
+        """Write every value to `path` atomically (a crash never leaves half a file)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lines = ["# Tidehold parameters (NAME VALUE)"]
+        lines += [f"{d.name} {v!r}" for d, v in zip(self.defs, self._values, strict=True)]
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        os.replace(tmp, path)
+
+    def load(self, path: Path) -> list[str]:
+        """Read values saved by `save` (a missing file is no error); returns a warning per line refused."""
+        path = Path(path)
+        if not path.exists():
+            return []
+        warnings = []
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            words = line.split("#", 1)[0].replace(",", " ").split()
+            if not words:
+                continue
+            if len(words) != 2:
+                warnings.append(f"{path.name}:{n}: expected NAME VALUE")
+                continue
+            reason = self.check(*words)
+            if reason:
+                warnings.append(f"{path.name}:{n}: {reason}")
+            else:
+                self._values[self._index[words[0]]] = float(words[1])
+        return warnings
+
+    def control_settings(self, base: ControlSettings) -> ControlSettings:
+        """`base` with the tuning parameters' values."""
+        v = self.value
+        return dataclasses.replace(
+            base,
+            q_diag=tuple(v(f"LQR_Q_{axis}") for axis in Q_NAMES),
+            r_weight=v("LQR_R"),
+            smc_c=v("SMC_C"),
+            smc_rho=v("SMC_RHO"),
+            smc_boundary_layer=v("SMC_BLAYER"),
+            coc_window=int(v("COC_WINDOW")),
+            coc_det_threshold=10.0 ** v("COC_DET_LOG10"),
+        )
+
+    def controller(self) -> str:
+        return CONTROLLERS[int(self.value("CTRL_TYPE"))]
+
+    def thrust_limits_n(self) -> tuple[float | None, float | None]:
+        """(reverse, forward) thruster limits [N], None where the preset's own apply."""
+        lo, hi = self.value("THR_MIN_N"), self.value("THR_MAX_N")
+        return (lo or None), (hi or None)
+
+
+def apply_params(params: Params, core, names: list[str] | None = None) -> str:
+    """Make `core` follow the parameters `names` (all when None); returns the core's refusal ("" when done).
+
+    Tuning goes through `core.set_settings` and the controller through `core.set_controller` (both bumpless);
+    restart-only and link-side parameters (failsafe timeouts, origin) are read where they are used.
+    """
+    names = [d.name for d in params.defs] if names is None else names
+    if any(n.startswith(SETTINGS_PREFIXES) for n in names):
+        settings = params.control_settings(core.settings)
+        if settings != core.settings:
+            result = core.set_settings(settings)
+            if not result.ok:
+                return result.reason
+    if "CTRL_TYPE" in names and params.controller() != core.controller_name:
+        result = core.set_controller(params.controller())
+        if not result.ok:
+            return result.reason
+    if "CTRL_BLEND_S" in names:
+        core.blend_s = params.value("CTRL_BLEND_S")
+    if "WP_RADIUS_M" in names:
+        core.default_acceptance_radius_m = params.value("WP_RADIUS_M")
+    if "PILOT_DEPTH_RATE" in names:
+        core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
+    return ""
+
+
+def params_for_core(core, path: Path | None = None) -> tuple[Params, list[str]]:
+    """The registry for `core` (defaults: its current tuning), with `path`'s saved values loaded and applied.
+
+    Returns the registry (saving to `path` on every change) and the warnings of values refused on loading.
+    """
+    defs = definitions(core.settings, core.controller_name, core.default_acceptance_radius_m,
+                       core.depth_rate_m_s, core.blend_s)
+    params = Params(defs)
+    warnings = params.load(path) if path is not None else []
+    reason = apply_params(params, core)
+    if reason:
+        warnings.append(f"saved tuning refused ({reason}): defaults kept")
+        params = Params(defs)
+        apply_params(params, core)
+    params.path = Path(path) if path is not None else None
+    return params, warnings
