@@ -7,13 +7,13 @@ STATUSTEXT.
 World NED, body FRD, SI.
 """
 
-import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.bumpless import BumplessController, controllers_for
 from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
 from autopilot.control.allocation import Allocator
 from autopilot.modes import FREE_XY, FREE_XYZ, FREE_YAW, Mode, Setpoint, heading_frame, pilot_wrench_scale
@@ -103,8 +103,10 @@ class AutopilotCore:
     ):
         self.vehicle = vehicle
         self.settings = settings or ControlSettings.for_vehicle(vehicle)
+        if controller not in CONTROLLERS:
+            raise ValueError(f"unknown controller {controller!r}; choose from {', '.join(CONTROLLERS)}")
         self.controller_name = controller
-        self._controller = make_controller(controller, vehicle, self.settings)
+        self._control = BumplessController(controllers_for(vehicle, self.settings)[controller])
         self._allocator = Allocator(vehicle.thrusters)
         self._pilot_scale = pilot_wrench_scale(vehicle)
         self.blend_s = float(blend_s)
@@ -128,8 +130,6 @@ class AutopilotCore:
         self._frames = 0
         self._reached_usec: int | None = None  # when the current waypoint was reached
         self._mission_done = False
-        self._blend_from = None  # the previous controller during a crossfade
-        self._blend_start_usec: int | None = None
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -144,26 +144,27 @@ class AutopilotCore:
         self._frames += 1
         self.last_step = None
         if not self.armed or self.failsafe is not None or not np.all(np.isfinite(self.x12)):
-            self.thrust_n = np.zeros(self.vehicle.thrusters.count)
+            self._stop_thrusters()
             return self.thrust_n
         setpoint = self._setpoint(dt_s)
         if setpoint is None:  # MANUAL: the pilot's wrench alone
             tau = self._pilot_wrench(z=True)
         else:
-            self.last_step = self._run_controller(*heading_frame(self.x12, setpoint))
+            self.last_step = self._control.step(self.time_usec, *heading_frame(self.x12, setpoint))
             tau = self.last_step.tau + setpoint.wrench_ff
         self.thrust_n = self._allocator.allocate(tau)
         return self.thrust_n
 
     def plant_reset(self) -> None:
         """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
-        self._reset_controller()
+        self._control.reset()
         self._reached_usec = None
 
     def set_sim_link(self, alive: bool) -> None:
         """The HIL link's health: losing it raises the failsafe (zero thrust), its return clears it."""
         if not alive and self.failsafe is None:
             self.failsafe = "sim link lost"
+            self._stop_thrusters()
             self._event(CRITICAL, "Failsafe: sim link lost")
         elif alive and self.failsafe is not None:
             self.failsafe = None
@@ -182,15 +183,16 @@ class AutopilotCore:
         if not np.all(np.isfinite(self.x12)):
             return self._refuse("Arm: state not finite")
         self.armed = True
-        self._reset_controller()
+        self._control.reset()
         self._enter(self.mode)
         self._event(INFO, "Armed")
         return OK
 
     def disarm(self) -> Result:
-        """Disarm (always allowed): zero thrust from the next step."""
+        """Disarm (always allowed): zero thrust at once."""
         if self.armed:
             self.armed = False
+            self._stop_thrusters()
             self._event(INFO, "Disarmed")
         return OK
 
@@ -203,7 +205,7 @@ class AutopilotCore:
         if mode is self.mode:
             return OK
         if self.mode is Mode.MANUAL:
-            self._reset_controller()  # it did not run in MANUAL: its memory is stale
+            self._control.reset()  # it did not run in MANUAL: its memory is stale
         self.mode = mode
         self._enter(mode)
         self._event(INFO, f"Mode {mode.value}")
@@ -255,11 +257,12 @@ class AutopilotCore:
 
     def set_controller(self, name: str) -> Result:
         """Switch to controller `name` (one of CONTROLLERS), crossfading over blend_s; the same: no-op."""
-        if name not in CONTROLLERS:
+        if not isinstance(name, str) or name not in CONTROLLERS:
             return self._refuse(f"Unknown controller {name!r}"[:50])
         if name == self.controller_name:
             return OK
-        return self._switch(name, self.settings, f"Controller {name}")
+        controller = make_controller(name, self.vehicle, self.settings)  # the settings passed every controller
+        return self._switch(controller, name, self.settings, f"Controller {name}")
 
     def set_settings(self, settings: ControlSettings) -> Result:
         """New controller tuning: gains re-solved, crossfading over blend_s; the same: no-op."""
@@ -267,7 +270,11 @@ class AutopilotCore:
             return self._refuse("Settings refused: not ControlSettings")
         if settings == self.settings:
             return OK
-        return self._switch(self.controller_name, settings, "Controller settings changed")
+        try:
+            controller = controllers_for(self.vehicle, settings)[self.controller_name]
+        except (TypeError, ValueError, ArithmeticError) as error:
+            return self._refuse(f"Settings refused: {error}"[:50])
+        return self._switch(controller, self.controller_name, settings, "Controller settings changed")
 
     # ---- internals --------------------------------------------------------------------------------------
 
@@ -355,34 +362,14 @@ class AutopilotCore:
                 self._mission_done = True
                 self._event(NOTICE, "Mission complete")
 
-    def _run_controller(self, x_h: np.ndarray, ref_h: np.ndarray) -> ControlStep:
-        """The controller's step, crossfaded from the previous controller's during a switch."""
-        new = self._controller.step(x_h, ref_h)
-        if self._blend_from is None:
-            return new
-        old = self._blend_from.step(x_h, ref_h)
-        if self._blend_start_usec is None:
-            self._blend_start_usec = self.time_usec
-        alpha = (self.time_usec - self._blend_start_usec) * 1e-6 / self.blend_s
-        if alpha >= 1.0:
-            self._blend_from = None
-            return new
-        mix = {f: (1 - alpha) * getattr(old, f) + alpha * getattr(new, f)
-               for f in ("tau", "x_delta", "x_eps", "tau_delta", "tau_eps")}
-        return dataclasses.replace(new, **mix)
-
-    def _switch(self, name: str, settings: ControlSettings, announcement: str) -> Result:
-        """Build the new controller (refused when its gains cannot be solved); crossfade to it when armed."""
-        try:
-            controller = make_controller(name, self.vehicle, settings)
-        except (TypeError, ValueError, ArithmeticError, np.linalg.LinAlgError) as error:
-            return self._refuse(f"Controller refused: {error}"[:50])
-        if self.armed and self.blend_s > 0:
-            self._blend_from, self._blend_start_usec = self._controller, None
-        self._controller, self.controller_name, self.settings = controller, name, settings
+    def _switch(self, controller, name: str, settings: ControlSettings, announcement: str) -> Result:
+        """Make `controller` the active one, crossfading to it when armed."""
+        self._control.switch(controller, self.blend_s if self.armed else 0.0)
+        self.controller_name, self.settings = name, settings
         self._event(INFO, announcement)
         return OK
 
-    def _reset_controller(self) -> None:
-        self._controller.reset()
-        self._blend_from = None
+    def _stop_thrusters(self) -> None:
+        self.thrust_n = np.zeros(self.vehicle.thrusters.count)
+        self.last_step = None
+

@@ -115,7 +115,9 @@ def test_every_refused_request_leaves_the_state_unchanged():
     for seq in (-1, 2, True, 1.0, "1"):
         assert_refused(core, core.set_mission_current, seq)
     assert_refused(core, core.set_controller, "pid")
-    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, riccati="bogus"))
+    for bad in (dict(riccati="bogus"), dict(r_weight=0.0), dict(q_diag=(1.0, 2.0)), dict(q_diag=(-1.0,) * 12),
+                dict(smc_c=0.0), dict(coc_warmup="none"), dict(dt_s=0.0)):
+        assert_refused(core, core.set_settings, dataclasses.replace(core.settings, **bad))
     assert_refused(core, core.set_settings, {"r_weight": 1.0})
     core.set_mode(Mode.AUTO)
     assert_refused(core, core.set_mission, [])  # cannot clear the mission it is flying
@@ -156,7 +158,7 @@ def test_guided_reaches_a_target_with_yaw_90_degrees():
     assert np.abs(state.nu_body).max() < 0.01
 
 
-@pytest.mark.parametrize(("controller", "steps"), [("lqr", 1100), ("coc-paper", 200)])
+@pytest.mark.parametrize(("controller", "steps"), [("lqr", 1010), ("coc-paper", 200)])
 def test_the_paper_experiment_through_the_core_gives_the_runners_thrusts_exactly(controller, steps):
     scenario = dataclasses.replace(paper_scenario("current"), steps=steps)  # lqr: past the current's onset
     expected = run(scenario, controller).columns(["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"])
@@ -195,9 +197,10 @@ def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_control
     for k in (25, 26):
         thrust = core.control_step(usec(k * BLUEROV_DT_S), frames[k])
         np.testing.assert_array_equal(thrust, reference.control_step(usec(k * BLUEROV_DT_S), frames[k]))
+    assert core.thrust_n.any()
     core.disarm()
+    assert not core.thrust_n.any() and core.last_step is None  # at once, not at the next frame
     assert not core.control_step(usec(27 * BLUEROV_DT_S), frames[27]).any()
-    assert not core.thrust_n.any()
 
 
 def test_plant_reset_clears_the_controller_memory():
@@ -208,6 +211,19 @@ def test_plant_reset_clears_the_controller_memory():
     x = plant.state.x12
     fresh.set_target(core.target)
     np.testing.assert_array_equal(core.control_step(0, x), fresh.control_step(0, x))
+
+
+def test_leaving_manual_clears_the_controller_memory():
+    core, plant = armed_core(controller="coc-paper")
+    fly(core, plant, 30, BLUEROV_DT_S)
+    core.set_mode(Mode.MANUAL)
+    fly(core, plant, 5, BLUEROV_DT_S)
+    core.set_mode(Mode.GUIDED)
+    fresh = make_controller("coc-paper", BLUEROV, core.settings)
+    state = plant.state
+    core.control_step(usec(state.t_s), state.x12)
+    hold = Setpoint(core.target.pos_ned_m, core.target.yaw_rad, np.zeros(12, bool), np.zeros(6))
+    np.testing.assert_array_equal(core.last_step.tau, fresh.step(*heading_frame(state.x12, hold)).tau)
 
 
 def test_retargeting_keeps_the_controller_memory():
@@ -250,8 +266,11 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
     assert core.set_mission(mission).ok
     assert core.set_mode(Mode.AUTO).ok
     reached_at = {}
-    for n in range(int(40 / BLUEROV_DT_S)):
+    yaw_of_1 = None
+    for _ in range(int(40 / BLUEROV_DT_S)):
         fly(core, plant, 1, BLUEROV_DT_S)
+        if yaw_of_1 is None and core.mission_current == 1:
+            yaw_of_1, plant_yaw_at_1 = core.target.yaw_rad, core.x12[5]
         while core.mission_reached:
             seq = core.mission_reached.popleft()
             reached_at[seq] = plant.state.t_s
@@ -262,6 +281,7 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
     texts = [text for _, text in core.events if text.startswith(("Reached", "Mission"))]
     assert texts == ["Reached waypoint #0", "Reached waypoint #1", "Reached waypoint #2", "Mission complete"]
     assert list(reached_at) == [0, 1, 2]
+    assert yaw_of_1 == pytest.approx(plant_yaw_at_1, abs=1e-12)  # nan: the yaw it had when #1 started
     assert reached_at[1] - reached_at[0] > 2.0  # held waypoint 0 for its hold_s before going on
     assert core.mission_current == 2
     fly(core, plant, int(10 / BLUEROV_DT_S), BLUEROV_DT_S)  # and holds at the last one
@@ -304,7 +324,7 @@ def test_manual_maps_full_stick_to_the_largest_wrench_the_thrusters_give():
 def test_manual_full_surge_on_unlimited_thrusters_drives_one_metre_per_second():
     core, plant = armed_core(vehicle=PAPER_AUV, mode=Mode.MANUAL, integrator="paper")
     core.set_manual_input(1.0, 0.0, 0.0, 0.0)
-    fly(core, plant, 300, 1.0)
+    fly(core, plant, 60, 1.0)
     assert plant.state.nu_body[0] == pytest.approx(1.0, rel=0.05)  # 1 m/s against the surge damping alone
 
 
@@ -366,3 +386,28 @@ def test_switching_crossfades_the_thrust(switch):
     blended = max_thrust_jump_around_a_switch(1.0, switch)
     assert blended < 0.2 * direct
     assert direct > 2.0  # N: the jump the crossfade removes
+
+
+def test_the_crossfade_ends_on_the_new_controller_alone():
+    core, plant = armed_core(controller="lqr", blend_s=0.5)
+    core.set_target(Target(np.array([0.3, 0.0, 0.2]), 0.0))
+    fly(core, plant, 10, BLUEROV_DT_S)
+    assert core.set_controller("smc").ok and core.events[-1] == (INFO, "Controller smc")
+    fly(core, plant, int(0.5 / BLUEROV_DT_S) + 1, BLUEROV_DT_S)
+    smc = make_controller("smc", BLUEROV, core.settings)
+    state = plant.state
+    core.control_step(usec(state.t_s), state.x12)
+    setpoint = Setpoint(core.target.pos_ned_m, 0.0, np.zeros(12, bool), np.zeros(6))
+    np.testing.assert_array_equal(core.last_step.tau, smc.step(*heading_frame(state.x12, setpoint)).tau)
+
+
+def test_a_switch_while_disarmed_takes_effect_at_once():
+    core = AutopilotCore(BLUEROV, "lqr")
+    core.control_step(0, np.zeros(12))
+    assert core.set_controller("smc").ok and core.controller_name == "smc"
+    core.arm()
+    x12 = np.r_[0.2, np.zeros(11)]
+    core.control_step(20_000, x12)
+    smc = make_controller("smc", BLUEROV, core.settings)
+    hold = Setpoint(np.zeros(3), 0.0, np.zeros(12, bool), np.zeros(6))
+    np.testing.assert_array_equal(core.last_step.tau, smc.step(*heading_frame(x12, hold)).tau)
