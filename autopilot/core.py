@@ -16,7 +16,9 @@ import numpy as np
 from autopilot.bumpless import BumplessController, controllers_for
 from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
 from autopilot.control.allocation import Allocator
-from autopilot.modes import FREE_XY, FREE_XYZ, FREE_YAW, Mode, Setpoint, heading_frame, pilot_wrench_scale
+from autopilot.modes import (
+    FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
+)
 from sim.vehicle import Vehicle
 
 __all__ = ["AutopilotCore", "Mode", "Result", "Target", "Waypoint"]
@@ -77,6 +79,20 @@ def _number(value) -> float | None:
         return float(value)
     except (TypeError, ValueError):
         return None
+
+
+def _checked_waypoint(wp: Waypoint) -> Waypoint:
+    """`wp` with its numbers as floats; ValueError when one is out of its domain."""
+    pos = _vector(getattr(wp, "pos_ned_m", None), 3)
+    fields = ("yaw_rad", "hold_s", "acceptance_radius_m")
+    yaw, hold, radius = (_number(getattr(wp, f, None)) for f in fields)
+    if pos is None or yaw is None or math.isinf(yaw):
+        raise ValueError("position or yaw not finite")
+    if hold is None or not 0 <= hold < math.inf:
+        raise ValueError("hold time must be ≥ 0")
+    if radius is None or not 0 <= radius < math.inf:
+        raise ValueError("acceptance radius must be ≥ 0")
+    return Waypoint(pos, yaw, hold, radius)
 
 
 class AutopilotCore:
@@ -143,12 +159,12 @@ class AutopilotCore:
         self.time_usec, self.x12 = int(time_usec), np.array(x12, float).reshape(12)
         self._frames += 1
         self.last_step = None
-        if not self.armed or self.failsafe is not None or not np.all(np.isfinite(self.x12)):
+        if not self.armed or self.failsafe is not None or not np.isfinite(self.x12).all():
             self._stop_thrusters()
             return self.thrust_n
         setpoint = self._setpoint(dt_s)
         if setpoint is None:  # MANUAL: the pilot's wrench alone
-            tau = self._pilot_wrench(z=True)
+            tau = self._pilot_wrench()
         else:
             self.last_step = self._control.step(self.time_usec, *heading_frame(self.x12, setpoint))
             tau = self.last_step.tau + setpoint.wrench_ff
@@ -239,7 +255,7 @@ class AutopilotCore:
         An empty list clears the mission, refused while flying it in AUTO.
         """
         try:
-            mission = [self._checked_waypoint(wp) for wp in waypoints]
+            mission = [_checked_waypoint(wp) for wp in waypoints]
         except (TypeError, ValueError) as error:
             return self._refuse(f"Mission refused: {error}"[:50])
         if not mission and self.mode is Mode.AUTO:
@@ -261,7 +277,7 @@ class AutopilotCore:
             return self._refuse(f"Unknown controller {name!r}"[:50])
         if name == self.controller_name:
             return OK
-        controller = make_controller(name, self.vehicle, self.settings)  # the settings passed every controller
+        controller = make_controller(name, self.vehicle, self.settings)  # settings checked for all of them
         return self._switch(controller, name, self.settings, f"Controller {name}")
 
     def set_settings(self, settings: ControlSettings) -> Result:
@@ -305,43 +321,30 @@ class AutopilotCore:
             yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[5])
             self.target = Target(wp.pos_ned_m, yaw)
 
-    def _checked_waypoint(self, wp: Waypoint) -> Waypoint:
-        pos = _vector(getattr(wp, "pos_ned_m", None), 3)
-        fields = ("yaw_rad", "hold_s", "acceptance_radius_m")
-        yaw, hold, radius = (_number(getattr(wp, f, None)) for f in fields)
-        if pos is None or yaw is None or math.isinf(yaw):
-            raise ValueError("position or yaw not finite")
-        if hold is None or not hold >= 0 or not math.isfinite(hold):
-            raise ValueError("hold time must be ≥ 0")
-        if radius is None or not radius >= 0 or not math.isfinite(radius):
-            raise ValueError("acceptance radius must be ≥ 0")
-        return Waypoint(pos, yaw, hold, radius)
-
     def _setpoint(self, dt_s: float) -> Setpoint | None:
         """The active mode's setpoint for this step (None in MANUAL), advancing its holds and the mission."""
-        no_ff, none_free = np.zeros(6), np.zeros(12, bool)
         if self.mode is Mode.MANUAL:
             return None
         if self.mode is Mode.AUTO:
             self._advance_mission()
-        if self.mode in (Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO):
-            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, none_free, no_ff)
-        # STABILIZE, DEPTH_HOLD: attitude held; yaw follows the state while the pilot yaws
+        if self.mode not in (Mode.STABILIZE, Mode.DEPTH_HOLD):
+            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, HOLD_ALL, np.zeros(6))
+        # Attitude held; the heading follows the state while the pilot yaws, and is held where they let go.
         yawing = self.manual_input[3] != 0.0
         yaw = float(self.x12[5]) if yawing else self.target.yaw_rad
-        free = FREE_XYZ if self.mode is Mode.STABILIZE else FREE_XY
+        wrench = self._pilot_wrench()
         if self.mode is Mode.DEPTH_HOLD:
-            depth = self.target.pos_ned_m[2] + self.manual_input[2] * self.depth_rate_m_s * dt_s
+            depth, free = self.target.pos_ned_m[2] + self.manual_input[2] * self.depth_rate_m_s * dt_s, FREE_XY
+            wrench[2] = 0.0  # its z stick is a depth rate, not a force
         else:
-            depth = self.x12[2]
+            depth, free = self.x12[2], FREE_XYZ
         self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)
-        free = free | FREE_YAW if yawing else free
-        return Setpoint(self.target.pos_ned_m, yaw, free, self._pilot_wrench(z=self.mode is Mode.STABILIZE))
+        return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
 
-    def _pilot_wrench(self, z: bool) -> np.ndarray:
-        """Body wrench of the pilot's sticks [N, N·m]; z: whether the z stick is a force, not a depth rate."""
-        x, y, zs, r = self.manual_input
-        return self._pilot_scale * np.array([x, y, zs if z else 0.0, 0.0, 0.0, r])
+    def _pilot_wrench(self) -> np.ndarray:
+        """Body FRD wrench of the pilot's sticks x, y, z, r [N, N·m]."""
+        x, y, z, r = self.manual_input
+        return self._pilot_scale * np.array([x, y, z, 0.0, 0.0, r])
 
     def _advance_mission(self) -> None:
         """Reached (within the acceptance radius), held hold_s, next; after the last, hold there."""

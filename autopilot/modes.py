@@ -7,6 +7,7 @@ body FRD, SI.
 """
 
 import enum
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,7 @@ PILOT_FULL_SPEED_M_S = 1.0
 PILOT_FULL_RATE_RAD_S = 0.5
 
 # x12 components a pilot axis frees: position and velocity along it.
+HOLD_ALL = np.zeros(12, bool)
 FREE_XY = np.zeros(12, bool)
 FREE_XY[[0, 1, 6, 7]] = True
 FREE_XYZ = FREE_XY.copy()
@@ -62,13 +64,14 @@ def heading_frame(x12: np.ndarray, setpoint: Setpoint) -> tuple[np.ndarray, np.n
     ψ - ψ_ref is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and
     use ψ only in periodic functions, so wrapping here would only change the last bits of their numbers.
     """
-    c, s = np.cos(setpoint.yaw_rad), np.sin(setpoint.yaw_rad)
-    Rz_T = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    c, s = math.cos(setpoint.yaw_rad), math.sin(setpoint.yaw_rad)
     x_h = np.array(x12, float)
-    x_h[:3] = Rz_T @ x12[:3]
-    x_h[5] = x12[5] - setpoint.yaw_rad
+    x, y = x_h[0], x_h[1]
+    x_h[0], x_h[1] = c * x + s * y, c * y - s * x  # Rz(ψ_ref)ᵀ, in scalars: this runs every control step
+    x_h[5] -= setpoint.yaw_rad
     ref_h = np.zeros(12)
-    ref_h[:3] = Rz_T @ setpoint.pos_ned_m
+    x, y = setpoint.pos_ned_m[0], setpoint.pos_ned_m[1]
+    ref_h[:3] = c * x + s * y, c * y - s * x, setpoint.pos_ned_m[2]
     ref_h[setpoint.free] = x_h[setpoint.free]
     return x_h, ref_h
 
