@@ -333,9 +333,9 @@ class AutopilotCore:
         yawing = self.manual_input[3] != 0.0
         yaw = float(self.x12[5]) if yawing else self.target.yaw_rad
         wrench = self._pilot_wrench()
-        if self.mode is Mode.DEPTH_HOLD:
-            depth, free = self.target.pos_ned_m[2] + self.manual_input[2] * self.depth_rate_m_s * dt_s, FREE_XY
-            wrench[2] = 0.0  # its z stick is a depth rate, not a force
+        if self.mode is Mode.DEPTH_HOLD:  # its z stick is a depth rate, not a force
+            sink_m_s = self.manual_input[2] * self.depth_rate_m_s
+            depth, free, wrench[2] = self.target.pos_ned_m[2] + sink_m_s * dt_s, FREE_XY, 0.0
         else:
             depth, free = self.x12[2], FREE_XYZ
         self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)
