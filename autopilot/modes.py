@@ -39,6 +39,11 @@ class Mode(enum.Enum):
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
 
+    @property
+    def pilot(self) -> bool:
+        """Whether the pilot's sticks act in this mode."""
+        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD)
+
 
 @dataclass(frozen=True)
 class Setpoint:

@@ -304,6 +304,10 @@ def test_set_mission_current_restarts_from_that_waypoint():
 # ---- pilot modes -------------------------------------------------------------------------------------------
 
 
+def test_the_sticks_act_in_the_pilot_modes_only():
+    assert [m for m in Mode if m.pilot] == [Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD]
+
+
 def test_manual_maps_full_stick_to_the_largest_wrench_the_thrusters_give():
     scale = pilot_wrench_scale(BLUEROV)
     core, _ = armed_core(mode=Mode.MANUAL)
