@@ -284,9 +284,9 @@ class AutopilotCore:
         """New controller tuning: gains re-solved, crossfading over blend_s; the same: no-op."""
         if not isinstance(settings, ControlSettings):
             return self._refuse("Settings refused: not ControlSettings")
-        if settings == self.settings:
-            return OK
         try:
+            if settings == self.settings:
+                return OK
             controller = controllers_for(self.vehicle, settings)[self.controller_name]
         except (TypeError, ValueError, ArithmeticError) as error:
             return self._refuse(f"Settings refused: {error}"[:50])
@@ -319,7 +319,7 @@ class AutopilotCore:
         if self.mode is Mode.AUTO and self.mission:
             wp = self.mission[seq]
             yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[5])
-            self.target = Target(wp.pos_ned_m, yaw)
+            self.target = Target(wp.pos_ned_m.copy(), yaw)
 
     def _setpoint(self, dt_s: float) -> Setpoint | None:
         """The active mode's setpoint for this step (None in MANUAL), advancing its holds and the mission."""

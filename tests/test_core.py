@@ -119,6 +119,7 @@ def test_every_refused_request_leaves_the_state_unchanged():
                 dict(smc_c=0.0), dict(coc_warmup="none"), dict(dt_s=0.0)):
         assert_refused(core, core.set_settings, dataclasses.replace(core.settings, **bad))
     assert_refused(core, core.set_settings, {"r_weight": 1.0})
+    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, q_diag=np.ones(12)))  # not a tuple
     core.set_mode(Mode.AUTO)
     assert_refused(core, core.set_mission, [])  # cannot clear the mission it is flying
 
