@@ -10,6 +10,7 @@ Two integrators share the same model (`sim.dynamics`):
   exponential.
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,7 +21,6 @@ from sim.kinematics import (
     euler_from_quat,
     kinematics_matrix,
     quat_from_euler,
-    quat_rate,
     rotation_from_quat,
 )
 from sim.thrusters import ThrusterBank
@@ -79,6 +79,8 @@ class Environment:
     thrust_noise_n: np.ndarray | None = None
 
 
+STILL_WATER = Environment()
+
 PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])  # GRM:229-237
 
 
@@ -86,6 +88,45 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
     """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z body)."""
     c_body = R_body_to_ned.T @ current_ned_m_s
     return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
+
+
+RK4_MAX_STIFF_STEP = 1.0  # largest h·λ of the fastest damping mode per RK4 step (stable to 2.78, accurate to ~1)
+
+
+def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[float]:
+    """ẋ of x = [p_ned (3), q (4), ν (6)] in float arithmetic: ṗ = R(q) v (Fossen eq. 2.72),
+    q̇ = ½ q ⊗ [0, ω] (eq. 2.86), ν̇ from `VehicleDynamics.nu_dot` (eq. 10.1) with the current in body axes."""
+    qw, qx, qy, qz = x[3:7]
+    u, v, w, p, q, r = nu = x[7:]
+    # R(q) body → NED, row by row
+    r11, r12, r13 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
+    r21, r22, r23 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
+    r31, r32, r33 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
+    cn, ce, cd = current_ned
+    current_body = (r11 * cn + r21 * ce + r31 * cd, r12 * cn + r22 * ce + r32 * cd, r13 * cn + r23 * ce + r33 * cd)
+    return [
+        r11 * u + r12 * v + r13 * w,
+        r21 * u + r22 * v + r23 * w,
+        r31 * u + r32 * v + r33 * w,
+        0.5 * (-qx * p - qy * q - qz * r),
+        0.5 * (qw * p - qz * q + qy * r),
+        0.5 * (qz * p + qw * q - qx * r),
+        0.5 * (-qy * p + qx * q + qw * r),
+        *dyn.nu_dot(nu, (r31, r32, r33), current_body, tau),
+    ]
+
+
+def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) -> list[float]:
+    """One classical RK4 step of `_derivative` over h [s], the quaternion renormalised after it."""
+    k1 = _derivative(dyn, x, tau, current_ned)
+    k2 = _derivative(dyn, [xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)], tau, current_ned)
+    k3 = _derivative(dyn, [xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)], tau, current_ned)
+    k4 = _derivative(dyn, [xi + h * ki for xi, ki in zip(x, k3, strict=True)], tau, current_ned)
+    w = h / 6.0
+    x = [xi + w * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
+    n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
+    x[3:7] = [qi / n for qi in x[3:7]]
+    return x
 
 
 class Plant:
@@ -113,17 +154,18 @@ class Plant:
 
     def step(self, thrust_command_n: np.ndarray, dt_s: float, env: Environment | None = None) -> PlantState:
         """Advance by dt_s with the thruster commands [N] held (zero-order hold)."""
-        env = env or Environment()
+        env = env or STILL_WATER
         dyn = self.dynamics_for(env.mass_kg)
-        thrust = self.thrusters.step(np.asarray(thrust_command_n, float), dt_s)
+        thrust = self.thrusters.step(thrust_command_n, dt_s)
         if env.thrust_noise_n is not None:
             thrust = thrust + env.thrust_noise_n
         self.tau_thrust = self.vehicle.thrusters.allocation @ thrust
-        R = rotation_from_quat(self.state.quat)
         if env.coupling == "paper-drag":
+            R = rotation_from_quat(self.state.quat)
             self.tau_env, current = paper_drag_wrench(R, env.current_ned_m_s), None
         elif env.coupling == "relative-velocity":
-            self.tau_env, current = np.zeros(6), (env.current_ned_m_s if np.any(env.current_ned_m_s) else None)
+            current = env.current_ned_m_s if any(env.current_ned_m_s.tolist()) else None
+            self.tau_env = np.zeros(6)
         else:
             raise ValueError(f"unknown current coupling {env.coupling!r}")
         tau = self.tau_thrust + self.tau_env
@@ -135,21 +177,14 @@ class Plant:
 
     def _step_rk4(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
-
-        def deriv(p, q, nu):
-            R = rotation_from_quat(q)
-            return R @ nu[:3], quat_rate(q, nu[3:]), dyn.acceleration(nu, R, tau, current)
-
-        p0, q0, n0 = s.pos_ned_m, s.quat, s.nu_body
-        k1 = deriv(p0, q0, n0)
-        k2 = deriv(p0 + 0.5 * dt_s * k1[0], q0 + 0.5 * dt_s * k1[1], n0 + 0.5 * dt_s * k1[2])
-        k3 = deriv(p0 + 0.5 * dt_s * k2[0], q0 + 0.5 * dt_s * k2[1], n0 + 0.5 * dt_s * k2[2])
-        k4 = deriv(p0 + dt_s * k3[0], q0 + dt_s * k3[1], n0 + dt_s * k3[2])
-        w = dt_s / 6.0
-        p = p0 + w * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
-        q = q0 + w * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
-        nu = n0 + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2])
-        return PlantState(s.t_s + dt_s, p, q / np.linalg.norm(q), nu)
+        nu = s.nu_body.tolist()
+        x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
+        tau, current = tau.tolist(), (0.0, 0.0, 0.0) if current is None else current.tolist()
+        substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_STIFF_STEP))
+        h = dt_s / substeps
+        for _ in range(substeps):
+            x = _rk4_step(dyn, x, tau, current, h)
+        return PlantState(s.t_s + dt_s, np.array(x[:3]), np.array(x[3:7]), np.array(x[7:]))
 
     def _step_paper(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
