@@ -22,13 +22,13 @@ def usec(t_s: float) -> int:
     return round(t_s * 1e6)
 
 
-def fly(core: AutopilotCore, plant: Plant, steps: int, dt_s: float, env=None) -> list[np.ndarray]:
-    """Close the loop for `steps` control steps; returns the thrust commands [N]."""
+def fly(core: AutopilotCore, plant: Plant, steps: int, dt_s: float) -> list[np.ndarray]:
+    """Close the loop for `steps` control steps of dt_s; returns the thrust commands [N]."""
     thrusts = []
-    for n in range(1, steps + 1):
+    for _ in range(steps):
         state = plant.state
         thrusts.append(core.control_step(usec(state.t_s), state.x12).copy())
-        plant.step(thrusts[-1], dt_s, None if env is None else env(n, state.t_s))
+        plant.step(thrusts[-1], dt_s)
     return thrusts
 
 
@@ -119,7 +119,7 @@ def test_every_refused_request_leaves_the_state_unchanged():
                 dict(smc_c=0.0), dict(coc_warmup="none"), dict(dt_s=0.0)):
         assert_refused(core, core.set_settings, dataclasses.replace(core.settings, **bad))
     assert_refused(core, core.set_settings, {"r_weight": 1.0})
-    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, q_diag=np.ones(12)))  # not a tuple
+    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, q_diag=np.ones(12)))  # no tuple
     core.set_mode(Mode.AUTO)
     assert_refused(core, core.set_mission, [])  # cannot clear the mission it is flying
 
@@ -184,7 +184,10 @@ def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_control
     frames = [np.r_[0.3 * np.sin(0.1 * k), 0.1, 0.2, 0.0, 0.0, 0.05, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0]
               for k in range(30)]
     core, _ = armed_core(controller="coc-paper")
-    reference, _ = armed_core(controller="coc-paper")  # never loses the link
+    reference, _ = armed_core(controller="coc-paper")  # never sees the frames of the failsafe
+    advanced, _ = armed_core(controller="coc-paper")  # sees them all, under control
+    for k in range(25):
+        advanced.control_step(usec(k * BLUEROV_DT_S), frames[k])
     for k in range(20):
         reference.control_step(usec(k * BLUEROV_DT_S), frames[k])
         core.control_step(usec(k * BLUEROV_DT_S), frames[k])
@@ -195,9 +198,11 @@ def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_control
         assert core.last_step is None and core.armed
     core.set_sim_link(True)
     assert core.failsafe is None and core.events[-1][0] == NOTICE
-    for k in (25, 26):
-        thrust = core.control_step(usec(k * BLUEROV_DT_S), frames[k])
-        np.testing.assert_array_equal(thrust, reference.control_step(usec(k * BLUEROV_DT_S), frames[k]))
+    for each in (core, reference, advanced):
+        each.control_step(usec(25 * BLUEROV_DT_S), frames[25])
+    np.testing.assert_array_equal(core.thrust_n, reference.thrust_n)
+    # J_k reads the memory (τ and e of the step before), which the frames under control would have changed
+    assert core.last_step.j_k == reference.last_step.j_k != advanced.last_step.j_k
     assert core.thrust_n.any()
     core.disarm()
     assert not core.thrust_n.any() and core.last_step is None  # at once, not at the next frame
@@ -212,6 +217,7 @@ def test_plant_reset_clears_the_controller_memory():
     x = plant.state.x12
     fresh.set_target(core.target)
     np.testing.assert_array_equal(core.control_step(0, x), fresh.control_step(0, x))
+    assert core.last_step.j_k == fresh.last_step.j_k  # J_k reads the memory: none, as at the start
 
 
 def test_leaving_manual_clears_the_controller_memory():
@@ -224,7 +230,9 @@ def test_leaving_manual_clears_the_controller_memory():
     state = plant.state
     core.control_step(usec(state.t_s), state.x12)
     hold = Setpoint(core.target.pos_ned_m, core.target.yaw_rad, np.zeros(12, bool), np.zeros(6))
-    np.testing.assert_array_equal(core.last_step.tau, fresh.step(*heading_frame(state.x12, hold)).tau)
+    expected = fresh.step(*heading_frame(state.x12, hold))
+    np.testing.assert_array_equal(core.last_step.tau, expected.tau)
+    assert core.last_step.j_k == expected.j_k  # J_k reads the memory: none, as at the start
 
 
 def test_retargeting_keeps_the_controller_memory():
