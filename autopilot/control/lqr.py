@@ -40,11 +40,12 @@ class LQR:
 
     def __init__(self, K: np.ndarray):
         self.K = np.asarray(K, float)
+        self._minus_K = -self.K  # once, not per step
 
     def reset(self) -> None:
         """LQR has no memory."""
 
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
-        tau = -self.K @ e
+        tau = self._minus_K @ e
         return ControlStep(tau, np.zeros(12), e, np.zeros(6), tau)

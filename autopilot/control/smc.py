@@ -12,7 +12,7 @@ import numpy as np
 
 from autopilot.control.step import ControlStep, tracking_error
 from sim.dynamics import VehicleDynamics
-from sim.kinematics import kinematics_matrix, rotation_from_euler
+from sim.kinematics import kinematics_matrix
 
 
 class SMC:
@@ -21,6 +21,7 @@ class SMC:
     def __init__(self, dyn: VehicleDynamics, c: float = 2.5, rho: float = 0.2, boundary_layer: float = 0.0):
         self.dyn = dyn
         self.c, self.rho, self.boundary_layer = float(c), float(rho), float(boundary_layer)
+        self._M_c = dyn.M / self.c
 
     def reset(self) -> None:
         """SMC has no memory."""
@@ -30,14 +31,13 @@ class SMC:
         eta, nu = x12[:6], x12[6:]
         s = e_tilde[:6] + self.c * nu
         switch = np.clip(s / self.boundary_layer, -1.0, 1.0) if self.boundary_layer > 0 else np.sign(s)
-        dyn = self.dyn
-        R = rotation_from_euler(*eta[3:])
-        M_c = dyn.M / self.c
+        dyn, M_c = self.dyn, self._M_c
+        J = kinematics_matrix(eta)
         return (
             dyn.coriolis(nu) @ nu
             + dyn.damping(nu) @ nu
-            + dyn.restoring(R)
-            - M_c @ (kinematics_matrix(eta) @ nu)
+            + dyn.restoring(J[:3, :3])  # J's upper block is R(Θ) body → NED
+            - M_c @ (J @ nu)
             - M_c @ (self.rho * switch)
         )
 

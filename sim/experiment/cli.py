@@ -6,19 +6,23 @@ Bad input ends with a one-line message and exit status 2 (1 when a file cannot b
 traceback.
 """
 
-import argparse
-import csv
-import sys
-import time
-from pathlib import Path
+import os
 
-from autopilot.control import CONTROLLERS
-from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report
-from sim.experiment.run import Run, run, segment_sums
-from sim.plant import INTEGRATORS
-from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
-from sim.steplog import StepLog
-from sim.vehicle import preset_names
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from autopilot.control import CONTROLLERS  # noqa: E402
+from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report  # noqa: E402
+from sim.experiment.run import Run, run, segment_sums  # noqa: E402
+from sim.plant import INTEGRATORS  # noqa: E402
+from sim.scenario import PAPER_KINDS, Scenario, paper_scenario  # noqa: E402
+from sim.steplog import StepLog  # noqa: E402
+from sim.vehicle import preset_names  # noqa: E402
 
 PROG = "tidehold-experiment"
 PAPER_VEHICLE = "paper-auv"

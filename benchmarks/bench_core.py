@@ -1,0 +1,139 @@
+"""Benchmark of the numerical core: controller steps, plant steps and the whole paper experiment.
+
+    python benchmarks/bench_core.py      (with the project installed, e.g. .venv/bin/python)
+
+Every step is timed on a realistic state sequence: the states each controller meets in the paper experiment
+(and, for the plant, the states and thrusts of a run), replayed in order. The machine may be shared and noisy,
+so the table gives medians and p99, and ratios against a baseline measured in the same run: a bare `K @ e`
+numpy matvec (6×12). Targets: the project's performance goals (the reference spent 62 µs per COC step in
+MATLAB on an i7-13700F).
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
+
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from autopilot.control import ControlSettings, make_controller, solve_gains  # noqa: E402
+from sim.dynamics import VehicleDynamics  # noqa: E402
+from sim.experiment.run import Run, run  # noqa: E402
+from sim.plant import Plant, PlantState  # noqa: E402
+from sim.scenario import Scenario, paper_scenario  # noqa: E402
+from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS  # noqa: E402
+from sim.vehicle import preset_names  # noqa: E402
+
+PASSES = 3  # replays of each 1999-step sequence
+EXPERIMENT_REPEATS = 3
+CONTROLLERS = ("lqr", "smc", "coc-paper")
+TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "nonlinear": 40.0}
+EXPERIMENT_TARGET_S = 10.0
+ROV = "bluerov2-heavy"
+
+
+def states(r: Run, scenario: Scenario) -> np.ndarray:
+    """The 12-states a run went through (steps × 12)."""
+    return r.columns(ERROR_COLUMNS) + scenario.x_ref
+
+
+def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> np.ndarray:
+    """µs per `step` of controller `name` over the state sequence, PASSES times from a fresh memory."""
+    vehicle = scenario.vehicle
+    settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s)
+    ctrl = make_controller(name, vehicle, settings, solve_gains(VehicleDynamics(vehicle), settings))
+    x_ref, clock, times = scenario.x_ref, time.perf_counter_ns, []
+    for _ in range(PASSES):
+        ctrl.reset()
+        for x in x12s:
+            t0 = clock()
+            ctrl.step(x, x_ref)
+            times.append(clock() - t0)
+    return np.array(times) / 1e3
+
+
+def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> np.ndarray:
+    """µs per `Plant.step` from every `stride`-th state of the run, under the thrust and environment of that step."""
+    x12s, thrusts = states(r, scenario)[::stride], r.columns(THRUST_COLUMNS)[::stride]
+    plant = Plant(scenario.vehicle, scenario.initial, integrator)
+    steps = zip(r.column("step").astype(int)[::stride], r.column("t")[::stride], strict=True)
+    envs = [scenario.environment(n, t) for n, t in steps]
+    clock, times = time.perf_counter_ns, []
+    for _ in range(PASSES):
+        for x, f, env in zip(x12s, thrusts, envs, strict=True):
+            plant.state = PlantState.from_eta(x[:6], x[6:])
+            t0 = clock()
+            plant.step(f, scenario.dt_s, env)
+            times.append(clock() - t0)
+    return np.array(times) / 1e3
+
+
+def time_baseline(x12s: np.ndarray) -> np.ndarray:
+    """µs per bare `K @ e` (6×12 by 12) on the same kind of vectors."""
+    K = np.random.default_rng(0).normal(size=(6, 12))
+    clock, times = time.perf_counter_ns, []
+    for _ in range(PASSES):
+        for e in x12s:
+            t0 = clock()
+            K @ e
+            times.append(clock() - t0)
+    return np.array(times) / 1e3
+
+
+def experiment_wall_s() -> tuple[float, dict[str, Run], Scenario]:
+    """Median wall time of the 3-controller paper experiment (in process, no I/O), and the last runs."""
+    walls = []
+    for _ in range(EXPERIMENT_REPEATS):
+        scenario = paper_scenario("current")
+        start = time.perf_counter()
+        runs = {name: run(scenario, name) for name in CONTROLLERS}
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls), runs, scenario
+
+
+def row(what: str, us: np.ndarray, baseline_us: float, target: float | None) -> list[str]:
+    median = float(np.median(us))
+    verdict = "" if target is None else ("pass" if median < target else "FAIL")
+    return [
+        what, str(len(us)), f"{median:.2f}", f"{np.percentile(us, 99):.2f}", f"{median / baseline_us:.1f}",
+        "" if target is None else f"< {target:g} µs", verdict,
+    ]
+
+
+def print_table(rows: list[list[str]]) -> None:
+    header = ["what", "steps", "median µs", "p99 µs", "× baseline", "target", "result"]
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for r in [header, ["-" * w for w in widths], *rows]:
+        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))))
+
+
+def main() -> None:
+    print(f"tidehold core benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
+          f"{platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    wall_s, runs, scenario = experiment_wall_s()
+    baseline = time_baseline(states(runs["lqr"], scenario))
+    base_us = float(np.median(baseline))
+    rows = [row("baseline: K @ e (6×12 matvec)", baseline, base_us, None)]
+    for name in CONTROLLERS:
+        rows.append(row(f"{name} step (paper-auv)", time_controller(name, scenario, states(runs[name], scenario)),
+                        base_us, TARGET_US[name]))
+    rows.append(row("plant step, paper (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "paper"), base_us, None))
+    # RK4 sub-steps the 1 s step for the stiff 259 1/s yaw damping, so it is slow: time every 20th state only.
+    rows.append(row("plant step, nonlinear (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "nonlinear", 20),
+                    base_us, TARGET_US["nonlinear"]))
+    if ROV in preset_names():
+        rov = paper_scenario("constant", vehicle=ROV)
+        rov_run = run(rov, "lqr", "nonlinear")
+        rows.append(row(f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)", time_plant(rov, rov_run, "nonlinear"),
+                        base_us, TARGET_US["nonlinear"]))
+    print_table(rows)
+    verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
+    print(f"\nwhole paper experiment (lqr, smc, coc-paper; 1999 iterations each, in process, no I/O): "
+          f"median of {EXPERIMENT_REPEATS} = {wall_s:.2f} s  (target < {EXPERIMENT_TARGET_S:g} s: {verdict})")
+
+
+if __name__ == "__main__":
+    main()
