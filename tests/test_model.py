@@ -1,0 +1,220 @@
+"""Sanity of the Fossen model and the plant's integrators, against analytic and reference values."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from autopilot.control.allocation import Allocator
+from sim.dynamics import VehicleDynamics, coriolis_from_mass
+from sim.experiment.run import run
+from sim.kinematics import euler_from_quat, quat_rate, rotation_from_euler, rotation_from_quat, wrap_angle
+from sim.plant import Plant, PlantState, _derivative
+from sim.scenario import paper_scenario
+from sim.vehicle import load_vehicle
+
+PRESETS = ["paper-auv", "bluerov2-heavy"]
+
+# REFERENCE-IMPLEMENTATION S7: pinv(B_a) of ThrustAllocation.m, rows F1 … F8, columns X Y Z K M N.
+PAPER_PINV_B = np.array(
+    [
+        [0.5, 0, 0, 0, -0.60606, 0],
+        [0.5, 0, 0, 0, 0.60606, 0],
+        [0, 0, 0.25, -0.1, -0.75758, 0],
+        [0, 0, 0.25, -0.1, 0.75758, 0],
+        [0, 0, 0.25, 0.1, -0.75758, 0],
+        [0, 0, 0.25, 0.1, 0.75758, 0],
+        [0, 0.52, 0, 0, 0, -0.2],
+        [0, 0.48, 0, 0, 0, 0.2],
+    ]
+)
+
+# The BlueROV2 Heavy allocation in ArduSub's sign convention, columns MOT1 … MOT8 (reference vehicles.md §1.3).
+BLUEROV2_ALLOCATION = np.array(
+    [
+        [-0.7071, -0.7071, 0.7071, 0.7071, 0, 0, 0, 0],
+        [0.7071, -0.7071, 0.7071, -0.7071, 0, 0, 0, 0],
+        [0, 0, 0, 0, 1, 1, 1, 1],
+        [-0.0601, 0.0601, -0.0601, 0.0601, 0.218, -0.2178, 0.2176, -0.218],
+        [-0.0601, -0.0601, 0.0601, 0.0601, -0.12, -0.1204, 0.1208, 0.12],
+        [0.1888, -0.1887, -0.1886, 0.1888, 0, 0, 0, 0],
+    ]
+)
+
+
+def without_restoring(vehicle):
+    """The vehicle with g(η) ≡ 0: buoyancy equal to weight, acting at the centre of gravity."""
+    return dataclasses.replace(vehicle, buoyancy_n=vehicle.weight_n, r_b_m=vehicle.r_g_m.copy())
+
+
+def without_damping(vehicle):
+    return dataclasses.replace(vehicle, linear_damping=np.zeros((6, 6)), quadratic_damping=np.zeros(6))
+
+
+def random_nu(rng, size=None):
+    return rng.normal(size=(size or 1, 6)) * np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5])
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_coriolis_is_skew_symmetric(preset):
+    dyn = VehicleDynamics(load_vehicle(preset))
+    for nu, nu_r in zip(random_nu(np.random.default_rng(0), 20), random_nu(np.random.default_rng(1), 20), strict=True):
+        C = dyn.coriolis(nu, nu_r)
+        np.testing.assert_allclose(C, -C.T, atol=1e-12)
+        assert abs(nu @ dyn.coriolis(nu) @ nu) <= 1e-9 * np.abs(dyn.coriolis(nu)).max()
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_fast_acceleration_equals_the_matrix_model(preset):
+    """ν̇ of the plant's float path = M⁻¹(τ + M_A ν̇_c - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g), built from the
+    matrices C(ν), D(ν), g(η) the controllers use (Fossen eq. 10.1 with ν̇_c = [-ω × v_c; 0])."""
+    dyn = VehicleDynamics(load_vehicle(preset))
+    rng = np.random.default_rng(2)
+    for nu in random_nu(rng, 10):
+        R = rotation_from_euler(*rng.normal(size=3))
+        tau, current = rng.normal(size=6) * 100, rng.normal(size=3)
+        v_c = R.T @ current
+        nu_r = nu - np.concatenate([v_c, np.zeros(3)])
+        nu_c_dot = np.concatenate([-np.cross(nu[3:], v_c), np.zeros(3)])
+        rhs = (
+            tau
+            + dyn.M_a @ nu_c_dot
+            - coriolis_from_mass(dyn._C_rb_source, nu) @ nu
+            - coriolis_from_mass(dyn._C_a_source, nu_r) @ nu_r
+            - dyn.damping(nu_r) @ nu_r
+            - dyn.restoring(R)
+        )
+        np.testing.assert_allclose(dyn.acceleration(nu, R, tau, current), dyn.M_inv @ rhs, rtol=1e-12, atol=1e-12)
+
+
+def test_float_kinematics_equal_the_kinematics_module():
+    rng = np.random.default_rng(3)
+    dyn = VehicleDynamics(load_vehicle("bluerov2-heavy"))
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    nu = rng.normal(size=6)
+    x_dot = _derivative(dyn, [0.0, 0.0, 0.0, *q, *nu], [0.0] * 6, [0.0, 0.0, 0.0])
+    np.testing.assert_allclose(x_dot[:3], rotation_from_quat(q) @ nu[:3], atol=1e-14)
+    np.testing.assert_allclose(x_dot[3:7], quat_rate(q, nu[3:]), atol=1e-14)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_coriolis_does_no_work(preset):
+    """With τ = 0 and g = 0 the inertial power is the damping's only: νᵀ(M ν̇) = -νᵀ D(ν) ν."""
+    dyn = VehicleDynamics(without_restoring(load_vehicle(preset)))
+    for nu in random_nu(np.random.default_rng(4), 10):
+        nu_dot = dyn.acceleration(nu, np.eye(3), np.zeros(6))
+        damping_power = nu @ dyn.damping(nu) @ nu
+        assert nu @ dyn.M @ nu_dot == pytest.approx(-damping_power, rel=1e-9)
+
+
+@pytest.mark.parametrize("preset, dt_s, steps", [("paper-auv", 0.01, 300), ("bluerov2-heavy", 0.02, 1500)])
+def test_kinetic_energy_never_grows(preset, dt_s, steps):
+    """No input, no current, g = 0: ½νᵀMν only decays, over a long nonlinear run with rotation.
+
+    For the symmetric M of bluerov2-heavy, d/dt ½νᵀMν = -νᵀDν ≤ 0 exactly. The paper's M is not symmetric
+    (M_A's X_q̇ ≠ M_u̇), so d/dt ½νᵀMν = -νᵀDν - νᵀM_k ν̇ with M_k its skew part; the damping (D_s ≻ 0,
+    λ_min ≈ 8.9e3) dominates the small M_k (‖M_k‖ ≈ 3.9), which is what this run checks.
+    """
+    vehicle = without_restoring(load_vehicle(preset))
+    M = vehicle.mass_matrix
+    for nu0 in random_nu(np.random.default_rng(5), 3):
+        plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), nu0))
+        energy = [0.5 * nu0 @ M @ nu0]
+        for _ in range(steps):
+            nu = plant.step(np.zeros(vehicle.thrusters.count), dt_s).nu_body
+            energy.append(0.5 * nu @ M @ nu)
+        assert np.all(np.diff(energy) <= 1e-12 * energy[0])
+        assert energy[-1] < 0.5 * energy[0]
+
+
+def test_kinetic_energy_is_conserved_without_damping():
+    """bluerov2-heavy tumbling with no damping, no restoring and no input: Kirchhoff's equations conserve ½νᵀMν;
+    RK4's drift over 60 s at 50 Hz stays far below a part in a million."""
+    vehicle = without_damping(without_restoring(load_vehicle("bluerov2-heavy")))
+    nu0 = np.array([0.3, -0.2, 0.1, 0.8, -0.5, 1.2])
+    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), nu0))
+    M = vehicle.mass_matrix
+    for _ in range(3000):
+        state = plant.step(np.zeros(8), 0.02)
+    assert 0.5 * state.nu_body @ M @ state.nu_body == pytest.approx(0.5 * nu0 @ M @ nu0, rel=1e-6)
+    assert np.linalg.norm(state.quat) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_quaternion_stays_unit_and_follows_a_steady_spin():
+    """A spin about a principal axis (ω = [0, 0, r], no damping or restoring) is an equilibrium of the
+    rotational dynamics: yaw grows as r t, and the quaternion stays unit over 10 000 steps. RK4's phase error
+    on q̇ = ½ q ⊗ [0, ω] is (r h / 2)⁵ / 120 per step in the quaternion, twice that in yaw: 6e-8 rad in all."""
+    vehicle = without_damping(without_restoring(load_vehicle("bluerov2-heavy")))
+    r, dt_s, steps = 1.3, 0.02, 10_000
+    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), [0, 0, 0, 0, 0, r]))
+    for _ in range(steps):
+        state = plant.step(np.zeros(8), dt_s)
+        assert abs(np.linalg.norm(state.quat) - 1.0) < 1e-12
+    rk4_phase_error = 2 * steps * (r * dt_s / 2) ** 5 / 120
+    assert euler_from_quat(state.quat)[2] == pytest.approx(wrap_angle(r * dt_s * steps), abs=1.2 * rk4_phase_error)
+
+
+def test_terminal_sinking_speed():
+    """bluerov2-heavy is 0.98 N heavy (W - B): with no thrust it sinks at the speed where damping balances it,
+    (W - B) = X_w w + Z_w|w| w², from rest, upright (r_b above r_g keeps it so)."""
+    vehicle = load_vehicle("bluerov2-heavy")
+    net_n = vehicle.weight_n - vehicle.buoyancy_n
+    d_lin, d_quad = vehicle.linear_damping[2, 2], vehicle.quadratic_damping[2]
+    w_terminal = (-d_lin + np.sqrt(d_lin**2 + 4 * d_quad * net_n)) / (2 * d_quad)
+    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    for _ in range(1500):
+        state = plant.step(np.zeros(8), 0.02)
+    assert state.nu_body[2] == pytest.approx(w_terminal, rel=1e-6)
+    np.testing.assert_allclose(state.nu_body[[0, 1, 3, 4, 5]], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_allocation_round_trip(preset):
+    allocator = Allocator(load_vehicle(preset).thrusters)
+    for tau in np.random.default_rng(6).normal(size=(10, 6)):
+        np.testing.assert_allclose(allocator.B @ allocator.B_pinv @ tau, tau, atol=1e-10)
+
+
+def test_paper_allocation_pseudo_inverse_is_the_references():
+    np.testing.assert_allclose(Allocator(load_vehicle("paper-auv").thrusters).B_pinv, PAPER_PINV_B, atol=1e-5)
+
+
+def test_bluerov2_allocation_from_geometry_is_ardusubs():
+    np.testing.assert_allclose(load_vehicle("bluerov2-heavy").thrusters.allocation, BLUEROV2_ALLOCATION, atol=1e-3)
+
+
+def test_nonlinear_and_paper_integrators_agree_for_paper_auv():
+    """40 steps of 1 s with LQR from the paper's initial state (5, 5, 10 m off, 1 m/s on each axis).
+
+    The paper integrator freezes C(ν), D(ν) and J(η) over each 1 s step; RK4 (sub-stepped below the fastest
+    damping mode, 259 1/s) does not. Their pose errors agree to a few cm on a ~10 m error and to 0.02 rad (the
+    roll transient, excited through the frozen C(ν) at 1 m/s, differs most).
+    """
+    scenario = dataclasses.replace(paper_scenario("current"), steps=40)
+    pose = ["e_x", "e_y", "e_z", "e_phi", "e_theta", "e_psi"]
+    paper = run(scenario, "lqr", "paper").columns(pose)
+    nonlinear = run(scenario, "lqr", "nonlinear").columns(pose)
+    assert np.abs(nonlinear[:, :3] - paper[:, :3]).max() < 0.05
+    assert np.abs(nonlinear[:, 3:] - paper[:, 3:]).max() < 0.02
+    assert np.linalg.norm(nonlinear[-1, :3]) < 0.5 * np.linalg.norm(nonlinear[0, :3])
+
+
+def test_rk4_converges_at_fourth_order():
+    """Halving the step divides the error over 0.1 s by ~2⁴ (a strongly rotating, linearly damped bluerov2-heavy
+    under thrust). The quadratic damping is off: |ν|ν is not smooth where a velocity changes sign, and there any
+    scheme's order drops."""
+    vehicle = dataclasses.replace(load_vehicle("bluerov2-heavy"), quadratic_damping=np.zeros(6))
+    start = PlantState.from_eta([0, 0, 0, 0.3, -0.2, 0.5], [0.8, -0.5, 0.4, 2.0, -1.5, 2.5])
+    thrust = np.array([20.0, -10.0, 5.0, 15.0, 30.0, -20.0, 10.0, 25.0])
+    vehicle = dataclasses.replace(vehicle, thrusters=dataclasses.replace(vehicle.thrusters, time_constant_s=0.0))
+
+    def final(dt_s, steps):
+        plant = Plant(vehicle, start)
+        for _ in range(steps):
+            state = plant.step(thrust, dt_s)
+        return state.x12
+
+    exact = final(0.1 / 256, 256)
+    errors = [np.abs(final(0.1 / n, n) - exact).max() for n in (4, 8)]
+    assert 14 < errors[0] / errors[1] < 18
