@@ -19,22 +19,28 @@ from sim.vehicle import Vehicle
 PILOT_FULL_SPEED_M_S = 1.0
 PILOT_FULL_RATE_RAD_S = 0.5
 
-# x12 components a pilot axis frees: position and velocity along it.
-HOLD_ALL = np.zeros(12, bool)
-FREE_XY = np.zeros(12, bool)
-FREE_XY[[0, 1, 6, 7]] = True
-FREE_XYZ = FREE_XY.copy()
-FREE_XYZ[[2, 8]] = True
-FREE_YAW = np.zeros(12, bool)
-FREE_YAW[[5, 11]] = True
+
+def _x12_mask(*indices: int) -> np.ndarray:
+    """A read-only (12,) bool mask of x12 with `indices` set."""
+    mask = np.zeros(12, bool)
+    mask[list(indices)] = True
+    mask.flags.writeable = False
+    return mask
+
+
+# The x12 components left to the pilot: a pilot axis frees the position (or angle) and velocity along it.
+HOLD_ALL = _x12_mask()
+FREE_XY = _x12_mask(0, 1, 6, 7)
+FREE_XYZ = _x12_mask(0, 1, 2, 6, 7, 8)
+FREE_YAW = _x12_mask(5, 11)
 
 
 class Mode(enum.Enum):
     """The autopilot's modes; the GCS identities map them to ArduSub or PX4 mode numbers."""
 
     MANUAL = "MANUAL"  # pilot input → body wrench, no controller
-    STABILIZE = "STABILIZE"  # attitude held, pilot forces and yaw rate
-    DEPTH_HOLD = "DEPTH_HOLD"  # attitude and depth held, pilot surge/sway forces, yaw rate and depth rate
+    STABILIZE = "STABILIZE"  # attitude held; pilot forces and yaw moment
+    DEPTH_HOLD = "DEPTH_HOLD"  # attitude and depth held; pilot surge/sway forces, yaw moment, depth rate
     POSITION_HOLD = "POSITION_HOLD"  # the pose where the mode was entered
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
