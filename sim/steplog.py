@@ -25,7 +25,7 @@ INTERNAL_COLUMNS = [
     "active",
 ]
 COLUMNS = LEADING_COLUMNS + INTERNAL_COLUMNS
-INTEGER_COLUMNS = frozenset({"step", "active"})
+INTEGER_COLUMNS = frozenset({"step", "active", "armed"})  # counters and flags, written as integers
 
 
 class StepLog:

@@ -147,12 +147,13 @@ def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: di
     return lines + [""] if len(lines) > 2 else []
 
 
-def _activation_section(runs: dict[str, Run]) -> list[str]:
+def _activation_section(setup: Setup, runs: dict[str, Run]) -> list[str]:
     if "coc-paper" not in runs:
         return []
     active = segment_sums(runs["coc-paper"], column="active").astype(int)
     rows = [["this run", *active, int(active.sum())]]
-    rows.append(["authors 2025-01-11", *AUTHORS_COC_ACTIVE_PER_SEGMENT, sum(AUTHORS_COC_ACTIVE_PER_SEGMENT)])
+    if _compares_to_paper(setup):
+        rows.append(["authors 2025-01-11", *AUTHORS_COC_ACTIVE_PER_SEGMENT, sum(AUTHORS_COC_ACTIVE_PER_SEGMENT)])
     return [
         "## COC: steps with the disturbance branch on (det(L_win) ≥ ε), per segment",
         "",
@@ -218,7 +219,7 @@ def build_report(
         *_cost_section(setup, segments),
         "",
         *(_differences_section(setup, segments, runs) if _compares_to_paper(setup) else []),
-        *_activation_section(runs),
+        *_activation_section(setup, runs),
         *_final_section(setup, runs),
         "## Figures",
         "",
