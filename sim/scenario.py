@@ -2,6 +2,7 @@
 
 `paper_scenario(kind)` builds the paper's hover experiment (REFERENCE-IMPLEMENTATION S3, S4, S11): 1999
 iterations of 1 s from x₀ = [45, 45, 110, 0, 0, 0 | 1, 1, 1, 0, 0, 0] to the target [50, 50, 100, 0, 0, 0].
+`hover_scenario(vehicle, kind)` is the SITL's default for other vehicles: hold 10 m depth from a start 1 m away.
 `Scenario.environment(n, t_s)` tells the plant what acts during step n.
 """
 
@@ -18,6 +19,10 @@ PAPER_KINDS = ("current", "increasing", "load-change", "ocean-current", "constan
 PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
 PAPER_CURRENT_ONSET_STEP = 999  # the drag is applied for MATLAB index i > 999 (GRM:229-237)
+HOVER_KINDS = ("hover", "hover-current", "hover-gauss-markov")
+HOVER_TARGET = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # 10 m deep, heading north [m, rad]
+HOVER_START_OFFSET_M = np.array([0.0, 1.0, 1.0])  # start 1 m east of and 1 m below the target
+HOVER_CURRENT_NED_M_S = np.array([0.2, 0.1, 0.0])
 
 
 @dataclass
@@ -126,4 +131,26 @@ def paper_scenario(
         thrust_noise=noise,
         control_overrides=overrides,
         cost_q_factor=q_factor,
+    )
+
+
+def hover_scenario(vehicle="bluerov2-heavy", kind: str = "hover-current", seed: int = 0,
+                   duration_s: float = 60.0) -> Scenario:
+    """Hover at 10 m depth from a start 1 m east of and 1 m below the target, for duration_s at the vehicle's
+    control rate. hover: still water; hover-current: a steady current of [0.2, 0.1, 0] m/s NED;
+    hover-gauss-markov: a Gauss–Markov current about that mean (σ 0.05 m/s, T 20 s)."""
+    if kind not in HOVER_KINDS:
+        raise ValueError(f"unknown hover scenario {kind!r}; choose from {', '.join(HOVER_KINDS)}")
+    vehicle = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    dt_s = 1.0 / vehicle.control_rate_hz
+    current = {
+        "hover": None,
+        "hover-current": dist.ConstantCurrent(HOVER_CURRENT_NED_M_S),
+        "hover-gauss-markov": dist.GaussMarkovCurrent(HOVER_CURRENT_NED_M_S, 0.05, 20.0, dt_s, seed),
+    }[kind]
+    start = HOVER_TARGET.copy()
+    start[:3] += HOVER_START_OFFSET_M
+    return Scenario(
+        name=kind, vehicle=vehicle, dt_s=dt_s, steps=round(duration_s / dt_s),
+        initial=PlantState.from_eta(start, np.zeros(6)), target_pose=HOVER_TARGET.copy(), current=current,
     )

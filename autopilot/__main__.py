@@ -1,0 +1,155 @@
+"""`tidehold-autopilot`: the autopilot process. One `AutopilotCore`, its HIL link to the sim, its ground links.
+
+Control time is the sim's: one control step per state frame, whatever the wall clock does, so a lockstep run
+is deterministic at any speed. See docs/sitl.md.
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
+
+import argparse  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from autopilot.app import App, Component  # noqa: E402
+from autopilot.control import CONTROLLERS  # noqa: E402
+from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
+from autopilot.gcs_link import options as gcs_options  # noqa: E402
+from autopilot.hil import HilLink  # noqa: E402
+from sim.steplog import COLUMNS, StepLog  # noqa: E402
+from sim.vehicle import load_vehicle  # noqa: E402
+
+HIL_PORT = 4560  # where the sim listens, + 10 · instance
+
+
+class StepRecorder(Component):
+    """Writes each control step as a row of `sim.steplog.COLUMNS` (the autopilot's view: its measured state,
+    its error, its command and the controller's internals), so a SITL run compares line by line with
+    `tidehold-experiment`. Steps without a controller step (disarmed, failsafe, MANUAL) are not written.
+
+    J_step is weighted with the controller's own Q and R (a scenario's cost_q_factor is the sim's business).
+    """
+
+    def __init__(self, core: AutopilotCore, path: Path):
+        self.core = core
+        self._log = StepLog(path, COLUMNS)
+        self._dt_usec = round(core.settings.dt_s * 1e6)
+        self._q_diag = np.array(core.settings.q_diag)
+
+    def after_control_step(self, now_s: float) -> None:
+        out = self.core.last_step
+        if out is None:
+            return
+        e = out.x_delta + out.x_eps
+        j_step = e @ (self._q_diag * e) + self.core.settings.r_weight * (out.tau @ out.tau)
+        t_usec = self.core.time_usec
+        self._log.write([
+            t_usec // self._dt_usec + 1, t_usec * 1e-6, *e, *out.tau, *self.core.thrust_n, j_step,
+            *out.x_delta, *out.x_eps, *out.tau_delta, *out.tau_eps, out.j_k, out.det, out.active,
+        ])
+
+    def close(self) -> None:
+        self._log.close()
+
+
+def startup_requests(core: AutopilotCore, mode: Mode | None, arm: bool, target: Target | None):
+    """The requests of --mode, --arm-on-start and --target, made on the first state frame (in that order:
+    arming in GUIDED holds where the vehicle is, then the target moves the hold). Refusals are printed."""
+
+    def make() -> None:
+        results = []
+        if mode is not None:
+            results.append(core.set_mode(mode))
+        if arm:
+            results.append(core.arm())
+        if target is not None:
+            results.append(core.set_target(target))
+        for result in results:
+            if not result.ok:
+                print(f"tidehold-autopilot: {result.reason}", file=sys.stderr, flush=True)
+
+    return make
+
+
+def target_arg(values: list[str]) -> Target:
+    """--target N E D [YAW_DEG]: a hover target in world NED [m], heading in degrees."""
+    numbers = [float(v) for v in values]
+    if len(numbers) not in (3, 4) or not np.all(np.isfinite(numbers)):
+        raise ValueError("--target takes N E D [YAW_DEG], finite numbers")
+    yaw_deg = numbers[3] if len(numbers) == 4 else 0.0
+    return Target(np.array(numbers[:3]), float(np.radians(yaw_deg)))
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="tidehold-autopilot", description=__doc__.split("\n")[0])
+    p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
+    p.add_argument("--controller", choices=CONTROLLERS, default="coc-paper", help="default coc-paper")
+    p.add_argument("--instance", type=int, default=0, help="offsets every default port by 10·N; sysid N+1")
+    p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default instance + 1)")
+    p.add_argument("--sim-host", default="127.0.0.1", help="where the sim listens")
+    p.add_argument("--sim-port", type=int, default=None, help="the sim's HIL port (default 4560 + 10·instance)")
+    p.add_argument("--hil-port", type=int, default=0, help="our HIL port (default 0: any free port)")
+    p.add_argument("--link-timeout", type=float, default=None,
+                   help="sim silence that raises the failsafe [s of wall time] (at least 3 frame periods; "
+                        "default: parameter FS_SIM_TMO_S)")
+    p.add_argument("--mode", choices=[m.name for m in Mode], default=None, help="mode to enter on start")
+    p.add_argument("--arm-on-start", action="store_true", help="arm on the first state frame")
+    p.add_argument("--target", nargs="+", metavar="N E D [YAW_DEG]", default=None,
+                   help="GUIDED hover target in world NED [m] and heading [deg]")
+    p.add_argument("--log", type=Path, default=None, help="directory for steps.csv (one row per control step)")
+    gcs_options.add_arguments(p)
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        vehicle = load_vehicle(args.vehicle)
+        target = None if args.target is None else target_arg(args.target)
+    except ValueError as error:
+        print(f"tidehold-autopilot: {error}", file=sys.stderr)
+        return 2
+    sysid = args.instance + 1 if args.sysid is None else args.sysid
+    sim_port = HIL_PORT + 10 * args.instance if args.sim_port is None else args.sim_port
+    core = AutopilotCore(vehicle, args.controller)
+    app = App()
+    mode = None if args.mode is None else Mode[args.mode]
+    try:
+        gcs, warnings = gcs_options.gcs_link(core, args, sysid, args.instance)
+    except ValueError as error:
+        print(f"tidehold-autopilot: {error}", file=sys.stderr)
+        return 2
+    for warning in warnings:
+        print(f"tidehold-autopilot: {warning}", file=sys.stderr)
+    link_timeout_s = gcs.params.value("FS_SIM_TMO_S") if args.link_timeout is None else args.link_timeout
+    hil = HilLink(
+        core, (args.sim_host, sim_port), app.after_control_step, ("127.0.0.1", args.hil_port), sysid,
+        link_timeout_s, startup_requests(core, mode, args.arm_on_start, target),
+    )
+    gcs.param_hooks["FS_SIM_TMO_S"] = lambda timeout_s: setattr(hil, "link_timeout_s", timeout_s)
+    app.add(hil)
+    app.add(gcs)
+    if args.log is not None:
+        args.log.mkdir(parents=True, exist_ok=True)
+        app.add(StepRecorder(core, args.log / "steps.csv"))
+    for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
+        signal.signal(signum, signal.default_int_handler)
+    print(f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; HIL to udp "
+          f"{args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}", file=sys.stderr, flush=True)
+    try:
+        app.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.close()
+        print(f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, {hil.resent_answers} answers resent; "
+              f"{hil.timing.summary()}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

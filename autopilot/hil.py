@@ -1,0 +1,190 @@
+"""The autopilot's side of the HIL link: one control step per state frame from the sim, answered at once.
+
+Each new `ODOMETRY` (world NED position, attitude quaternion body FRD → NED, body FRD velocities, `time_usec` =
+sim time) becomes the 12-state of one `AutopilotCore.control_step`; the thruster commands go back as
+`HIL_ACTUATOR_CONTROLS` stamped with the same time (controls = thrust_n / rating_n, mode = CUSTOM_MODE_ENABLED |
+SAFETY_ARMED when armed, flags = lockstep). A frame the sim resent (same time) gets the same answer again without
+stepping the controller, so lost datagrams change nothing; a time that goes backwards means the sim restarted
+(`plant_reset`). While no state arrives the link says hello (`HEARTBEAT`) so a restarted sim learns where to
+send, and after `link_timeout_s` of silence it raises the core's sim-link failsafe. See docs/sitl.md.
+"""
+
+import collections
+import math
+import socket
+import time
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.app import Component
+from autopilot.core import AutopilotCore
+from sim.hil import pack, parse_datagram
+from sim.kinematics import euler_from_quat
+
+HELLO_PERIOD_S = 0.1  # wall time between hellos while the sim is silent
+LINK_TIMEOUT_FRAME_PERIODS = 3.0  # a slow-paced sim (1 Hz in real time) is not a lost one
+TIMING_SAMPLES = 65536  # control periods kept for the exit summary
+ACTUATOR_CHANNELS = 16
+
+
+def x12_from_odometry(m) -> np.ndarray:
+    """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of an ODOMETRY (nan if not valid)."""
+    q = np.array(m.q, float)
+    norm = math.sqrt(q @ q)
+    if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD or not norm > 0:
+        return np.full(12, np.nan)
+    return np.array([m.x, m.y, m.z, *euler_from_quat(q / norm), m.vx, m.vy, m.vz,
+                     m.rollspeed, m.pitchspeed, m.yawspeed], float)
+
+
+class ControlTiming:
+    """Wall-clock periods between control steps and the process's CPU time, for the exit summary."""
+
+    def __init__(self):
+        self.periods_s: collections.deque[float] = collections.deque(maxlen=TIMING_SAMPLES)
+        self._last_s: float | None = None
+        self._start_s = time.monotonic()
+        self._start_cpu_s = time.process_time()
+
+    def step(self, now_s: float) -> None:
+        if self._last_s is not None:
+            self.periods_s.append(now_s - self._last_s)
+        self._last_s = now_s
+
+    def summary(self) -> str:
+        wall_s = time.monotonic() - self._start_s
+        cpu_s = time.process_time() - self._start_cpu_s
+        text = f"cpu {cpu_s:.2f} s in {wall_s:.2f} s ({100 * cpu_s / max(wall_s, 1e-9):.1f} %)"
+        if len(self.periods_s) < 2:
+            return text
+        p = np.array(self.periods_s)
+        jitter = np.abs(p - p.mean())
+        return (f"control period mean {1e3 * p.mean():.3f} ms, jitter p50 {1e3 * np.percentile(jitter, 50):.3f} ms "
+                f"p99 {1e3 * np.percentile(jitter, 99):.3f} ms over {len(p)} steps; " + text)
+
+
+class HilLink(Component):
+    """The HIL link component of the autopilot process.
+
+    Parameters
+    ----------
+    core : the autopilot it feeds
+    sim_address : (host, port) where the sim listens
+    on_control_step : called with now_s right after each control step (`App.after_control_step`)
+    local_address : where to bind (port 0: any free port)
+    system_id : MAVLink system id of our messages
+    link_timeout_s : silence of the sim that raises the failsafe [s of wall time], at least
+        LINK_TIMEOUT_FRAME_PERIODS times the last period between frames
+    on_first_frame : requests to make once a state is known (e.g. arm on start); the first frame is then
+        stepped again, so its answer already comes from the armed controller
+    """
+
+    def __init__(
+        self,
+        core: AutopilotCore,
+        sim_address: tuple[str, int],
+        on_control_step,
+        local_address: tuple[str, int] = ("127.0.0.1", 0),
+        system_id: int = 1,
+        link_timeout_s: float = 0.5,
+        on_first_frame=None,
+    ):
+        self.core = core
+        self.sim_address = (socket.gethostbyname(sim_address[0]), sim_address[1])
+        self._on_control_step = on_control_step
+        self._on_first_frame = on_first_frame
+        self.link_timeout_s = link_timeout_s
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind(local_address)
+        self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
+        self._mav.robust_parsing = True
+        self._rating_n = core.vehicle.thrusters.rating_n
+        self._controls = [0.0] * ACTUATOR_CHANNELS
+        self._actuators = mavlink.MAVLink_hil_actuator_controls_message(
+            0, self._controls, 0, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+        )
+        self._hello = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+        )
+        self._answer = b""
+        self._last_time_usec: int | None = None
+        self._last_frame_s: float | None = None
+        self._frame_period_s = 0.0
+        self._last_hello_s = -math.inf
+        self._link_lost = False
+        self.sensor = None  # the latest HIL_SENSOR (IMU, pressure), for whoever wants it
+        self.plant_resets = 0
+        self.resent_answers = 0
+        self.timing = ControlTiming()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._sock.getsockname()
+
+    def sockets(self) -> list[socket.socket]:
+        return [self._sock]
+
+    def on_datagram(self, sock, data: bytes, addr, now_s: float) -> None:
+        if addr != self.sim_address:
+            return
+        odometry = None
+        for m in parse_datagram(self._mav, data):
+            if m.id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
+                odometry = m
+            elif m.id == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
+                self.sensor = m
+        if odometry is not None:
+            self._on_state(odometry, now_s)
+
+    def on_timer(self, now_s: float) -> None:
+        silent_s = math.inf if self._last_frame_s is None else now_s - self._last_frame_s
+        if silent_s > HELLO_PERIOD_S and now_s - self._last_hello_s > HELLO_PERIOD_S:
+            self._last_hello_s = now_s
+            self._send(pack(self._mav, self._hello))
+        timeout_s = max(self.link_timeout_s, LINK_TIMEOUT_FRAME_PERIODS * self._frame_period_s)
+        if silent_s > timeout_s and self._last_frame_s is not None and not self._link_lost:
+            self._link_lost = True
+            self.core.set_sim_link(False)
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def _on_state(self, odometry, now_s: float) -> None:
+        time_usec = odometry.time_usec
+        if self._last_frame_s is not None:
+            self._frame_period_s = now_s - self._last_frame_s
+        self._last_frame_s = now_s
+        if self._link_lost:
+            self._link_lost = False
+            self.core.set_sim_link(True)
+        if time_usec == self._last_time_usec:  # the sim resent it: our answer was lost
+            self.resent_answers += 1
+            self._send(self._answer)
+            return
+        if self._last_time_usec is not None and time_usec < self._last_time_usec:
+            self.plant_resets += 1
+            self.core.plant_reset()
+        x12 = x12_from_odometry(odometry)
+        thrust_n = self.core.control_step(time_usec, x12)
+        if self._on_first_frame is not None:
+            self._on_first_frame()
+            self._on_first_frame = None
+            thrust_n = self.core.control_step(time_usec, x12)
+        self._controls[: len(thrust_n)] = (thrust_n / self._rating_n).tolist()
+        a = self._actuators
+        a.time_usec = time_usec
+        a.mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.core.armed else 0
+        )
+        self._answer = pack(self._mav, a)
+        self._send(self._answer)
+        self._last_time_usec = time_usec
+        self.timing.step(now_s)
+        self._on_control_step(now_s)
+
+    def _send(self, data: bytes) -> None:
+        try:
+            self._sock.sendto(data, self.sim_address)
+        except OSError:  # the sim is not there (yet): the hellos and its resends will find us
+            pass

@@ -1,0 +1,168 @@
+"""`tidehold-sim`: the plant process. One vehicle, one scenario, lockstep with the autopilot over the HIL link.
+
+Every step k the sim sends the state at t_k = k·dt (`sim.hil`), waits for the autopilot's actuator frame stamped
+t_k, and integrates the plant over dt under those thruster commands (zero when the frame says disarmed) and the
+scenario's environment of iteration n = k + 1, exactly as `sim.experiment.run` does in one process. `--speedup`
+paces the steps to a multiple of real time; in every mode the sim waits for each answer, so a slow or silent
+autopilot slows or pauses simulated time rather than skipping control steps. See docs/sitl.md.
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
+
+import argparse  # noqa: E402
+import signal  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder  # noqa: E402
+from sim.plant import INTEGRATORS, Plant  # noqa: E402
+from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario  # noqa: E402
+from sim.steplog import StepLog  # noqa: E402
+
+HIL_PORT = 4560  # + 10 · instance
+TRUTH_COLUMNS = [
+    "step", "t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+    *(f"F{i}" for i in range(1, 9)), "c_n", "c_e", "c_d", "armed",
+]
+
+
+def choose_scenario(vehicle: str, name: str | None, seed: int) -> tuple[Scenario, str]:
+    """The scenario and integrator `tidehold-sim` runs.
+
+    A paper kind (`PAPER_KINDS`, the default on paper-auv: current) flies the paper's experiment; a hover kind
+    (`HOVER_KINDS`, the default elsewhere: hover-current) the hover scenario. paper-auv integrates with the
+    paper integrator, so the SITL reproduces `tidehold-experiment`; other vehicles with the nonlinear one at
+    their control rate.
+    """
+    if name in PAPER_KINDS or (name is None and vehicle == "paper-auv"):
+        scenario = paper_scenario(name or "current", seed, vehicle=vehicle)
+    else:
+        scenario = hover_scenario(vehicle, name or "hover-current", seed)
+    return scenario, "paper" if scenario.vehicle.name == "paper-auv" else "nonlinear"
+
+
+def speedup(text: str) -> float | None:
+    """`--speedup`: a positive factor, or "max" (None: no pacing)."""
+    if text == "max":
+        return None
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError("speed-up must be > 0 or 'max'")
+    return value
+
+
+class Pacer:
+    """Holds step k until k·period of wall time have passed since the first step (period None: no pacing).
+
+    A step more than one period late (a slow or paused autopilot) restarts the schedule from now instead of
+    rushing the missed steps through.
+    """
+
+    def __init__(self, period_wall_s: float | None):
+        self.period_wall_s = period_wall_s
+        self._anchor_s: float | None = None
+
+    def wait(self, k: int) -> None:
+        if self.period_wall_s is None:
+            return
+        now = time.monotonic()
+        if self._anchor_s is None or now - (self._anchor_s + k * self.period_wall_s) > self.period_wall_s:
+            self._anchor_s = now - k * self.period_wall_s
+        delay = self._anchor_s + k * self.period_wall_s - now
+        if delay > 0:
+            time.sleep(delay)
+
+
+def simulate(
+    scenario: Scenario,
+    plant: Plant,
+    link: SimLink,
+    encoder: StateFrameEncoder,
+    pacer: Pacer,
+    steps: int | None,
+    truth_log: StepLog | None = None,
+) -> None:
+    """Run `steps` lockstep steps (None: until interrupted)."""
+    dt_usec = round(scenario.dt_s * 1e6)
+    rating_n = scenario.vehicle.thrusters.rating_n
+    no_thrust = np.zeros(scenario.vehicle.thrusters.count)
+    k = 0
+    while steps is None or k < steps:
+        pacer.wait(k)
+        time_usec = k * dt_usec
+        state = plant.state
+        frame = link.exchange(encoder.encode(time_usec, state, plant.specific_force_body()), time_usec)
+        thrust_n = frame.controls * rating_n if frame.armed else no_thrust
+        env = scenario.environment(k + 1, state.t_s)
+        if truth_log is not None:
+            truth_log.write([k + 1, state.t_s, *state.x12, *thrust_n, *env.current_ned_m_s, frame.armed])
+        plant.step(thrust_n, scenario.dt_s, env)
+        k += 1
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="tidehold-sim", description=__doc__.split("\n")[0])
+    p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
+    p.add_argument("--scenario", default=None,
+                   help=f"one of {', '.join(PAPER_KINDS + HOVER_KINDS)} (default: current on paper-auv, "
+                        "hover-current on other vehicles)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the disturbances and sensor noise")
+    p.add_argument("--integrator", choices=INTEGRATORS, default=None,
+                   help="default: paper for paper scenarios, nonlinear otherwise")
+    p.add_argument("--speedup", type=speedup, default=1.0, help="multiple of real time, or 'max' (default 1)")
+    p.add_argument("--duration", type=float, default=None, help="sim seconds to run, then exit 0 (default: forever)")
+    p.add_argument("--instance", type=int, default=0, help="offsets the default port by 10·N")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on for the autopilot")
+    p.add_argument("--port", type=int, default=None, help="HIL UDP port (default 4560 + 10·instance; 0: any)")
+    p.add_argument("--resend-ms", type=float, default=20.0, help="resend an unanswered state after this [ms]")
+    p.add_argument("--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR")
+    p.add_argument("--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        scenario, integrator = choose_scenario(args.vehicle, args.scenario, args.seed)
+    except ValueError as error:
+        print(f"tidehold-sim: {error}", file=sys.stderr)
+        return 2
+    integrator = args.integrator or integrator
+    port = HIL_PORT + 10 * args.instance if args.port is None else args.port
+    noise = SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed}) if args.sensor_noise else SensorNoise()
+    link = SimLink(args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000)
+    encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2, noise)
+    plant = Plant(scenario.vehicle, scenario.initial, integrator)
+    pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
+    steps = None if args.duration is None else round(args.duration / scenario.dt_s)
+    truth_log = None
+    if args.log is not None:
+        args.log.mkdir(parents=True, exist_ok=True)
+        truth_log = StepLog(args.log / "plant.csv", TRUTH_COLUMNS)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
+        signal.signal(signum, signal.default_int_handler)
+    host, bound_port = link.address
+    pace = "max" if args.speedup is None else f"{args.speedup:g}×"
+    print(f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), HIL on udp {host}:{bound_port}, "
+          f"speed-up {pace}", file=sys.stderr, flush=True)
+    try:
+        simulate(scenario, plant, link, encoder, pacer, steps, truth_log)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.close()
+        if truth_log is not None:
+            truth_log.close()
+        c = link.counters
+        print(f"tidehold-sim: stopped at t = {plant.state.t_s:g} s; {c.resent} states resent, "
+              f"{c.duplicate} duplicate and {c.stale} stale answers dropped", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""The sim's side of the HIL link: state frames out, actuator frames in, over one UDP socket (MAVLink 2).
+
+Each step the sim sends one datagram holding `ODOMETRY` (ground truth: world NED position, attitude quaternion
+body FRD → NED, body FRD velocities) and `HIL_SENSOR` (accelerometer, gyro, pressure), both stamped with the sim
+time `time_usec`, to the address the autopilot last sent from. It then waits for the `HIL_ACTUATOR_CONTROLS`
+stamped with the same time (lockstep), resending the state frame when none comes within the resend timeout, so a
+lost datagram never deadlocks either side. Answers for another time are dropped and counted. A `HEARTBEAT` from
+a new address (a restarted autopilot saying hello) gets the state frame at once. See docs/sitl.md.
+"""
+
+import math
+import socket
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from sim.plant import PlantState
+
+SEA_LEVEL_PRESSURE_HPA = 1013.25
+WATER_DENSITY_KG_M3 = 1025.0  # sea water
+WATER_TEMPERATURE_C = 15.0
+SENSOR_FIELDS = (
+    mavlink.HIL_SENSOR_UPDATED_XACC | mavlink.HIL_SENSOR_UPDATED_YACC | mavlink.HIL_SENSOR_UPDATED_ZACC
+    | mavlink.HIL_SENSOR_UPDATED_XGYRO | mavlink.HIL_SENSOR_UPDATED_YGYRO | mavlink.HIL_SENSOR_UPDATED_ZGYRO
+    | mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
+    | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
+)
+SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
+MAX_DATAGRAM_BYTES = 2048
+
+
+def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list:
+    """The valid MAVLink messages of one whole datagram (bad bytes and CRC failures skipped).
+
+    The parser's buffer is emptied first: a datagram holds whole packets, so what a bad one leaves behind
+    must not corrupt the next.
+    """
+    mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
+    try:
+        messages = mav.parse_buffer(data) or []
+    except mavlink.MAVError:
+        return []
+    return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data)]
+
+
+def pack(mav: mavlink.MAVLink, message) -> bytes:
+    """The wire bytes of `message` with the next sequence number of `mav`."""
+    data = message.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return data
+
+
+def pressure_hpa(depth_m: float, gravity_m_s2: float) -> float:
+    """Absolute pressure at depth_m below the surface [hPa]: 1013.25 + ρ g depth / 100."""
+    return SEA_LEVEL_PRESSURE_HPA + WATER_DENSITY_KG_M3 * gravity_m_s2 * depth_m / 100.0
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of the white noise added to HIL_SENSOR (ODOMETRY stays ground truth)."""
+
+    accel_m_s2: float = 0.0
+    gyro_rad_s: float = 0.0
+    pressure_hpa: float = 0.0
+    seed: int = 0
+
+
+TYPICAL_SENSOR_NOISE = SensorNoise(accel_m_s2=0.02, gyro_rad_s=0.002, pressure_hpa=0.02)  # MEMS IMU, Bar30-class
+
+
+class StateFrameEncoder:
+    """Packs the state frame of one step: ODOMETRY + HIL_SENSOR in one datagram, from preallocated messages."""
+
+    def __init__(self, system_id: int, gravity_m_s2: float, noise: SensorNoise = SensorNoise()):
+        self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT_ID)
+        self.gravity_m_s2 = gravity_m_s2
+        self.noise = noise
+        self._noisy = max(noise.accel_m_s2, noise.gyro_rad_s, noise.pressure_hpa) > 0
+        self._rng = np.random.default_rng(noise.seed)
+        unknown_covariance = [math.nan] + [0.0] * 20  # "NaN in the first element: unknown"
+        self._odometry = mavlink.MAVLink_odometry_message(
+            0, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, unknown_covariance, unknown_covariance,
+            estimator_type=mavlink.MAV_ESTIMATOR_TYPE_NAIVE, quality=100,
+        )
+        self._sensor = mavlink.MAVLink_hil_sensor_message(
+            0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, WATER_TEMPERATURE_C, SENSOR_FIELDS
+        )
+
+    def encode(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
+        """The datagram for `state` at sim time time_usec [µs]; specific_force_body (3,) [m/s²] is the IMU's."""
+        o, s = self._odometry, self._sensor
+        o.time_usec = s.time_usec = time_usec
+        o.x, o.y, o.z = state.pos_ned_m
+        o.q = state.quat
+        o.vx, o.vy, o.vz, o.rollspeed, o.pitchspeed, o.yawspeed = state.nu_body
+        accel, gyro = specific_force_body, state.nu_body[3:]
+        depth_m = float(state.pos_ned_m[2])
+        pressure = pressure_hpa(depth_m, self.gravity_m_s2)
+        if self._noisy:
+            n = self._rng.normal(size=7)
+            accel = accel + self.noise.accel_m_s2 * n[:3]
+            gyro = gyro + self.noise.gyro_rad_s * n[3:6]
+            pressure += self.noise.pressure_hpa * n[6]
+        s.xacc, s.yacc, s.zacc = accel
+        s.xgyro, s.ygyro, s.zgyro = gyro
+        s.abs_pressure, s.pressure_alt = pressure, -depth_m
+        return pack(self._mav, o) + pack(self._mav, s)
+
+
+@dataclass(frozen=True)
+class ActuatorFrame:
+    """One HIL_ACTUATOR_CONTROLS: sim time [µs], normalised commands (n,) (thrust_n / rating_n), armed."""
+
+    time_usec: int
+    controls: np.ndarray
+    armed: bool
+
+
+@dataclass
+class LinkCounters:
+    """What the lockstep exchange saw: state frames resent, answers dropped as duplicate or stale."""
+
+    resent: int = 0
+    duplicate: int = 0
+    stale: int = 0
+    invalid: int = 0
+
+
+class SimLink:
+    """The sim's UDP endpoint of the HIL link (it listens; the autopilot's address is learnt from its datagrams).
+
+    Parameters
+    ----------
+    host, port : where to listen (port 0: any free port, see `address`)
+    thruster_count : how many of HIL_ACTUATOR_CONTROLS.controls are thruster commands
+    resend_timeout_s : wall time after which an unanswered state frame is sent again [s]
+    """
+
+    def __init__(self, host: str, port: int, thruster_count: int, resend_timeout_s: float = 0.02):
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.bind((host, port))
+        self._mav = mavlink.MAVLink(None)
+        self._mav.robust_parsing = True
+        self.thruster_count = thruster_count
+        self.resend_timeout_s = resend_timeout_s
+        self.peer: tuple[str, int] | None = None
+        self.counters = LinkCounters()
+        self._last_answered_usec: int | None = None
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._sock.getsockname()
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def exchange(self, state_datagram: bytes, time_usec: int) -> ActuatorFrame:
+        """Send the state frame stamped time_usec and block until the actuator frame with that stamp arrives."""
+        self._send(state_datagram)
+        deadline = time.monotonic() + self.resend_timeout_s
+        while True:
+            self._sock.settimeout(max(deadline - time.monotonic(), 0.0))
+            try:
+                data, addr = self._sock.recvfrom(MAX_DATAGRAM_BYTES)
+            except TimeoutError:
+                self.counters.resent += self.peer is not None
+                self._send(state_datagram)
+                deadline = time.monotonic() + self.resend_timeout_s
+                continue
+            frame = self._receive(data, addr, state_datagram)
+            if frame is None:
+                continue
+            if frame.time_usec == time_usec:
+                self._last_answered_usec = time_usec
+                return frame
+            if frame.time_usec == self._last_answered_usec:
+                self.counters.duplicate += 1
+            else:
+                self.counters.stale += 1
+
+    def _send(self, datagram: bytes) -> None:
+        if self.peer is not None:
+            self._sock.sendto(datagram, self.peer)
+
+    def _receive(self, data: bytes, addr, state_datagram: bytes) -> ActuatorFrame | None:
+        """The actuator frame in `data`, if any; a hello from a new address learns it and gets the state."""
+        frame = None
+        for m in parse_datagram(self._mav, data):
+            if m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                controls = np.array(m.controls[: self.thruster_count], float)
+                if np.all(np.isfinite(controls)):
+                    frame = ActuatorFrame(m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
+                else:
+                    self.counters.invalid += 1
+            elif m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
+                self.peer = addr
+                self._send(state_datagram)
+        if frame is not None:
+            self.peer = addr
+        return frame

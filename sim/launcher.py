@@ -1,0 +1,143 @@
+"""`tidehold-sitl`: the whole SITL with one command. Starts the sim, the autopilot and the web ground station
+as child processes, says where to connect, forwards Ctrl-C and stops every child.
+
+With no arguments it runs the paper's vehicle and scenario with COC (coc-paper) at 11× real time (the
+2000-step experiment in about three minutes), armed in GUIDED at the scenario's target, and then keeps
+hovering and accepting setpoints. Exits 0 after --duration sim seconds or on Ctrl-C, and non-zero with a
+message when a child dies. See docs/sitl.md.
+"""
+
+import argparse
+import math
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+from autopilot.gcs_link.options import API_PORT, GCS_PORT
+from sim.__main__ import HIL_PORT, choose_scenario, speedup
+
+WEB_PORT = 8080
+PAPER_SPEEDUP = 11.0  # 1999 steps of 1 s in about three minutes
+STOP_TIMEOUT_S = 10.0  # a child still running this long after SIGINT is killed
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="tidehold-sitl", description=__doc__.split("\n")[0])
+    p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
+    p.add_argument("--scenario", default=None, help="see tidehold-sim --help (default: the vehicle's)")
+    p.add_argument("--controller", default="coc-paper", help="lqr, smc or coc-paper (default)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--speedup", default=None,
+                   help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)")
+    p.add_argument("--duration", type=float, default=None, help="sim seconds to run, then exit 0")
+    p.add_argument("--instance", type=int, default=0, help="offsets every port by 10·N; MAVLink sysid N+1")
+    p.add_argument("--headless", action="store_true", help="no web ground station")
+    p.add_argument("--log", type=Path, default=None,
+                   help="directory for plant.csv (sim), steps.csv and gcs.tlog (autopilot)")
+    p.add_argument("--sim-port", type=int, default=None, help=f"HIL port (default {HIL_PORT} + 10·N)")
+    p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS_PORT} + 10·N)")
+    p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API_PORT} + 10·N)")
+    p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
+    return p.parse_args(argv)
+
+
+def port(value: int | None, default: int, instance: int) -> int:
+    return default + 10 * instance if value is None else value
+
+
+def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
+    """The command line of each child process, by name."""
+    scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
+    if args.speedup is None:
+        pace = repr(PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0)
+    else:
+        speedup(args.speedup)  # refuse a bad value here rather than in the child
+        pace = args.speedup
+    sim_port = port(args.sim_port, HIL_PORT, args.instance)
+    python = [sys.executable, "-m"]
+    common = ["--vehicle", args.vehicle, "--instance", str(args.instance)]
+    logs = [] if args.log is None else ["--log", str(args.log)]
+    sim = [*python, "sim", *common, "--seed", str(args.seed), "--port", str(sim_port),
+           "--speedup", pace, *logs]
+    if args.scenario is not None:
+        sim += ["--scenario", args.scenario]
+    if args.duration is not None:
+        sim += ["--duration", repr(args.duration)]
+    n, e, d, _, _, yaw = scenario.target_pose
+    autopilot = [*python, "autopilot", *common, "--controller", args.controller, "--sim-port", str(sim_port),
+                 "--gcs-port", str(port(args.gcs_port, GCS_PORT, args.instance)),
+                 "--api-port", str(port(args.api_port, API_PORT, args.instance)),
+                 "--arm-on-start", "--mode", "GUIDED",
+                 "--target", *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))), *logs]
+    commands = {"sim": sim, "autopilot": autopilot}
+    if not args.headless:
+        commands["web GCS"] = web_gcs_command(args)
+    return commands
+
+
+def web_gcs_command(args: argparse.Namespace) -> list[str]:
+    """The web ground station's command line (`python -m gcs web`)."""
+    return [sys.executable, "-m", "gcs", "web", "--instance", str(args.instance),
+            "--port", str(port(args.web_port, WEB_PORT, args.instance)),
+            "--mavlink-port", str(port(args.gcs_port, GCS_PORT, args.instance))]
+
+
+def where_to_connect(args: argparse.Namespace) -> str:
+    gcs, api = port(args.gcs_port, GCS_PORT, args.instance), port(args.api_port, API_PORT, args.instance)
+    lines = [
+        f"tidehold-sitl: vehicle sysid {args.instance + 1}",
+        f"  QGroundControl, MAVProxy: udp 127.0.0.1:{gcs}   (mavproxy.py --master udpin:127.0.0.1:{gcs})",
+        f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (System().connect('udpin://127.0.0.1:{api}'))",
+    ]
+    if not args.headless:
+        lines.append(f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}")
+    return "\n".join(lines)
+
+
+def stop(children: dict[str, subprocess.Popen]) -> None:
+    """SIGINT to every running child, then wait; kill what does not stop within STOP_TIMEOUT_S."""
+    for child in children.values():
+        if child.poll() is None:
+            child.send_signal(signal.SIGINT)
+    for name, child in children.items():
+        try:
+            child.wait(STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            print(f"tidehold-sitl: {name} did not stop; killing it", file=sys.stderr)
+            child.kill()
+            child.wait()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        commands = child_commands(args)
+    except (ValueError, argparse.ArgumentTypeError) as error:
+        print(f"tidehold-sitl: {error}", file=sys.stderr)
+        return 2
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.default_int_handler)
+    children: dict[str, subprocess.Popen] = {}
+    try:
+        for name, command in commands.items():
+            children[name] = subprocess.Popen(command)
+        print(where_to_connect(args), file=sys.stderr, flush=True)
+        pid, status = os.wait()  # until a child ends (or Ctrl-C)
+        name = next(n for n, c in children.items() if c.pid == pid)
+        code = os.waitstatus_to_exitcode(status)
+        children[name].returncode = code
+        if name == "sim" and code == 0 and args.duration is not None:
+            return 0
+        print(f"tidehold-sitl: {name} exited with code {code}; stopping", file=sys.stderr, flush=True)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
+        stop(children)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,120 @@
+"""What the SITL tests share: sim and autopilot processes on free UDP ports, waiting on conditions with
+deadlines, reading their CSV logs, and a seeded lossy UDP relay for the HIL link."""
+
+import random
+import selectors
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from gcs_support import free_udp_port, stop
+
+ROOT = Path(__file__).resolve().parents[1]
+
+__all__ = ["ROOT", "LossyRelay", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
+
+
+def start(module: str, *args: str) -> subprocess.Popen:
+    """`python -m module args` from the project root; stderr captured (read it after `stop`)."""
+    return subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def sim_args(port: int, log: Path, *extra: str) -> list[str]:
+    return ["--port", str(port), "--speedup", "max", "--log", str(log), *extra]
+
+
+def autopilot_args(sim_port: int, log: Path, target, *extra: str) -> list[str]:
+    """An autopilot armed in GUIDED at `target` (N, E, D) from the first state frame, streaming to free ports."""
+    return ["--sim-port", str(sim_port), "--gcs-port", str(free_udp_port()), "--api-port", str(free_udp_port()),
+            "--arm-on-start", "--mode", "GUIDED", "--target", *(str(float(v)) for v in target),
+            "--log", str(log), *extra]
+
+
+def wait_until(condition, timeout_s: float, what: str, processes: tuple[subprocess.Popen, ...] = ()):
+    """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`).
+
+    Fails at once when one of `processes` has exited.
+    """
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        for p in processes:
+            if p.poll() is not None:
+                raise AssertionError(f"waiting for {what}: {p.args[2]} exited with {p.returncode}: {stop(p)}")
+        time.sleep(0.02)  # a polling interval, not a synchronisation
+    raise AssertionError(f"{what} not within {timeout_s} s")
+
+
+def read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    """Header and rows (2-D float array) of a per-step CSV log."""
+    with path.open() as f:
+        header = f.readline().strip().split(",")
+    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return header, rows
+
+
+def csv_rows(path: Path) -> int:
+    """Complete data rows written so far (0 while the file does not exist)."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return 0
+    return max(text.count("\n") - 1, 0)
+
+
+class LossyRelay:
+    """A UDP relay between the autopilot and the sim that drops each datagram with probability `loss` (seeded).
+
+    The autopilot sends to `port`; the relay forwards to the sim from its own socket and the sim's answers back
+    to the autopilot. Runs in a thread until `close()`.
+    """
+
+    def __init__(self, sim_port: int, loss: float, seed: int = 0):
+        self.sim_address = ("127.0.0.1", sim_port)
+        self.loss = loss
+        self.dropped = self.forwarded = 0
+        self._rng = random.Random(seed)
+        self._near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the autopilot's side
+        self._near.bind(("127.0.0.1", 0))
+        self._far = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the sim's side
+        self._far.bind(("127.0.0.1", 0))
+        self.port = self._near.getsockname()[1]
+        self._autopilot = None
+        self._running = True
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        selector = selectors.DefaultSelector()
+        selector.register(self._near, selectors.EVENT_READ)
+        selector.register(self._far, selectors.EVENT_READ)
+        while self._running:
+            for key, _ in selector.select(0.1):
+                data, addr = key.fileobj.recvfrom(65535)
+                if key.fileobj is self._near:
+                    self._autopilot = addr
+                    destination, out = self.sim_address, self._far
+                else:
+                    destination, out = self._autopilot, self._near
+                if destination is None:
+                    continue
+                if self._rng.random() < self.loss:
+                    self.dropped += 1
+                else:
+                    self.forwarded += 1
+                    out.sendto(data, destination)
+        selector.close()
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join()
+        self._near.close()
+        self._far.close()
