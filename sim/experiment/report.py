@@ -116,23 +116,33 @@ def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
 def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: dict[str, Run]) -> list[str]:
     k = DETERMINISTIC_SEGMENTS
     lines = ["## What differs, and why", ""]
+    if setup.integrator != "paper":
+        lines.append(
+            f"* This run integrates the full nonlinear model ({INTEGRATOR_TEXT[setup.integrator]}), not the paper's "
+            "frozen-matrix step, so not even the deterministic segments need to match the paper."
+        )
+    current = f"the current series, which here is {_current_text(setup)}"
     for name, sums in segments.items():
         if name not in AUTHORS_LOG10_SEGMENT_COST:
             continue
-        diff = np.abs(_log10(sums) - np.array(AUTHORS_LOG10_SEGMENT_COST[name]))
+        ours = _log10(sums)
+        diff = np.abs(ours - np.array(AUTHORS_LOG10_SEGMENT_COST[name]))
         if name == "lqr":
             lines.append(
-                f"* **LQR** is deterministic and reproduces the paper: segments 1–{k} (no current yet) differ by at "
-                f"most {diff[:k].max():.4f}. Segments {k + 1}–10 (by up to {diff[k:].max():.3f}) follow the current "
-                f"series, which here is {_current_text(setup)}; the authors' come from their stored realisation."
+                f"* **LQR** is deterministic: segments 1–{k} (no current yet) differ from the authors' by at most "
+                f"{diff[:k].max():.4f}. Segments {k + 1}–10 differ by up to {diff[k:].max():.3f}: they follow "
+                f"{current}; the authors' follow their stored realisation (replay it with --current-file to "
+                "compare these too)."
             )
         elif name == "smc":
+            expm = np.abs(ours - np.array(PYTHON_EXPM_LOG10_SMC))
             lines.append(
-                f"* **SMC** matches in segments 1–3 (within {diff[:3].max():.3f}), then drifts by up to "
+                f"* **SMC** matches the authors in segments 1–3 (within {diff[:3].max():.3f}), then drifts by up to "
                 f"{diff[3:k].max():.3f} before the current: its sign() switching makes it sensitive to the "
-                "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3) where "
-                "this run is exact. An independent Python re-implementation with the same exact step gets "
-                f"{' '.join(_fmt(PYTHON_EXPM_LOG10_SMC[:k]))} for segments 1–{k} (REFERENCE-RESULTS §2)."
+                "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3), where "
+                "the paper integrator is exact. An independent Python re-implementation with the exact step "
+                f"(REFERENCE-RESULTS §2) is within {expm[:k].max():.4f} of this run in segments 1–{k} "
+                f"({expm[k:].max():.3f} in segments {k + 1}–10, which also follow the current)."
             )
         else:
             active = segment_sums(runs[name], column="active").astype(int)
@@ -144,7 +154,7 @@ def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: di
                 f"the branch is on in {active.tolist()} steps per segment here, "
                 f"{list(AUTHORS_COC_ACTIVE_PER_SEGMENT)} in the authors' 2025-01-11 run."
             )
-    return lines + [""] if len(lines) > 2 else []
+    return [*lines, ""]
 
 
 def _activation_section(setup: Setup, runs: dict[str, Run]) -> list[str]:
