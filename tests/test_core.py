@@ -159,9 +159,10 @@ def test_guided_reaches_a_target_with_yaw_90_degrees():
     assert np.abs(state.nu_body).max() < 0.01
 
 
-@pytest.mark.parametrize(("controller", "steps"), [("lqr", 1010), ("coc-paper", 200)])
-def test_the_paper_experiment_through_the_core_gives_the_runners_thrusts_exactly(controller, steps):
-    scenario = dataclasses.replace(paper_scenario("current"), steps=steps)  # lqr: past the current's onset
+@pytest.mark.parametrize("controller", ["lqr", "coc-paper"])
+def test_the_paper_experiment_through_the_core_gives_the_runners_thrusts_exactly(controller):
+    scenario = paper_scenario("current")
+    steps = scenario.steps
     expected = run(scenario, controller).columns(["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"])
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s, **scenario.control_overrides)
