@@ -156,10 +156,14 @@ class AutopilotCore:
         state.
         """
         dt_s = max(time_usec - self.time_usec, 0) * 1e-6 if self._frames else 0.0
+        was_finite = np.isfinite(self.x12).all()
         self.time_usec, self.x12 = int(time_usec), np.array(x12, float).reshape(12)
         self._frames += 1
         self.last_step = None
-        if not self.armed or self.failsafe is not None or not np.isfinite(self.x12).all():
+        finite = np.isfinite(self.x12).all()
+        if self.armed and was_finite and not finite:
+            self._event(CRITICAL, "State not finite: thrusters stopped")
+        if not self.armed or self.failsafe is not None or not finite:
             self._stop_thrusters()
             return self.thrust_n
         setpoint = self._setpoint(dt_s)

@@ -210,6 +210,17 @@ def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_control
     assert not core.control_step(usec(27 * BLUEROV_DT_S), frames[27]).any()
 
 
+def test_a_non_finite_state_stops_the_thrusters_and_says_so_once():
+    core, plant = armed_core()
+    core.set_target(Target(np.array([1.0, 0.0, 0.0]), 0.0))
+    assert core.control_step(20_000, plant.state.x12).any()
+    bad = np.r_[np.nan, np.zeros(11)]
+    for k in (2, 3):
+        assert not core.control_step(k * 20_000, bad).any() and core.last_step is None
+    assert [e for e in core.events if e[0] == CRITICAL] == [(CRITICAL, "State not finite: thrusters stopped")]
+    assert core.control_step(4 * 20_000, plant.state.x12).any()  # and resumes on a good one
+
+
 def test_plant_reset_clears_the_controller_memory():
     core, plant = armed_core(controller="coc-paper")
     fly(core, plant, 30, BLUEROV_DT_S)
