@@ -5,6 +5,7 @@ segments 1-5 see no current (it starts at iteration 999), so LQR is deterministi
 """
 
 import csv
+import io
 import math
 import subprocess
 import sys
@@ -13,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sim.experiment.cli import Progress
 from sim.steplog import COLUMNS, LEADING_COLUMNS
 
 PAPER_LQR_LOG10 = [5.820, 5.270, 5.066, 4.865, 4.668]
@@ -147,3 +149,24 @@ def test_bad_current_files_are_named_with_their_fault(tmp_path, case):
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_output_that_is_a_file_is_refused(tmp_path):
+    taken = tmp_path / "taken"
+    taken.write_text("not a directory")
+    done = experiment("paper", "--out", str(taken), "--controllers", "lqr")
+    assert done.returncode == 2
+    assert "is not a directory" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_progress_bar_draws_only_for_long_work():
+    quick, slow = io.StringIO(), io.StringIO()
+    for stream, delay_s in ((quick, 60.0), (slow, 0.0)):
+        bar = Progress(4, stream, delay_s)
+        for _ in range(4):
+            bar.advance()
+        bar.close()
+    assert quick.getvalue() == ""
+    assert "[" + "#" * Progress.WIDTH + "] 100%" in slow.getvalue()
+    assert slow.getvalue().endswith("\n")

@@ -28,7 +28,7 @@ PROG = "tidehold-experiment"
 PAPER_VEHICLE = "paper-auv"
 
 PAPER_EPILOG = f"""\
-Each controller flies the paper's hover (REFERENCE-IMPLEMENTATION S3): 1999 iterations from
+Each controller flies the paper's hover (as the authors' code runs it): 1999 iterations from
 [45, 45, 110, 0, 0, 0] with body velocity (1, 1, 1) m/s to the target [50, 50, 100, 0, 0, 0], the current
 from iteration 999. On {PAPER_VEHICLE} an iteration is the paper's 1 s step and the default integrator is
 "paper" (the exact frozen-matrix step that reproduces the paper's numbers). On any other vehicle an
@@ -181,6 +181,8 @@ def paper_command(args: argparse.Namespace) -> int:
     setup = Setup(args.scenario, args.vehicle, scenario.dt_s, scenario.steps, integrator, args.seed,
                   None if args.current_file is None else str(args.current_file))
     out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
     runs, wall_s = _run_all(scenario, args.controllers, integrator)
     segments = {name: segment_sums(r) for name, r in runs.items()}
