@@ -9,6 +9,8 @@ g(η) as matrices and vectors) and as tuples of floats for `nu_dot`, the plant's
 cost on 3- and 6-vectors would dominate.
 """
 
+import operator
+
 import numpy as np
 
 from sim.kinematics import skew
@@ -41,6 +43,8 @@ def restoring_forces(vehicle: Vehicle, R_body_to_ned: np.ndarray) -> np.ndarray:
 class _FloatMatrix:
     """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros. Fossen's
     matrices are mostly diagonal, and in float arithmetic only the entries that are there cost time."""
+
+    __slots__ = ("_diag", "_off")
 
     def __init__(self, matrix: np.ndarray):
         self._diag = tuple(float(x) for x in np.diag(matrix))
@@ -104,7 +108,7 @@ class VehicleDynamics:
         """Estimate of the fastest decay rate of the damping at ν_r [1/s]: the linear part's exact spectral radius
         plus the diagonal estimate max_i 2 d_q,i |ν_r,i| / M_ii of the quadratic part's Jacobian. An explicit
         integrator needs steps well below its inverse."""
-        return self.linear_stiffness_1_s + max(k * abs(x) for k, x in zip(self._quad_rate, nu_r, strict=True))
+        return self.linear_stiffness_1_s + max(map(operator.mul, self._quad_rate, map(abs, nu_r)))
 
     def nu_dot(self, nu, down_body, current_body, tau) -> list[float]:
         """ν̇ of M_RB ν̇ + M_A ν̇_r + C_RB(ν)ν + C_A(ν_r)ν_r + D(ν_r)ν_r + g = τ, in float arithmetic.

@@ -2,8 +2,11 @@
 
 Two integrators share the same model (`sim.dynamics`):
 
-* ``"nonlinear"``: classical RK4 on [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and
-  the quaternion renormalised after each step (attitude never passes through Euler angles).
+* ``"nonlinear"``: classical RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and
+  the quaternion renormalised after each RK4 step (attitude never passes through Euler angles). A step is cut
+  into equal RK4 sub-steps short enough for the fastest damping mode (h·λ ≤ 1), so stiff presets stay stable
+  (paper-auv's yaw damping decays at 259 1/s: 259 sub-steps per 1 s step; bluerov2-heavy at 50 Hz: one). It runs
+  in plain float arithmetic on a flat state: numpy's per-call cost on 3- and 6-vectors would dominate.
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
@@ -90,7 +93,7 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
     return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
 
 
-RK4_MAX_STIFF_STEP = 1.0  # largest h·λ of the fastest damping mode per RK4 step (stable to 2.78, accurate to ~1)
+RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (stable to 2.78, accurate to ~1)
 
 
 def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[float]:
@@ -118,9 +121,10 @@ def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[
 
 def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) -> list[float]:
     """One classical RK4 step of `_derivative` over h [s], the quaternion renormalised after it."""
+    half = 0.5 * h
     k1 = _derivative(dyn, x, tau, current_ned)
-    k2 = _derivative(dyn, [xi + 0.5 * h * ki for xi, ki in zip(x, k1, strict=True)], tau, current_ned)
-    k3 = _derivative(dyn, [xi + 0.5 * h * ki for xi, ki in zip(x, k2, strict=True)], tau, current_ned)
+    k2 = _derivative(dyn, [xi + half * ki for xi, ki in zip(x, k1, strict=True)], tau, current_ned)
+    k3 = _derivative(dyn, [xi + half * ki for xi, ki in zip(x, k2, strict=True)], tau, current_ned)
     k4 = _derivative(dyn, [xi + h * ki for xi, ki in zip(x, k3, strict=True)], tau, current_ned)
     w = h / 6.0
     x = [xi + w * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
@@ -142,6 +146,7 @@ class Plant:
         self._dynamics = VehicleDynamics(vehicle)
         self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
+        self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
 
     def dynamics_for(self, mass_kg: float | None) -> VehicleDynamics:
         if mass_kg is not None and mass_kg != self._dynamics.vehicle.mass_kg:
@@ -164,11 +169,13 @@ class Plant:
             R = rotation_from_quat(self.state.quat)
             self.tau_env, current = paper_drag_wrench(R, env.current_ned_m_s), None
         elif env.coupling == "relative-velocity":
-            current = env.current_ned_m_s if any(env.current_ned_m_s.tolist()) else None
+            current = np.asarray(env.current_ned_m_s, float)
+            current = current if any(current.tolist()) else None
             self.tau_env = np.zeros(6)
         else:
             raise ValueError(f"unknown current coupling {env.coupling!r}")
         tau = self.tau_thrust + self.tau_env
+        self._current_ned_m_s = current
         if self.integrator == "paper":
             self.state = self._step_paper(dyn, tau, current, dt_s)
         else:
@@ -180,7 +187,7 @@ class Plant:
         nu = s.nu_body.tolist()
         x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
         tau, current = tau.tolist(), (0.0, 0.0, 0.0) if current is None else current.tolist()
-        substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_STIFF_STEP))
+        substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
         h = dt_s / substeps
         for _ in range(substeps):
             x = _rk4_step(dyn, x, tau, current, h)
@@ -201,9 +208,10 @@ class Plant:
         return PlantState.from_eta(x[:6], x[6:12], s.t_s + dt_s)
 
     def specific_force_body(self) -> np.ndarray:
-        """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v)."""
+        """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last step's
+        wrench and current."""
         s, dyn = self.state, self._dynamics
         R = rotation_from_quat(s.quat)
-        nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env)
+        nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env, self._current_ned_m_s)
         gravity_body = R[2, :] * self.vehicle.gravity_m_s2
         return nu_dot[:3] + np.cross(s.nu_body[3:], s.nu_body[:3]) - gravity_body

@@ -51,9 +51,10 @@ class ThrusterBank:
             self.thrust_n = target
             return target
         decay = math.exp(-dt_s / T)
+        mean_decay = -math.expm1(-dt_s / T) * T / dt_s if dt_s > 0 else 1.0
         gap = self.thrust_n - target
         self.thrust_n = target + decay * gap
-        return target + (T / dt_s) * (1.0 - decay) * gap
+        return target + mean_decay * gap
 
 
 def pwm_to_thrust(thrusters: Thrusters, pwm_us: np.ndarray) -> np.ndarray:

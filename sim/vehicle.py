@@ -177,7 +177,9 @@ def _load_thrusters(t: dict, folder: Path) -> Thrusters:
     deadband_us = float(t.get("deadband_us", 0.0))
     if "pwm_thrust_table" in t:
         table = np.loadtxt(folder / t["pwm_thrust_table"], delimiter=",", comments="#")
-        pwm_us, pwm_thrust_n = _with_deadband(table[:, 0], table[:, 1], deadband_us)
+        pwm_us, pwm_thrust_n = table[:, 0], table[:, 1]
+        if deadband_us > 0:
+            pwm_us, pwm_thrust_n = _with_deadband(pwm_us, pwm_thrust_n, deadband_us)
 
     def limit(key: str, default: float) -> np.ndarray:
         return np.full(n, float(t[key])) if key in t else np.full(n, default)

@@ -9,7 +9,7 @@ from autopilot.control.allocation import Allocator
 from sim.dynamics import VehicleDynamics, coriolis_from_mass
 from sim.experiment.run import run
 from sim.kinematics import euler_from_quat, quat_rate, rotation_from_euler, rotation_from_quat, wrap_angle
-from sim.plant import Plant, PlantState, _derivative
+from sim.plant import Environment, Plant, PlantState, _derivative
 from sim.scenario import paper_scenario
 from sim.vehicle import load_vehicle
 
@@ -218,3 +218,17 @@ def test_rk4_converges_at_fourth_order():
     exact = final(0.1 / 256, 256)
     errors = [np.abs(final(0.1 / n, n) - exact).max() for n in (4, 8)]
     assert 14 < errors[0] / errors[1] < 18
+
+
+def test_specific_force_at_rest_in_still_water_and_in_a_current():
+    """Upright at rest, no thrust: the IMU reads -g plus the net weight's acceleration (W - B)/M_zz; in a 0.5 m/s
+    current from behind it also reads the drag that pushes it forward, (X_u·0.5 + X_u|u|·0.25)/M_xx."""
+    vehicle = load_vehicle("bluerov2-heavy")
+    M = vehicle.mass_matrix
+    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    plant.step(np.zeros(8), 0.0)
+    net_n = vehicle.weight_n - vehicle.buoyancy_n
+    np.testing.assert_allclose(plant.specific_force_body(), [0, 0, net_n / M[2, 2] - vehicle.gravity_m_s2], atol=1e-12)
+    plant.step(np.zeros(8), 0.0, Environment(current_ned_m_s=np.array([0.5, 0.0, 0.0])))
+    drag_n = vehicle.linear_damping[0, 0] * 0.5 + vehicle.quadratic_damping[0] * 0.25
+    assert plant.specific_force_body()[0] == pytest.approx(drag_n / M[0, 0], rel=1e-12)
