@@ -13,19 +13,19 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
-import platform  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
+import platform
+import statistics
+import time
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from autopilot.control import ControlSettings, make_controller, solve_gains  # noqa: E402
-from sim.dynamics import VehicleDynamics  # noqa: E402
-from sim.experiment.run import Run, run  # noqa: E402
-from sim.plant import Plant, PlantState  # noqa: E402
-from sim.scenario import Scenario, paper_scenario  # noqa: E402
-from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS  # noqa: E402
-from sim.vehicle import preset_names  # noqa: E402
+from autopilot.control import ControlSettings, make_controller, solve_gains
+from sim.dynamics import VehicleDynamics
+from sim.experiment.run import Run, run
+from sim.plant import Plant, PlantState
+from sim.scenario import Scenario, paper_scenario
+from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS
+from sim.vehicle import preset_names
 
 PASSES = 3  # replays of each 1999-step sequence
 EXPERIMENT_REPEATS = 3
@@ -56,7 +56,7 @@ def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> np.ndarr
 
 
 def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> np.ndarray:
-    """µs per `Plant.step` from every `stride`-th state of the run, under the thrust and environment of that step."""
+    """µs per `Plant.step` from every `stride`-th state of a run, with that step's thrust and environment."""
     x12s, thrusts = states(r, scenario)[::stride], r.columns(THRUST_COLUMNS)[::stride]
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = zip(r.column("step").astype(int)[::stride], r.column("t")[::stride], strict=True)
@@ -98,8 +98,13 @@ def row(what: str, us: np.ndarray, baseline_us: float, target: float | None) -> 
     median = float(np.median(us))
     verdict = "" if target is None else ("pass" if median < target else "FAIL")
     return [
-        what, str(len(us)), f"{median:.2f}", f"{np.percentile(us, 99):.2f}", f"{median / baseline_us:.1f}",
-        "" if target is None else f"< {target:g} µs", verdict,
+        what,
+        str(len(us)),
+        f"{median:.2f}",
+        f"{np.percentile(us, 99):.2f}",
+        f"{median / baseline_us:.1f}",
+        "" if target is None else f"< {target:g} µs",
+        verdict,
     ]
 
 
@@ -107,32 +112,62 @@ def print_table(rows: list[list[str]]) -> None:
     header = ["what", "steps", "median µs", "p99 µs", "× baseline", "target", "result"]
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
     for r in [header, ["-" * w for w in widths], *rows]:
-        print("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))))
+        print(
+            "  ".join(
+                c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
+            )
+        )
 
 
 def main() -> None:
-    print(f"tidehold core benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
-          f"{platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    print(
+        f"tidehold core benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
+        f"{platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+    )
     wall_s, runs, scenario = experiment_wall_s()
     baseline = time_baseline(states(runs["lqr"], scenario))
     base_us = float(np.median(baseline))
     rows = [row("baseline: K @ e (6×12 matvec)", baseline, base_us, None)]
     for name in CONTROLLERS:
-        rows.append(row(f"{name} step (paper-auv)", time_controller(name, scenario, states(runs[name], scenario)),
-                        base_us, TARGET_US[name]))
-    rows.append(row("plant step, paper (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "paper"), base_us, None))
+        rows.append(
+            row(
+                f"{name} step (paper-auv)",
+                time_controller(name, scenario, states(runs[name], scenario)),
+                base_us,
+                TARGET_US[name],
+            )
+        )
+    rows.append(
+        row(
+            "plant step, paper (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "paper"), base_us, None
+        )
+    )
     # RK4 sub-steps the 1 s step for the stiff 259 1/s yaw damping, so it is slow: time every 20th state only.
-    rows.append(row("plant step, nonlinear (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "nonlinear", 20),
-                    base_us, TARGET_US["nonlinear"]))
+    rows.append(
+        row(
+            "plant step, nonlinear (paper-auv, dt 1 s)",
+            time_plant(scenario, runs["lqr"], "nonlinear", 20),
+            base_us,
+            TARGET_US["nonlinear"],
+        )
+    )
     if ROV in preset_names():
         rov = paper_scenario("constant", vehicle=ROV)
         rov_run = run(rov, "lqr", "nonlinear")
-        rows.append(row(f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)", time_plant(rov, rov_run, "nonlinear"),
-                        base_us, TARGET_US["nonlinear"]))
+        rows.append(
+            row(
+                f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)",
+                time_plant(rov, rov_run, "nonlinear"),
+                base_us,
+                TARGET_US["nonlinear"],
+            )
+        )
     print_table(rows)
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
-    print(f"\nwhole paper experiment (lqr, smc, coc-paper; 1999 iterations each, in process, no I/O): "
-          f"median of {EXPERIMENT_REPEATS} = {wall_s:.2f} s  (target < {EXPERIMENT_TARGET_S:g} s: {verdict})")
+    print(
+        f"\nwhole paper experiment (lqr, smc, coc-paper; 1999 iterations each, in process, no I/O): "
+        f"median of {EXPERIMENT_REPEATS} = {wall_s:.2f} s  (target < {EXPERIMENT_TARGET_S:g} s: {verdict})"
+    )
 
 
 if __name__ == "__main__":

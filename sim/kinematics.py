@@ -96,6 +96,6 @@ def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
 
 def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:
     """Angle wrapped to [-π, π): a float for a float, an array for an array."""
-    if isinstance(angle_rad, float):  # Python's float % is numpy's remainder bit for bit, at a tenth of the cost
+    if isinstance(angle_rad, float):  # float % is numpy's remainder bit for bit, at a tenth of the cost
         return (angle_rad + math.pi) % (2 * math.pi) - math.pi
     return (np.asarray(angle_rad) + math.pi) % (2 * math.pi) - math.pi

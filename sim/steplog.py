@@ -47,14 +47,16 @@ class StepLog:
     def __init__(self, path: str | Path, columns: list[str] = COLUMNS):
         self.columns = list(columns)
         self._is_int = [c in INTEGER_COLUMNS for c in self.columns]
-        self._file = Path(path).open("w", newline="")
+        self._file = Path(path).open("w", newline="")  # noqa: SIM115 (open across writes, closed by close())
         self._file.write(",".join(self.columns) + "\n")
 
     def write(self, row) -> None:
         """Append one row: a sequence of numbers, one per column."""
         if len(row) != len(self.columns):
             raise ValueError(f"a row of {len(self.columns)} values expected, got {len(row)}")
-        text = (str(int(v)) if is_int else repr(float(v)) for v, is_int in zip(row, self._is_int, strict=True))
+        text = (
+            str(int(v)) if is_int else repr(float(v)) for v, is_int in zip(row, self._is_int, strict=True)
+        )
         self._file.write(",".join(text) + "\n")
 
     def close(self) -> None:

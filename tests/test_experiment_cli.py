@@ -1,4 +1,4 @@
-"""`tidehold-experiment paper` as a user runs it: a subprocess writing logs, segment costs, figures and a report.
+"""`tidehold-experiment paper` as a user runs it: a subprocess writing logs, segment costs, figures, report.
 
 Reference numbers: the authors' LQR log10 segment costs 1-5 (REFERENCE-RESULTS §2, 2025-01-11 = Fig. 6);
 segments 1-5 see no current (it starts at iteration 999), so LQR is deterministic there.
@@ -98,7 +98,7 @@ def test_report_shows_the_cost_table_beside_the_paper(lqr_out):
 
 
 def test_replayed_current_file_acts_like_the_same_current_built_in(tmp_path):
-    """A constant series replayed from CSV gives exactly the `constant` scenario (0.5 m/s along [1,1,1]/√3)."""
+    """A constant series replayed from CSV is exactly the `constant` scenario (0.5 m/s along [1,1,1]/√3)."""
     c = 0.5 / math.sqrt(3.0)
     current = tmp_path / "current.csv"
     current.write_text(f"iteration,cx,cy,cz\n1,{c!r},{c!r},{c!r}\n")
@@ -145,7 +145,9 @@ def test_bad_flags_end_with_a_message_not_a_traceback(tmp_path, args, message):
 @pytest.mark.parametrize("case", ["missing", "bad header", "non-numeric row"])
 def test_bad_current_files_are_named_with_their_fault(tmp_path, case):
     path, message = bad_current_files(tmp_path)[case]
-    done = experiment("paper", "--out", str(tmp_path / "out"), "--controllers", "lqr", "--current-file", str(path))
+    done = experiment(
+        "paper", "--out", str(tmp_path / "out"), "--controllers", "lqr", "--current-file", str(path)
+    )
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr

@@ -34,5 +34,5 @@ class ControlStep:
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
     """e = x - x_ref on the 12-state, with the three angle errors wrapped to [-π, π)."""
     e = np.asarray(x12, float) - x_ref
-    e[3:6] = [wrap_angle(a) for a in e[3:6].tolist()]  # as floats: numpy's per-call cost dominates on 3 angles
+    e[3:6] = [wrap_angle(a) for a in e[3:6].tolist()]  # as floats: numpy's call cost dominates on 3 angles
     return e

@@ -10,19 +10,22 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import csv
+import importlib.util
+import sys
+import time
+from pathlib import Path
 
-from autopilot.control import CONTROLLERS  # noqa: E402
-from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report  # noqa: E402
-from sim.experiment.run import Run, run, segment_sums  # noqa: E402
-from sim.plant import INTEGRATORS  # noqa: E402
-from sim.scenario import PAPER_KINDS, Scenario, paper_scenario  # noqa: E402
-from sim.steplog import StepLog  # noqa: E402
-from sim.vehicle import preset_names  # noqa: E402
+import numpy as np
+
+from autopilot.control import CONTROLLERS
+from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report, compares_to_paper
+from sim.experiment.run import Run, run, segment_sums
+from sim.plant import INTEGRATORS
+from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
+from sim.steplog import StepLog
+from sim.vehicle import preset_names
 
 PROG = "tidehold-experiment"
 PAPER_VEHICLE = "paper-auv"
@@ -97,7 +100,8 @@ def _controller_list(text: str) -> list[str]:
     unknown = [n for n in names if n not in CONTROLLERS]
     if unknown or not names:
         raise argparse.ArgumentTypeError(
-            f"unknown controller {', '.join(map(repr, unknown)) or repr(text)}; choose from {', '.join(CONTROLLERS)}"
+            f"unknown controller {', '.join(map(repr, unknown)) or repr(text)}; "
+            f"choose from {', '.join(CONTROLLERS)}"
         )
     return names
 
@@ -115,34 +119,49 @@ def build_parser() -> argparse.ArgumentParser:
     paper = commands.add_parser(
         "paper",
         help="the paper's hover experiment (Figs. 3-6)",
-        description="Run the hover experiment of Luan et al. 2025 for each controller and write logs, a report "
-        "and figures.",
+        description="Run the hover experiment of Luan et al. 2025 for each controller and write logs, "
+        "a report and figures.",
         epilog=PAPER_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    paper.add_argument("--out", required=True, type=Path, metavar="DIR", help="output directory (created if needed)")
     paper.add_argument(
-        "--controllers", type=_controller_list, default=list(CONTROLLERS), metavar="LIST",
+        "--out", required=True, type=Path, metavar="DIR", help="output directory (created if needed)"
+    )
+    paper.add_argument(
+        "--controllers",
+        type=_controller_list,
+        default=list(CONTROLLERS),
+        metavar="LIST",
         help=f"comma-separated, from {', '.join(CONTROLLERS)} (default: all)",
     )
-    paper.add_argument("--scenario", choices=PAPER_KINDS, default="current", help="disturbance (default: current)")
     paper.add_argument(
-        "--current-file", type=Path, metavar="CSV",
+        "--scenario", choices=PAPER_KINDS, default="current", help="disturbance (default: current)"
+    )
+    paper.add_argument(
+        "--current-file",
+        type=Path,
+        metavar="CSV",
         help="replay this current instead: header 'iteration,cx,cy,cz' or 't,cx,cy,cz', world NED m/s",
     )
     paper.add_argument("--seed", type=int, default=0, help="seed of the generated disturbances (default: 0)")
     paper.add_argument(
-        "--vehicle", type=_vehicle_name, default=PAPER_VEHICLE, help=f"vehicle preset (default: {PAPER_VEHICLE})",
+        "--vehicle",
+        type=_vehicle_name,
+        default=PAPER_VEHICLE,
+        help=f"vehicle preset (default: {PAPER_VEHICLE})",
     )
     paper.add_argument(
-        "--integrator", choices=INTEGRATORS,
+        "--integrator",
+        choices=INTEGRATORS,
         help=f"plant integrator (default: paper on {PAPER_VEHICLE}, nonlinear on other vehicles)",
     )
     return parser
 
 
-def _run_all(scenario: Scenario, controllers: list[str], integrator: str) -> tuple[dict[str, Run], dict[str, float]]:
-    """Each controller through the scenario, with a progress bar; returns the runs and their wall times [s]."""
+def _run_all(
+    scenario: Scenario, controllers: list[str], integrator: str
+) -> tuple[dict[str, Run], dict[str, float]]:
+    """Each controller through the scenario, with a progress bar; returns the runs and wall times [s]."""
     runs, wall_s = {}, {}
     bar = Progress(scenario.steps * len(controllers))
     try:
@@ -156,7 +175,8 @@ def _run_all(scenario: Scenario, controllers: list[str], integrator: str) -> tup
     return runs, wall_s
 
 
-def _write_segments(path: Path, segments: dict) -> None:
+def _write_segments(path: Path, segments: dict[str, np.ndarray]) -> None:
+    """segments.csv: one row of raw segment cost sums per controller, full precision."""
     with path.open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["controller", *(f"seg{s + 1}" for s in range(10))])
@@ -164,13 +184,15 @@ def _write_segments(path: Path, segments: dict) -> None:
             writer.writerow([name, *(repr(float(v)) for v in sums)])
 
 
-def _figures(out: Path, runs: dict, segments: dict, setup: Setup) -> tuple[list[str], str]:
-    """Draw the figures; without matplotlib, say so instead."""
-    try:
-        from sim.experiment.figures import write_figures
-    except ImportError as exc:
-        return [], f"Figures not drawn: {exc} (install the 'report' extra)."
-    paper_log10 = AUTHORS_LOG10_SEGMENT_COST if setup.scenario == "current" and setup.vehicle == PAPER_VEHICLE else None
+def _figures(
+    out: Path, runs: dict[str, Run], segments: dict[str, np.ndarray], setup: Setup
+) -> tuple[list[str], str]:
+    """Draw the figures and return their file names; without matplotlib, say why there are none."""
+    if importlib.util.find_spec("matplotlib") is None:
+        return [], "Figures not drawn: matplotlib is not installed (it comes with the 'report' extra)."
+    from sim.experiment.figures import write_figures
+
+    paper_log10 = AUTHORS_LOG10_SEGMENT_COST if compares_to_paper(setup) else None
     return write_figures(out, runs, segments, setup.vehicle == PAPER_VEHICLE, paper_log10), ""
 
 
@@ -178,8 +200,15 @@ def paper_command(args: argparse.Namespace) -> int:
     """`tidehold-experiment paper`: run, then write logs, segments, figures and the report into args.out."""
     scenario = paper_scenario(args.scenario, args.seed, args.current_file, args.vehicle)
     integrator = args.integrator or ("paper" if args.vehicle == PAPER_VEHICLE else "nonlinear")
-    setup = Setup(args.scenario, args.vehicle, scenario.dt_s, scenario.steps, integrator, args.seed,
-                  None if args.current_file is None else str(args.current_file))
+    setup = Setup(
+        args.scenario,
+        args.vehicle,
+        scenario.dt_s,
+        scenario.steps,
+        integrator,
+        args.seed,
+        None if args.current_file is None else str(args.current_file),
+    )
     out: Path = args.out
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
@@ -194,7 +223,9 @@ def paper_command(args: argparse.Namespace) -> int:
     figures, note = _figures(out, runs, segments, setup)
     if note:
         print(f"{PROG}: {note}", file=sys.stderr)
-    (out / "report.md").write_text(build_report(setup, runs, segments, wall_s, figures, note), encoding="utf-8")
+    (out / "report.md").write_text(
+        build_report(setup, runs, segments, wall_s, figures, note), encoding="utf-8"
+    )
     print(f"{PROG}: wrote {len(runs)} runs, segments.csv, {len(figures)} figures and report.md into {out}")
     return 0
 

@@ -14,7 +14,8 @@ from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS
 COLOURS = {"smc": "tab:green", "coc-paper": "tab:red", "lqr": "tab:blue"}
 BAR_ORDER = ("smc", "coc-paper", "lqr")  # Fig. 6's order
 POSE_LABELS = ["x [m]", "y [m]", "z [m]", "φ [deg]", "θ [deg]", "ψ [deg]"]
-EMA_WEIGHT = 0.05  # Fig. 4 smoothing: k̄_n = 0.95 k̄_{n-1} + 0.05 k_n, k̄_1 = 1 (REFERENCE-IMPLEMENTATION S10)
+# Fig. 4 smoothing: k̄_n = 0.95 k̄_{n-1} + 0.05 k_n, k̄_1 = 1 (REFERENCE-IMPLEMENTATION S10)
+EMA_WEIGHT = 0.05
 PAPER_THRUST_DIVISOR = 500.0  # the paper's Fig. 5 plots F/500 (MLX:218)
 
 
@@ -42,7 +43,9 @@ def _deviations(fig, runs: dict[str, Run]) -> None:
     for name, run in runs.items():
         e = _pose_error(run)
         for j, ax in enumerate(axes):
-            ax.plot(run.column("step"), e[:, j], lw=0.9, color=COLOURS.get(name), label=PAPER_NAME.get(name, name))
+            ax.plot(
+                run.column("step"), e[:, j], lw=0.9, color=COLOURS.get(name), label=PAPER_NAME.get(name, name)
+            )
     for ax, label in zip(axes, POSE_LABELS, strict=True):
         ax.set_ylabel(f"error {label}")
         ax.axhline(0.0, color="0.6", lw=0.5)
@@ -58,7 +61,9 @@ def _shares(fig, run: Run) -> None:
     n, e, k_bar = run.column("step"), _pose_error(run), smoothed_share(run)
     for j, ax in enumerate(axes):
         ax.fill_between(n, 0.0, e[:, j], color="pink", lw=0, label="e (whole deviation)")
-        ax.fill_between(n, 0.0, e[:, j] * k_bar[:, j], color="purple", alpha=0.8, lw=0, label="e ⊙ k̄ (x_δ share)")
+        ax.fill_between(
+            n, 0.0, e[:, j] * k_bar[:, j], color="purple", alpha=0.8, lw=0, label="e ⊙ k̄ (x_δ share)"
+        )
         ax.set_ylabel(f"error {POSE_LABELS[j]}")
         ax.grid(alpha=0.3)
     for ax in (axes[2], axes[5]):
@@ -80,7 +85,9 @@ def _thrusts(fig, runs: dict[str, Run], paper_scale: bool) -> None:
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=8, fontsize=8, loc="upper right")
     axes[-1].set_xlabel("iteration")
-    title = "Fig. 5: thruster forces" + (" (plotted as F/500, as the paper does: multiply by 500 for N)" if paper_scale else "")
+    title = "Fig. 5: thruster forces" + (
+        " (plotted as F/500, as the paper does: multiply by 500 for N)" if paper_scale else ""
+    )
     fig.suptitle(title)
 
 

@@ -1,4 +1,4 @@
-"""The experiment's report (Markdown): this run's numbers beside the paper's, and why they differ where they do.
+"""The experiment's report (Markdown): this run's numbers beside the paper's, and why they differ.
 
 Pure: `build_report` turns runs into text; the CLI writes it. The paper's numbers below are copied from the
 reference notes (REFERENCE-RESULTS.md §2, §3 and §5; raw sums in its data/segment_costs.csv): the authors'
@@ -78,7 +78,8 @@ def _fmt(values, digits: int = 3) -> list[str]:
     return [f"{v:.{digits}f}" for v in values]
 
 
-def _compares_to_paper(setup: Setup) -> bool:
+def compares_to_paper(setup: Setup) -> bool:
+    """Whether the paper has numbers for this setup: its main scenario on its vehicle."""
     return setup.scenario == "current" and setup.vehicle == "paper-auv"
 
 
@@ -96,64 +97,74 @@ def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
     for name, sums in segments.items():
         ours = _log10(sums)
         rows.append([PAPER_NAME.get(name, name), "this run", *_fmt(ours)])
-        if _compares_to_paper(setup) and name in AUTHORS_LOG10_SEGMENT_COST:
+        if compares_to_paper(setup) and name in AUTHORS_LOG10_SEGMENT_COST:
             paper = np.array(AUTHORS_LOG10_SEGMENT_COST[name])
             rows.append(["", "authors 2025-01-11 (Fig. 6)", *_fmt(paper)])
             rows.append(["", "difference", *(f"{d:+.3f}" for d in ours - paper)])
     lines = [
         "## Segment costs, log10",
         "",
-        "Segment s sums J_step = eᵀQe + R‖τ‖² over iterations 200(s−1)+1 … 200s−1 (REFERENCE-IMPLEMENTATION S9);",
-        "raw sums are in `segments.csv`.",
+        "Segment s sums J_step = eᵀQe + R‖τ‖² over iterations 200(s−1)+1 … 200s−1",
+        "(REFERENCE-IMPLEMENTATION S9); raw sums are in `segments.csv`.",
         "",
         *_table(header, rows),
     ]
-    if not _compares_to_paper(setup):
-        lines += ["", "The paper's values are for the main scenario (`--scenario current` on paper-auv) only."]
+    if not compares_to_paper(setup):
+        lines += [
+            "",
+            "The paper's values are for the main scenario (`--scenario current` on paper-auv) only.",
+        ]
     return lines
 
 
-def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: dict[str, Run]) -> list[str]:
+def _lqr_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
     k = DETERMINISTIC_SEGMENTS
+    diff = np.abs(ours - np.array(AUTHORS_LOG10_SEGMENT_COST["lqr"]))
+    return (
+        f"* **LQR** is deterministic: segments 1–{k} (no current yet) differ from the authors' by at most "
+        f"{diff[:k].max():.4f}. Segments {k + 1}–10 differ by up to {diff[k:].max():.3f}: they follow the "
+        f"current series, which here is {_current_text(setup)}; the authors' follow their stored realisation "
+        "(replay it with --current-file to compare these too)."
+    )
+
+
+def _smc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
+    k = DETERMINISTIC_SEGMENTS
+    diff = np.abs(ours - np.array(AUTHORS_LOG10_SEGMENT_COST["smc"]))
+    expm = np.abs(ours - np.array(PYTHON_EXPM_LOG10_SMC))
+    return (
+        f"* **SMC** matches the authors in segments 1–3 (within {diff[:3].max():.3f}), then drifts by up "
+        f"to {diff[3:k].max():.3f} before the current: its sign() switching makes it sensitive to the "
+        "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3), where the "
+        "paper integrator is exact. An independent Python re-implementation with the exact step "
+        f"(REFERENCE-RESULTS §2) is within {expm[:k].max():.4f} of this run in segments 1–{k} "
+        f"({expm[k:].max():.3f} in segments {k + 1}–10, which also follow the current)."
+    )
+
+
+def _coc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
+    active = segment_sums(runs["coc-paper"], column="active").astype(int)
+    return (
+        "* **COC** is chaotic: its switch compares a *signed* det(L_win) of a 12×12 window against 1e-75, "
+        "and the SMC branch chatters, so rounding-level differences decide which branch runs. Its costs "
+        "after the first segments differ between any two implementations, even between the authors' own "
+        f"two runs (2025-02-19: {' '.join(_fmt(AUTHORS_0219_LOG10_COC))}). Compare its shape instead: the "
+        f"branch is on in {active.tolist()} steps per segment here, {list(AUTHORS_COC_ACTIVE_PER_SEGMENT)} "
+        "in the authors' 2025-01-11 run."
+    )
+
+
+DIFFERENCE_TEXT = {"lqr": _lqr_text, "smc": _smc_text, "coc-paper": _coc_text}
+
+
+def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: dict[str, Run]) -> list[str]:
     lines = ["## What differs, and why", ""]
     if setup.integrator != "paper":
         lines.append(
-            f"* This run integrates the full nonlinear model ({INTEGRATOR_TEXT[setup.integrator]}), not the paper's "
-            "frozen-matrix step, so not even the deterministic segments need to match the paper."
+            f"* This run integrates the full nonlinear model ({INTEGRATOR_TEXT[setup.integrator]}), not "
+            "the paper's frozen-matrix step, so not even the deterministic segments need to match the paper."
         )
-    current = f"the current series, which here is {_current_text(setup)}"
-    for name, sums in segments.items():
-        if name not in AUTHORS_LOG10_SEGMENT_COST:
-            continue
-        ours = _log10(sums)
-        diff = np.abs(ours - np.array(AUTHORS_LOG10_SEGMENT_COST[name]))
-        if name == "lqr":
-            lines.append(
-                f"* **LQR** is deterministic: segments 1–{k} (no current yet) differ from the authors' by at most "
-                f"{diff[:k].max():.4f}. Segments {k + 1}–10 differ by up to {diff[k:].max():.3f}: they follow "
-                f"{current}; the authors' follow their stored realisation (replay it with --current-file to "
-                "compare these too)."
-            )
-        elif name == "smc":
-            expm = np.abs(ours - np.array(PYTHON_EXPM_LOG10_SMC))
-            lines.append(
-                f"* **SMC** matches the authors in segments 1–3 (within {diff[:3].max():.3f}), then drifts by up to "
-                f"{diff[3:k].max():.3f} before the current: its sign() switching makes it sensitive to the "
-                "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3), where "
-                "the paper integrator is exact. An independent Python re-implementation with the exact step "
-                f"(REFERENCE-RESULTS §2) is within {expm[:k].max():.4f} of this run in segments 1–{k} "
-                f"({expm[k:].max():.3f} in segments {k + 1}–10, which also follow the current)."
-            )
-        else:
-            active = segment_sums(runs[name], column="active").astype(int)
-            lines.append(
-                "* **COC** is chaotic: its switch compares a *signed* det(L_win) of a 12×12 window against 1e-75, "
-                "and the SMC branch chatters, so rounding-level differences decide which branch runs. Its costs "
-                "after the first segments differ between any two implementations, even between the authors' own "
-                f"two runs (2025-02-19: {' '.join(_fmt(AUTHORS_0219_LOG10_COC))}). Compare its shape instead: "
-                f"the branch is on in {active.tolist()} steps per segment here, "
-                f"{list(AUTHORS_COC_ACTIVE_PER_SEGMENT)} in the authors' 2025-01-11 run."
-            )
+    lines += [DIFFERENCE_TEXT[name](setup, _log10(sums), runs) for name, sums in segments.items()]
     return [*lines, ""]
 
 
@@ -162,8 +173,10 @@ def _activation_section(setup: Setup, runs: dict[str, Run]) -> list[str]:
         return []
     active = segment_sums(runs["coc-paper"], column="active").astype(int)
     rows = [["this run", *active, int(active.sum())]]
-    if _compares_to_paper(setup):
-        rows.append(["authors 2025-01-11", *AUTHORS_COC_ACTIVE_PER_SEGMENT, sum(AUTHORS_COC_ACTIVE_PER_SEGMENT)])
+    if compares_to_paper(setup):
+        rows.append(
+            ["authors 2025-01-11", *AUTHORS_COC_ACTIVE_PER_SEGMENT, sum(AUTHORS_COC_ACTIVE_PER_SEGMENT)]
+        )
     return [
         "## COC: steps with the disturbance branch on (det(L_win) ≥ ε), per segment",
         "",
@@ -178,10 +191,20 @@ def _final_section(setup: Setup, runs: dict[str, Run]) -> list[str]:
         pos = run.columns(["e_x", "e_y", "e_z"])[-1]
         ang = np.degrees(run.columns(["e_phi", "e_theta", "e_psi"])[-1])
         max_f = np.abs(run.columns([f"F{i}" for i in range(1, 9)])).max()
-        rows.append([PAPER_NAME.get(name, name), "this run", " ".join(_fmt(pos)), " ".join(_fmt(ang, 2)), f"{max_f:.0f}"])
-        if _compares_to_paper(setup) and name in AUTHORS_FINAL:
+        rows.append(
+            [
+                PAPER_NAME.get(name, name),
+                "this run",
+                " ".join(_fmt(pos)),
+                " ".join(_fmt(ang, 2)),
+                f"{max_f:.0f}",
+            ]
+        )
+        if compares_to_paper(setup) and name in AUTHORS_FINAL:
             p_pos, p_ang, p_f = AUTHORS_FINAL[name]
-            rows.append(["", "authors 2025-01-11", " ".join(_fmt(p_pos)), " ".join(_fmt(p_ang, 2)), f"{p_f:.0f}"])
+            rows.append(
+                ["", "authors 2025-01-11", " ".join(_fmt(p_pos)), " ".join(_fmt(p_ang, 2)), f"{p_f:.0f}"]
+            )
     return [
         f"## Final errors (iteration {setup.steps}) and thrust",
         "",
@@ -213,8 +236,11 @@ def build_report(
     """
     wall = ", ".join(f"{PAPER_NAME.get(n, n)} {t:.2f} s" for n, t in wall_s.items())
     info = [
-        ["scenario", f"`{setup.scenario}` (paper hover: start [45, 45, 110, 0, 0, 0] m/rad with body velocity "
-                     "(1, 1, 1) m/s, target [50, 50, 100, 0, 0, 0])"],
+        [
+            "scenario",
+            f"`{setup.scenario}` (paper hover: start [45, 45, 110, 0, 0, 0] m/rad with body velocity "
+            "(1, 1, 1) m/s, target [50, 50, 100, 0, 0, 0])",
+        ],
         ["current", _current_text(setup)],
         ["vehicle", f"`{setup.vehicle}`, {setup.steps} iterations of {setup.dt_s:g} s"],
         ["integrator", INTEGRATOR_TEXT[setup.integrator]],
@@ -228,7 +254,7 @@ def build_report(
         "",
         *_cost_section(setup, segments),
         "",
-        *(_differences_section(setup, segments, runs) if _compares_to_paper(setup) else []),
+        *(_differences_section(setup, segments, runs) if compares_to_paper(setup) else []),
         *_activation_section(setup, runs),
         *_final_section(setup, runs),
         "## Figures",
