@@ -2,11 +2,11 @@
 
     M_RB ν̇ + M_A ν̇_r + C_RB(ν) ν + C_A(ν_r) ν_r + D(ν_r) ν_r + g(η) = τ + τ_env     (Fossen 2021, eq. 10.1)
 
-with M = M_RB + M_A, C(ν) from M (eq. 6.43), D(ν) = D_L + diag(d_q |ν|) and g(η) from the centres of gravity and
-buoyancy (eq. 4.6). ν = [u, v, w, p, q, r] is the body FRD velocity, ν_r = ν − ν_c the velocity relative to the
-water. `VehicleDynamics` caches the constant matrices of one vehicle: as arrays for the controllers (C(ν), D(ν),
-g(η) as matrices and vectors) and as tuples of floats for `nu_dot`, the plant's hot path, where numpy's per-call
-cost on 3- and 6-vectors would dominate.
+with M = M_RB + M_A, C(ν) from M (eq. 6.43), D(ν) = D_L + diag(d_q |ν|) and g(η) from the centres of
+gravity and buoyancy (eq. 4.6). ν = [u, v, w, p, q, r] is the body FRD velocity, ν_r = ν − ν_c the velocity
+relative to the water. `VehicleDynamics` caches the constant matrices of one vehicle: as arrays for the
+controllers (C(ν), D(ν), g(η) as matrices and vectors) and as floats for `nu_dot`, the plant's hot path,
+where numpy's per-call cost on 3- and 6-vectors would dominate.
 """
 
 import operator
@@ -41,8 +41,8 @@ def restoring_forces(vehicle: Vehicle, R_body_to_ned: np.ndarray) -> np.ndarray:
 
 
 class _FloatMatrix:
-    """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros. Fossen's
-    matrices are mostly diagonal, and in float arithmetic only the entries that are there cost time."""
+    """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros.
+    Fossen's matrices are mostly diagonal, and in float arithmetic only the entries there cost time."""
 
     __slots__ = ("_diag", "_off")
 
@@ -78,19 +78,20 @@ class VehicleDynamics:
             raise ValueError(f"coriolis must be 'fossen' or 'diagonal', not {vehicle.coriolis!r}")
         self.D_lin = vehicle.linear_damping
         self.d_quad = vehicle.quadratic_damping
-        # Slowest-to-fastest decay of the linear damping, 1/s: how stiff the plant is at rest.
+        # The fastest decay rate of the linear damping, ρ(M⁻¹ D_L) [1/s]: how stiff the plant is at rest.
         self.linear_stiffness_1_s = float(np.max(np.abs(np.linalg.eigvals(self.M_inv @ self.D_lin))))
         # Float copies for `nu_dot`.
         self._Ms_rb = _FloatMatrix(0.5 * (self._C_rb_source + self._C_rb_source.T))
         self._Ms_a = _FloatMatrix(0.5 * (self._C_a_source + self._C_a_source.T))
-        self._M_a_linear = _FloatMatrix(np.hstack([self.M_a[:, :3], np.zeros((6, 3))]))  # acts on ν̇_c = [v̇_c; 0]
+        self._M_a_linear = _FloatMatrix(np.hstack([self.M_a[:, :3], np.zeros((6, 3))]))  # on ν̇_c = [v̇_c; 0]
         self._D_lin = _FloatMatrix(self.D_lin)
         self._d_quad = tuple(float(x) for x in self.d_quad)
         self._M_inv = _FloatMatrix(self.M_inv)
         self._quad_rate = tuple(float(x) for x in 2 * self.d_quad / np.diag(self.M))
         self._net_weight_n = vehicle.weight_n - vehicle.buoyancy_n
         # Σ r × f of gravity and buoyancy = (W r_g - B r_b) × down_body.
-        self._restoring_arm = tuple(float(x) for x in vehicle.weight_n * vehicle.r_g_m - vehicle.buoyancy_n * vehicle.r_b_m)
+        arm = vehicle.weight_n * vehicle.r_g_m - vehicle.buoyancy_n * vehicle.r_b_m
+        self._restoring_arm = tuple(float(x) for x in arm)
 
     def coriolis(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(ν) = C_RB(ν) + C_A(ν_r) [6×6]; ν_r defaults to ν (no current)."""
@@ -105,9 +106,9 @@ class VehicleDynamics:
         return restoring_forces(self.vehicle, R_body_to_ned)
 
     def stiffness_1_s(self, nu_r) -> float:
-        """Estimate of the fastest decay rate of the damping at ν_r [1/s]: the linear part's exact spectral radius
-        plus the diagonal estimate max_i 2 d_q,i |ν_r,i| / M_ii of the quadratic part's Jacobian. An explicit
-        integrator needs steps well below its inverse."""
+        """Estimate of the fastest decay rate of the damping at ν_r [1/s]: the linear part's exact spectral
+        radius plus the diagonal estimate max_i 2 d_q,i |ν_r,i| / M_ii of the quadratic part's Jacobian. An
+        explicit integrator needs steps well below its inverse."""
         return self.linear_stiffness_1_s + max(map(operator.mul, self._quad_rate, map(abs, nu_r)))
 
     def nu_dot(self, nu, down_body, current_body, tau) -> list[float]:
@@ -126,9 +127,10 @@ class VehicleDynamics:
 
         Notes
         -----
-        C(ν)ν = [ω × a; v × a + ω × b] with [a; b] = M_s ν (M_s the symmetrised mass, Fossen eq. 6.43), once with
-        M_RB and ν, once with M_A and ν_r (same ω: the current is irrotational). A current constant in NED
-        changes in body axes as v̇_c = -ω × v_c = v_c × ω (Fossen eq. 10.5), so M_A ν̇_r = M_A ν̇ - M_A [v̇_c; 0].
+        C(ν)ν = [ω × a; v × a + ω × b] with [a; b] = M_s ν (M_s the symmetrised mass, Fossen eq. 6.43),
+        once with M_RB and ν, once with M_A and ν_r (same ω: the current is irrotational). A current
+        constant in NED changes in body axes as v̇_c = -ω × v_c = v_c × ω (Fossen eq. 10.5), so
+        M_A ν̇_r = M_A ν̇ - M_A [v̇_c; 0].
         """
         u, v, w, p, q, r = nu
         uc, vc, wc = current_body
@@ -137,8 +139,8 @@ class VehicleDynamics:
         a1, a2, a3, b1, b2, b3 = self._Ms_rb @ nu
         c1, c2, c3, e1, e2, e3 = self._Ms_a @ nu_r
         ac1, ac2, ac3, be1, be2, be3 = a1 + c1, a2 + c2, a3 + c3, b1 + e1, b2 + e2, b3 + e3
-        # M_A [v̇_c; 0] with v̇_c = v_c × ω
-        ma1, ma2, ma3, ma4, ma5, ma6 = self._M_a_linear @ (vc * r - wc * q, wc * p - uc * r, uc * q - vc * p, 0, 0, 0)
+        current_rate = (vc * r - wc * q, wc * p - uc * r, uc * q - vc * p, 0.0, 0.0, 0.0)  # [v_c × ω; 0]
+        ma1, ma2, ma3, ma4, ma5, ma6 = self._M_a_linear @ current_rate
         dl1, dl2, dl3, dl4, dl5, dl6 = self._D_lin @ nu_r
         dq1, dq2, dq3, dq4, dq5, dq6 = self._d_quad
         d1, d2, d3 = down_body
@@ -166,6 +168,7 @@ class VehicleDynamics:
         tau: np.ndarray,
         current_ned_m_s: np.ndarray | None = None,
     ) -> np.ndarray:
-        """ν̇ [m/s², rad/s²] (see `nu_dot`) for array arguments: R body → NED, τ (6,) [N, N·m], current in NED."""
-        current_body = (0.0, 0.0, 0.0) if current_ned_m_s is None else (R_body_to_ned.T @ current_ned_m_s).tolist()
-        return np.array(self.nu_dot(np.asarray(nu, float).tolist(), R_body_to_ned[2].tolist(), current_body, tau.tolist()))
+        """ν̇ [m/s², rad/s²] (see `nu_dot`) for arrays: R body → NED, τ (6,) [N, N·m], current in NED [m/s]."""
+        current_body = [0.0] * 3 if current_ned_m_s is None else (R_body_to_ned.T @ current_ned_m_s).tolist()
+        nu, tau = np.asarray(nu, float).tolist(), np.asarray(tau, float).tolist()
+        return np.array(self.nu_dot(nu, R_body_to_ned[2].tolist(), current_body, tau))

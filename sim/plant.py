@@ -2,11 +2,12 @@
 
 Two integrators share the same model (`sim.dynamics`):
 
-* ``"nonlinear"``: classical RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and
-  the quaternion renormalised after each RK4 step (attitude never passes through Euler angles). A step is cut
-  into equal RK4 sub-steps short enough for the fastest damping mode (h·λ ≤ 1), so stiff presets stay stable
-  (paper-auv's yaw damping decays at 259 1/s: 259 sub-steps per 1 s step; bluerov2-heavy at 50 Hz: one). It runs
-  in plain float arithmetic on a flat state: numpy's per-call cost on 3- and 6-vectors would dominate.
+* ``"nonlinear"``: classical RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage
+  and the quaternion renormalised after each RK4 step (attitude never passes through Euler angles). A step is
+  cut into equal RK4 sub-steps short enough for the fastest damping mode (h·λ ≤ 1), so stiff presets stay
+  stable (paper-auv's yaw damping decays at 259 1/s: 259 sub-steps per 1 s step; bluerov2-heavy at 50 Hz:
+  one). It runs in plain float arithmetic on a flat state: numpy's per-call cost on 3- and 6-vectors would
+  dominate.
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
@@ -93,7 +94,7 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
     return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
 
 
-RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (stable to 2.78, accurate to ~1)
+RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (RK4 is stable to 2.78)
 
 
 def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[float]:
@@ -106,7 +107,11 @@ def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[
     r21, r22, r23 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
     r31, r32, r33 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
     cn, ce, cd = current_ned
-    current_body = (r11 * cn + r21 * ce + r31 * cd, r12 * cn + r22 * ce + r32 * cd, r13 * cn + r23 * ce + r33 * cd)
+    current_body = (
+        r11 * cn + r21 * ce + r31 * cd,
+        r12 * cn + r22 * ce + r32 * cd,
+        r13 * cn + r23 * ce + r33 * cd,
+    )
     return [
         r11 * u + r12 * v + r13 * w,
         r21 * u + r22 * v + r23 * w,
@@ -208,8 +213,8 @@ class Plant:
         return PlantState.from_eta(x[:6], x[6:12], s.t_s + dt_s)
 
     def specific_force_body(self) -> np.ndarray:
-        """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last step's
-        wrench and current."""
+        """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last
+        step's wrench and current."""
         s, dyn = self.state, self._dynamics
         R = rotation_from_quat(s.quat)
         nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env, self._current_ned_m_s)

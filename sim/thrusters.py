@@ -3,12 +3,12 @@
 Commands and outputs are per-thruster forces in N along each thruster's direction; `Thrusters.allocation`
 turns them into the body wrench.
 
-The commands on the HIL link are thrusts, and the autopilot turns a thrust into the ESC's pulse width with the
-inverse of the ESC table (`thrust_to_pwm`, what it reports in SERVO_OUTPUT_RAW). The table (`pwm_to_thrust`) is
-continuous and exactly zero over the deadband, so every thrust within the table's range has a pulse width that
-produces it: zero thrust is neutral (1500 µs), any other thrust lies outside the band, and a pulse width inside
-the band produces nothing, as a real ESC. The steady thrust of a command is therefore the command saturated to
-the limits; the lag is the thruster's only dynamics.
+The commands on the HIL link are thrusts, and the autopilot turns a thrust into the ESC's pulse width with
+the inverse of the ESC table (`thrust_to_pwm`, what it reports in SERVO_OUTPUT_RAW). The table
+(`pwm_to_thrust`) is continuous and exactly zero over the deadband, so every thrust within the table's range
+has a pulse width that produces it: zero thrust is neutral (1500 µs), any other thrust lies outside the band,
+and a pulse width inside the band produces nothing, as a real ESC. The steady thrust of a command is therefore
+the command saturated to the limits; the lag is the thruster's only dynamics.
 """
 
 import math
@@ -17,11 +17,11 @@ import numpy as np
 
 from sim.vehicle import NEUTRAL_PWM_US, Thrusters
 
-PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  # ArduSub's motor output range (MOT_PWM_MIN/MAX, Blue Robotics Basic ESC)
+PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  # ArduSub's motor range (MOT_PWM_MIN/MAX, Blue Robotics Basic ESC)
 
 
 class ThrusterBank:
-    """Stateful thruster model of one vehicle: saturation and a first-order lag T ḟ = f_cmd - f per thruster."""
+    """Stateful thruster model of one vehicle: saturation, and a first-order lag T ḟ = f_cmd - f each."""
 
     def __init__(self, thrusters: Thrusters):
         self.thrusters = thrusters
@@ -41,9 +41,9 @@ class ThrusterBank:
     def step(self, command_n: np.ndarray, dt_s: float) -> np.ndarray:
         """Advance the lag by dt_s under a held command; returns the thrust averaged over the step [N].
 
-        The lag is discretised exactly (zero-order hold): f(t) = f* + e^{-t/T} (f₀ - f*). Its mean over the step,
-        f* + (T/dt)(1 - e^{-dt/T})(f₀ - f*), is the constant force with the same impulse, which is what the plant
-        holds over the step. `thrust_n` keeps the thrust at the end of the step.
+        The lag is discretised exactly (zero-order hold): f(t) = f* + e^{-t/T} (f₀ - f*). Its mean over the
+        step, f* + (T/dt)(1 - e^{-dt/T})(f₀ - f*), is the constant force with the same impulse, which is what
+        the plant holds over the step. `thrust_n` keeps the thrust at the end of the step.
         """
         target = self.static_thrust(command_n)
         T = self.thrusters.time_constant_s

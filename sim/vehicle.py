@@ -157,9 +157,9 @@ def _matrix_6x6(value: list) -> np.ndarray:
     return np.diag(m) if m.shape == (6,) else m
 
 
-def _with_deadband(pwm_us: np.ndarray, thrust_n: np.ndarray, deadband_us: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ESC table with its zero-thrust band made exact: rows inside the band replaced by zero-thrust points at
-    its edges, so that linear interpolation is flat in the band and continuous at its edges."""
+def _with_deadband(pwm_us: np.ndarray, thrust_n: np.ndarray, deadband_us: float) -> tuple[np.ndarray, ...]:
+    """The ESC table with its zero-thrust band made exact: rows inside the band replaced by zero-thrust points
+    at its edges, so that linear interpolation is flat in the band and continuous at its edges."""
     outside = np.abs(pwm_us - NEUTRAL_PWM_US) > deadband_us
     edges = NEUTRAL_PWM_US + np.array([-deadband_us, deadband_us])
     pwm = np.concatenate([pwm_us[outside], edges])

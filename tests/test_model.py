@@ -29,7 +29,7 @@ PAPER_PINV_B = np.array(
     ]
 )
 
-# The BlueROV2 Heavy allocation in ArduSub's sign convention, columns MOT1 … MOT8 (reference vehicles.md §1.3).
+# The BlueROV2 Heavy allocation in ArduSub's sign convention, columns MOT1 … MOT8 (vehicles.md §1.3).
 BLUEROV2_ALLOCATION = np.array(
     [
         [-0.7071, -0.7071, 0.7071, 0.7071, 0, 0, 0, 0],
@@ -58,7 +58,8 @@ def random_nu(rng, size=None):
 @pytest.mark.parametrize("preset", PRESETS)
 def test_coriolis_is_skew_symmetric(preset):
     dyn = VehicleDynamics(load_vehicle(preset))
-    for nu, nu_r in zip(random_nu(np.random.default_rng(0), 20), random_nu(np.random.default_rng(1), 20), strict=True):
+    pairs = zip(random_nu(np.random.default_rng(0), 20), random_nu(np.random.default_rng(1), 20), strict=True)
+    for nu, nu_r in pairs:
         C = dyn.coriolis(nu, nu_r)
         np.testing.assert_allclose(C, -C.T, atol=1e-12)
         assert abs(nu @ dyn.coriolis(nu) @ nu) <= 1e-9 * np.abs(dyn.coriolis(nu)).max()
@@ -84,7 +85,8 @@ def test_fast_acceleration_equals_the_matrix_model(preset):
             - dyn.damping(nu_r) @ nu_r
             - dyn.restoring(R)
         )
-        np.testing.assert_allclose(dyn.acceleration(nu, R, tau, current), dyn.M_inv @ rhs, rtol=1e-12, atol=1e-12)
+        nu_dot = dyn.acceleration(nu, R, tau, current)
+        np.testing.assert_allclose(nu_dot, dyn.M_inv @ rhs, rtol=1e-12, atol=1e-12)
 
 
 def test_float_kinematics_equal_the_kinematics_module():
@@ -129,8 +131,8 @@ def test_kinetic_energy_never_grows(preset, dt_s, steps):
 
 
 def test_kinetic_energy_is_conserved_without_damping():
-    """bluerov2-heavy tumbling with no damping, no restoring and no input: Kirchhoff's equations conserve ½νᵀMν;
-    RK4's drift over 60 s at 50 Hz stays far below a part in a million."""
+    """bluerov2-heavy tumbling with no damping, no restoring and no input: Kirchhoff's equations conserve
+    ½νᵀMν; RK4's drift over 60 s at 50 Hz stays far below a part in a million."""
     vehicle = without_damping(without_restoring(load_vehicle("bluerov2-heavy")))
     nu0 = np.array([0.3, -0.2, 0.1, 0.8, -0.5, 1.2])
     plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), nu0))
@@ -152,7 +154,8 @@ def test_quaternion_stays_unit_and_follows_a_steady_spin():
         state = plant.step(np.zeros(8), dt_s)
         assert abs(np.linalg.norm(state.quat) - 1.0) < 1e-12
     rk4_phase_error = 2 * steps * (r * dt_s / 2) ** 5 / 120
-    assert euler_from_quat(state.quat)[2] == pytest.approx(wrap_angle(r * dt_s * steps), abs=1.2 * rk4_phase_error)
+    yaw = euler_from_quat(state.quat)[2]
+    assert yaw == pytest.approx(wrap_angle(r * dt_s * steps), abs=1.2 * rk4_phase_error)
 
 
 def test_terminal_sinking_speed():
@@ -181,7 +184,8 @@ def test_paper_allocation_pseudo_inverse_is_the_references():
 
 
 def test_bluerov2_allocation_from_geometry_is_ardusubs():
-    np.testing.assert_allclose(load_vehicle("bluerov2-heavy").thrusters.allocation, BLUEROV2_ALLOCATION, atol=1e-3)
+    allocation = load_vehicle("bluerov2-heavy").thrusters.allocation
+    np.testing.assert_allclose(allocation, BLUEROV2_ALLOCATION, atol=1e-3)
 
 
 def test_nonlinear_and_paper_integrators_agree_for_paper_auv():
@@ -201,13 +205,14 @@ def test_nonlinear_and_paper_integrators_agree_for_paper_auv():
 
 
 def test_rk4_converges_at_fourth_order():
-    """Halving the step divides the error over 0.1 s by ~2⁴ (a strongly rotating, linearly damped bluerov2-heavy
-    under thrust). The quadratic damping is off: |ν|ν is not smooth where a velocity changes sign, and there any
-    scheme's order drops."""
+    """Halving the step divides the error over 0.1 s by ~2⁴ (a strongly rotating, linearly damped
+    bluerov2-heavy under thrust). The quadratic damping is off: |ν|ν is not smooth where a velocity changes
+    sign, and there any scheme's order drops."""
     vehicle = dataclasses.replace(load_vehicle("bluerov2-heavy"), quadratic_damping=np.zeros(6))
     start = PlantState.from_eta([0, 0, 0, 0.3, -0.2, 0.5], [0.8, -0.5, 0.4, 2.0, -1.5, 2.5])
     thrust = np.array([20.0, -10.0, 5.0, 15.0, 30.0, -20.0, 10.0, 25.0])
-    vehicle = dataclasses.replace(vehicle, thrusters=dataclasses.replace(vehicle.thrusters, time_constant_s=0.0))
+    no_lag = dataclasses.replace(vehicle.thrusters, time_constant_s=0.0)
+    vehicle = dataclasses.replace(vehicle, thrusters=no_lag)
 
     def final(dt_s, steps):
         plant = Plant(vehicle, start)
@@ -221,14 +226,15 @@ def test_rk4_converges_at_fourth_order():
 
 
 def test_specific_force_at_rest_in_still_water_and_in_a_current():
-    """Upright at rest, no thrust: the IMU reads -g plus the net weight's acceleration (W - B)/M_zz; in a 0.5 m/s
-    current from behind it also reads the drag that pushes it forward, (X_u·0.5 + X_u|u|·0.25)/M_xx."""
+    """Upright at rest, no thrust: the IMU reads -g plus the net weight's acceleration (W - B)/M_zz; in a
+    0.5 m/s current from behind it also reads the drag pushing it forward, (X_u·0.5 + X_u|u|·0.25)/M_xx."""
     vehicle = load_vehicle("bluerov2-heavy")
     M = vehicle.mass_matrix
     plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), np.zeros(6)))
     plant.step(np.zeros(8), 0.0)
     net_n = vehicle.weight_n - vehicle.buoyancy_n
-    np.testing.assert_allclose(plant.specific_force_body(), [0, 0, net_n / M[2, 2] - vehicle.gravity_m_s2], atol=1e-12)
+    expected = [0.0, 0.0, net_n / M[2, 2] - vehicle.gravity_m_s2]
+    np.testing.assert_allclose(plant.specific_force_body(), expected, atol=1e-12)
     plant.step(np.zeros(8), 0.0, Environment(current_ned_m_s=np.array([0.5, 0.0, 0.0])))
     drag_n = vehicle.linear_damping[0, 0] * 0.5 + vehicle.quadratic_damping[0] * 0.25
     assert plant.specific_force_body()[0] == pytest.approx(drag_n / M[0, 0], rel=1e-12)
