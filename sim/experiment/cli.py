@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.control import CONTROLLERS
-from sim.experiment.report import AUTHORS_LOG10_SEGMENT_COST, Setup, build_report, compares_to_paper
+from sim.experiment.report import Setup, authors_segment_costs, build_report
 from sim.experiment.run import Run, run, segment_sums
 from sim.plant import INTEGRATORS
 from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
@@ -192,8 +192,8 @@ def _figures(
         return [], "Figures not drawn: matplotlib is not installed (it comes with the 'report' extra)."
     from sim.experiment.figures import write_figures
 
-    paper_log10 = AUTHORS_LOG10_SEGMENT_COST if compares_to_paper(setup) else None
-    return write_figures(out, runs, segments, setup.vehicle == PAPER_VEHICLE, paper_log10), ""
+    authors = authors_segment_costs(setup)
+    return write_figures(out, runs, segments, setup.vehicle == PAPER_VEHICLE, authors), ""
 
 
 def paper_command(args: argparse.Namespace) -> int:

@@ -91,7 +91,7 @@ def _thrusts(fig, runs: dict[str, Run], paper_scale: bool) -> None:
     fig.suptitle(title)
 
 
-def _segment_costs(fig, segments: dict[str, np.ndarray], paper_log10: dict | None) -> None:
+def _segment_costs(fig, segments: dict[str, np.ndarray], authors: tuple[str, dict] | None) -> None:
     ax = fig.subplots()
     names = [n for n in BAR_ORDER if n in segments] + [n for n in segments if n not in BAR_ORDER]
     width = 0.8 / len(names)
@@ -99,9 +99,9 @@ def _segment_costs(fig, segments: dict[str, np.ndarray], paper_log10: dict | Non
     for i, name in enumerate(names):
         x = s - 0.4 + width * (i + 0.5)
         ax.bar(x, segments[name], width, color=COLOURS.get(name), label=PAPER_NAME.get(name, name))
-        if paper_log10 and name in paper_log10:
-            label = "authors 2025-01-11" if i == 0 else None
-            ax.plot(x, 10.0 ** np.array(paper_log10[name]), "k_", ms=12, mew=2, label=label)
+        if authors is not None and name in authors[1]:
+            label = authors[0] if i == 0 else None
+            ax.plot(x, 10.0 ** np.array(authors[1][name]), "k_", ms=12, mew=2, label=label)
     ax.set_yscale("log")
     ax.set_xticks(s)
     ax.set_xlabel("segment (200 iterations each)")
@@ -116,7 +116,7 @@ def write_figures(
     runs: dict[str, Run],
     segments: dict[str, np.ndarray],
     paper_scale: bool,
-    paper_log10: dict | None = None,
+    authors: tuple[str, dict] | None = None,
 ) -> list[str]:
     """Draw Figs. 3-6 into out_dir; returns the file names written (Fig. 4 only when coc-paper ran).
 
@@ -126,14 +126,14 @@ def write_figures(
     runs : dict of controller name → Run
     segments : dict of controller name → (10,) raw segment cost sums
     paper_scale : plot thrust as F/500 like the paper (for paper-auv) rather than in N
-    paper_log10 : the paper's log10 segment costs per controller, drawn as markers on Fig. 6 (None: none)
+    authors : (source, controller → 10 log10 segment costs) of the authors' run, drawn as markers on Fig. 6
     """
     from matplotlib.figure import Figure
 
     plots = {
         "fig3_deviations.png": ((11, 8), lambda fig: _deviations(fig, runs)),
         "fig5_thrusts.png": ((11, 2.6 * len(runs) + 2), lambda fig: _thrusts(fig, runs, paper_scale)),
-        "fig6_segment_costs.png": ((9, 5), lambda fig: _segment_costs(fig, segments, paper_log10)),
+        "fig6_segment_costs.png": ((9, 5), lambda fig: _segment_costs(fig, segments, authors)),
     }
     if "coc-paper" in runs:
         plots["fig4_coc_shares.png"] = ((11, 8), lambda fig: _shares(fig, runs["coc-paper"]))

@@ -19,6 +19,34 @@ AUTHORS_LOG10_SEGMENT_COST = {
     "smc": (8.5689, 8.1445, 7.9380, 7.7631, 7.3070, 6.5993, 7.0392, 6.8042, 6.5094, 6.3045),
     "coc-paper": (7.0721, 5.8904, 1.3502, 1.0741, 0.7953, 4.0717, 4.2570, 4.2379, 4.1451, 4.1397),
 }
+# The same for the paper's variants on paper-auv (REFERENCE-RESULTS §4 and segment_costs.csv), each with its
+# source; their costs weight Q as the scenario does (S.4: 1000 Q, S.6: 200 Q).
+AUTHORS_VARIANT_LOG10_SEGMENT_COST = {
+    "increasing": (
+        "authors 2025-02-19",
+        {
+            "lqr": (6.2247, 5.6203, 5.4585, 5.3694, 5.2904, 5.2286, 5.3812, 5.8037, 5.7729, 5.7866),
+            "smc": (9.5661, 9.1419, 8.9359, 8.7623, 8.3065, 7.4266, 7.4019, 8.0419, 8.0445, 7.9317),
+            "coc-paper": (7.7754, 7.4276, 6.9857, 6.5610, 0.6516, 3.2342, 6.9905, 7.3028, 7.1703, 7.1188),
+        },
+    ),
+    "ocean-current": (
+        "authors, supplementary S.4",
+        {
+            "lqr": (8.8354, 8.2130, 8.1271, 8.0565, 7.9867, 8.0224, 8.0431, 8.0191, 7.9757, 7.9437),
+            "smc": (9.8002, 9.3616, 9.1184, 8.8439, 8.3576, 7.3922, 7.1624, 7.1500, 7.2240, 7.2456),
+            "coc-paper": (8.9095, 7.6279, 6.8273, 3.3643, 3.2225, 6.9597, 6.9792, 7.0170, 7.0058, 7.0772),
+        },
+    ),
+    "load-change": (
+        "authors, supplementary S.6",
+        {
+            "lqr": (8.1380, 7.5149, 7.4290, 7.3586, 7.2912, 7.2268, 7.1657, 7.1087, 7.0525, 6.9966),
+            "smc": (9.6238, 9.1953, 8.9788, 8.7788, 8.3236, 7.5076, 7.1341, 7.1423, 7.1440, 7.1469),
+            "coc-paper": (8.3905, 7.4004, 5.7188, 2.1231, 2.1217, 2.0877, 2.0461, 2.0052, 2.0116, 2.0056),
+        },
+    ),
+}
 # The authors' second run (2025-02-19, `Data/`): the same code, a COC 100× apart after step 1000 (§2).
 AUTHORS_0219_LOG10_COC = (7.0219, 5.9455, 0.2115, 0.0033, -0.1957, 4.0703, 5.7624, 6.1153, 6.0259, 6.0047)
 # An independent Python re-implementation with the same exact (expm) step as ours (§2).
@@ -79,8 +107,17 @@ def _fmt(values, digits: int = 3) -> list[str]:
 
 
 def compares_to_paper(setup: Setup) -> bool:
-    """Whether the paper has numbers for this setup: its main scenario on its vehicle."""
+    """Whether the paper's main results apply to this setup: its main scenario on its vehicle."""
     return setup.scenario == "current" and setup.vehicle == "paper-auv"
+
+
+def authors_segment_costs(setup: Setup) -> tuple[str, dict[str, tuple[float, ...]]] | None:
+    """The authors' log10 segment costs for this setup, with their source, or None when there are none."""
+    if compares_to_paper(setup):
+        return "authors 2025-01-11 (Fig. 6)", AUTHORS_LOG10_SEGMENT_COST
+    if setup.vehicle == "paper-auv":
+        return AUTHORS_VARIANT_LOG10_SEGMENT_COST.get(setup.scenario)
+    return None
 
 
 def _current_text(setup: Setup) -> str:
@@ -93,13 +130,14 @@ def _current_text(setup: Setup) -> str:
 
 def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
     header = ["controller", "source", *(f"seg{s + 1}" for s in range(10))]
+    source, authors = authors_segment_costs(setup) or ("", {})
     rows = []
     for name, sums in segments.items():
         ours = _log10(sums)
         rows.append([PAPER_NAME.get(name, name), "this run", *_fmt(ours)])
-        if compares_to_paper(setup) and name in AUTHORS_LOG10_SEGMENT_COST:
-            paper = np.array(AUTHORS_LOG10_SEGMENT_COST[name])
-            rows.append(["", "authors 2025-01-11 (Fig. 6)", *_fmt(paper)])
+        if name in authors:
+            paper = np.array(authors[name])
+            rows.append(["", source, *_fmt(paper)])
             rows.append(["", "difference", *(f"{d:+.3f}" for d in ours - paper)])
     lines = [
         "## Segment costs, log10",
@@ -109,10 +147,17 @@ def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
         "",
         *_table(header, rows),
     ]
-    if not compares_to_paper(setup):
+    if not authors:
         lines += [
             "",
-            "The paper's values are for the main scenario (`--scenario current` on paper-auv) only.",
+            "The authors published these costs for paper-auv in the scenarios current, increasing, "
+            "ocean-current and load-change only.",
+        ]
+    elif not compares_to_paper(setup):
+        lines += [
+            "",
+            "The authors' random current in this variant is another realisation than this run's, so only "
+            "the segments before it comes on can match.",
         ]
     return lines
 
