@@ -40,19 +40,21 @@ def states(r: Run, scenario: Scenario) -> np.ndarray:
     return r.columns(ERROR_COLUMNS) + scenario.x_ref
 
 
-def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> np.ndarray:
-    """µs per `step` of controller `name` over the state sequence, PASSES times from a fresh memory."""
+def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """µs per `step` of controller `name` over the state sequence, PASSES times from a fresh memory, and
+    whether each step had COC's disturbance branch on."""
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s)
     ctrl = make_controller(name, vehicle, settings, solve_gains(VehicleDynamics(vehicle), settings))
-    x_ref, clock, times = scenario.x_ref, time.perf_counter_ns, []
+    x_ref, clock, times, active = scenario.x_ref, time.perf_counter_ns, [], []
     for _ in range(PASSES):
         ctrl.reset()
         for x in x12s:
             t0 = clock()
-            ctrl.step(x, x_ref)
+            out = ctrl.step(x, x_ref)
             times.append(clock() - t0)
-    return np.array(times) / 1e3
+            active.append(out.active)
+    return np.array(times) / 1e3, np.array(active)
 
 
 def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> np.ndarray:
@@ -129,14 +131,11 @@ def main() -> None:
     base_us = float(np.median(baseline))
     rows = [row("baseline: K @ e (6×12 matvec)", baseline, base_us, None)]
     for name in CONTROLLERS:
-        rows.append(
-            row(
-                f"{name} step (paper-auv)",
-                time_controller(name, scenario, states(runs[name], scenario)),
-                base_us,
-                TARGET_US[name],
-            )
-        )
+        us, active = time_controller(name, scenario, states(runs[name], scenario))
+        rows.append(row(f"{name} step (paper-auv)", us, base_us, TARGET_US[name]))
+    # COC's two regimes: LQR only, or SMC plus the window's pseudo-inverse
+    rows.append(row("  of which branch off", us[~active], base_us, None))
+    rows.append(row("  of which branch on", us[active], base_us, None))
     rows.append(
         row(
             "plant step, paper (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "paper"), base_us, None
