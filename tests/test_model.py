@@ -110,13 +110,17 @@ def test_coriolis_does_no_work(preset):
         assert nu @ dyn.M @ nu_dot == pytest.approx(-damping_power, rel=1e-9)
 
 
-@pytest.mark.parametrize("preset, dt_s, steps", [("paper-auv", 0.01, 300), ("bluerov2-heavy", 0.02, 1500)])
+@pytest.mark.parametrize(
+    "preset, dt_s, steps",
+    [("paper-auv", 0.01, 300), ("paper-auv", 1.0, 20), ("bluerov2-heavy", 0.02, 1500)],
+)
 def test_kinetic_energy_never_grows(preset, dt_s, steps):
     """No input, no current, g = 0: ½νᵀMν only decays, over a long nonlinear run with rotation.
 
     For the symmetric M of bluerov2-heavy, d/dt ½νᵀMν = -νᵀDν ≤ 0 exactly. The paper's M is not symmetric
     (M_A's X_q̇ ≠ M_u̇), so d/dt ½νᵀMν = -νᵀDν - νᵀM_k ν̇ with M_k its skew part; the damping (D_s ≻ 0,
-    λ_min ≈ 8.9e3) dominates the small M_k (‖M_k‖ ≈ 3.9), which is what this run checks.
+    λ_min ≈ 8.9e3) dominates the small M_k (‖M_k‖ ≈ 3.9), which is what this run checks. At the paper's 1 s
+    step the run also checks the RK4 sub-steps: one RK4 step of 1 s would diverge (h·λ = 259).
     """
     vehicle = without_restoring(load_vehicle(preset))
     M = vehicle.mass_matrix
