@@ -145,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         app.close()
         print(f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, {hil.resent_answers} answers resent; "
               f"{hil.timing.summary()}", file=sys.stderr, flush=True)

@@ -30,12 +30,12 @@ ACTUATOR_CHANNELS = 16
 
 def x12_from_odometry(m) -> np.ndarray:
     """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of an ODOMETRY (nan if not valid)."""
-    q = np.array(m.q, float)
-    norm = math.sqrt(q @ q)
+    w, x, y, z = m.q
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
     if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD or not norm > 0:
         return np.full(12, np.nan)
-    return np.array([m.x, m.y, m.z, *euler_from_quat(q / norm), m.vx, m.vy, m.vz,
-                     m.rollspeed, m.pitchspeed, m.yawspeed], float)
+    euler = euler_from_quat((w / norm, x / norm, y / norm, z / norm))
+    return np.array([m.x, m.y, m.z, *euler.tolist(), m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed])
 
 
 class ControlTiming:
@@ -113,7 +113,7 @@ class HilLink(Component):
         self._frame_period_s = 0.0
         self._last_hello_s = -math.inf
         self._link_lost = False
-        self.sensor = None  # the latest HIL_SENSOR (IMU, pressure), for whoever wants it
+        self.sensor = None  # the latest HIL_SENSOR (IMU, pressure; it follows its ODOMETRY), for whoever wants it
         self.plant_resets = 0
         self.resent_answers = 0
         self.timing = ControlTiming()

@@ -20,7 +20,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder  # noqa: E402
-from sim.plant import INTEGRATORS, Plant  # noqa: E402
+from sim.plant import INTEGRATORS, Plant, PlantState  # noqa: E402
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario  # noqa: E402
 from sim.steplog import StepLog  # noqa: E402
 
@@ -78,6 +78,22 @@ class Pacer:
             time.sleep(delay)
 
 
+class TruthLog:
+    """plant.csv: per step, the true state at its start, the thruster commands held over it [N], the current
+    [m/s NED] and whether the autopilot said armed. A step observer (see `simulate`)."""
+
+    def __init__(self, path: Path):
+        self._log = StepLog(path, TRUTH_COLUMNS)
+        self._step = 0
+
+    def __call__(self, plant: Plant, env, start: PlantState, thrust_command_n: np.ndarray, armed: bool) -> None:
+        self._step += 1
+        self._log.write([self._step, start.t_s, *start.x12, *thrust_command_n, *env.current_ned_m_s, armed])
+
+    def close(self) -> None:
+        self._log.close()
+
+
 def simulate(
     scenario: Scenario,
     plant: Plant,
@@ -85,9 +101,13 @@ def simulate(
     encoder: StateFrameEncoder,
     pacer: Pacer,
     steps: int | None,
-    truth_log: StepLog | None = None,
+    observers: tuple = (),
 ) -> None:
-    """Run `steps` lockstep steps (None: until interrupted)."""
+    """Run `steps` lockstep steps (None: until interrupted).
+
+    After each step every observer is called as `observer(plant, env, start, thrust_command_n, armed)`: the
+    plant after the step, the environment held over it, the state at its start, the commands applied [N].
+    """
     dt_usec = round(scenario.dt_s * 1e6)
     rating_n = scenario.vehicle.thrusters.rating_n
     no_thrust = np.zeros(scenario.vehicle.thrusters.count)
@@ -95,13 +115,15 @@ def simulate(
     while steps is None or k < steps:
         pacer.wait(k)
         time_usec = k * dt_usec
-        state = plant.state
-        frame = link.exchange(encoder.encode(time_usec, state, plant.specific_force_body()), time_usec)
+        start = plant.state
+        link.start_frame(encoder.odometry(time_usec, start))
+        link.add_to_frame(encoder.sensor(time_usec, start, plant.specific_force_body()))  # while the autopilot steps
+        frame = link.await_answer(time_usec)
         thrust_n = frame.controls * rating_n if frame.armed else no_thrust
-        env = scenario.environment(k + 1, state.t_s)
-        if truth_log is not None:
-            truth_log.write([k + 1, state.t_s, *state.x12, *thrust_n, *env.current_ned_m_s, frame.armed])
+        env = scenario.environment(k + 1, start.t_s)
         plant.step(thrust_n, scenario.dt_s, env)
+        for observer in observers:
+            observer(plant, env, start, thrust_n, frame.armed)
         k += 1
 
 
@@ -140,10 +162,10 @@ def main(argv: list[str] | None = None) -> int:
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
-    truth_log = None
+    observers = []
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
-        truth_log = StepLog(args.log / "plant.csv", TRUTH_COLUMNS)
+        observers.append(TruthLog(args.log / "plant.csv"))
     for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
         signal.signal(signum, signal.default_int_handler)
     host, bound_port = link.address
@@ -151,16 +173,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), HIL on udp {host}:{bound_port}, "
           f"speed-up {pace}", file=sys.stderr, flush=True)
     try:
-        simulate(scenario, plant, link, encoder, pacer, steps, truth_log)
+        simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
     except KeyboardInterrupt:
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         link.close()
-        if truth_log is not None:
-            truth_log.close()
+        for observer in observers:
+            observer.close()
         c = link.counters
-        print(f"tidehold-sim: stopped at t = {plant.state.t_s:g} s; {c.resent} states resent, "
-              f"{c.duplicate} duplicate and {c.stale} stale answers dropped", file=sys.stderr, flush=True)
+        rate = ""
+        if c.answered > 1:
+            rate = f" ({(c.answered - 1) / (time.monotonic() - c.first_answer_s):.0f} steps/s)"
+        print(f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; {c.resent} "
+              f"states resent, {c.duplicate} duplicate and {c.stale} stale answers dropped", file=sys.stderr,
+              flush=True)
     return 0
 
 

@@ -1,11 +1,12 @@
 """The sim's side of the HIL link: state frames out, actuator frames in, over one UDP socket (MAVLink 2).
 
-Each step the sim sends one datagram holding `ODOMETRY` (ground truth: world NED position, attitude quaternion
-body FRD → NED, body FRD velocities) and `HIL_SENSOR` (accelerometer, gyro, pressure), both stamped with the sim
-time `time_usec`, to the address the autopilot last sent from. It then waits for the `HIL_ACTUATOR_CONTROLS`
-stamped with the same time (lockstep), resending the state frame when none comes within the resend timeout, so a
-lost datagram never deadlocks either side. Answers for another time are dropped and counted. A `HEARTBEAT` from
-a new address (a restarted autopilot saying hello) gets the state frame at once. See docs/sitl.md.
+Each step the sim sends a state frame of two datagrams, `ODOMETRY` (ground truth: world NED position, attitude
+quaternion body FRD → NED, body FRD velocities) and then `HIL_SENSOR` (accelerometer, gyro, pressure), both
+stamped with the sim time `time_usec`, to the address the autopilot last sent from. It then waits for the
+`HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes within
+the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are dropped and
+counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) gets the state frame at once.
+See docs/sitl.md.
 """
 
 import math
@@ -89,13 +90,19 @@ class StateFrameEncoder:
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, WATER_TEMPERATURE_C, SENSOR_FIELDS
         )
 
-    def encode(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
-        """The datagram for `state` at sim time time_usec [µs]; specific_force_body (3,) [m/s²] is the IMU's."""
-        o, s = self._odometry, self._sensor
-        o.time_usec = s.time_usec = time_usec
-        o.x, o.y, o.z = state.pos_ned_m
-        o.q = state.quat
-        o.vx, o.vy, o.vz, o.rollspeed, o.pitchspeed, o.yawspeed = state.nu_body
+    def odometry(self, time_usec: int, state: PlantState) -> bytes:
+        """The ODOMETRY datagram of `state` at sim time time_usec [µs]: the lockstep frame."""
+        o = self._odometry
+        o.time_usec = time_usec
+        o.x, o.y, o.z = state.pos_ned_m.tolist()
+        o.q = state.quat.tolist()
+        o.vx, o.vy, o.vz, o.rollspeed, o.pitchspeed, o.yawspeed = state.nu_body.tolist()
+        return pack(self._mav, o)
+
+    def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
+        """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates [rad/s],
+        pressure of the depth [hPa], with the configured noise."""
+        s = self._sensor
         accel, gyro = specific_force_body, state.nu_body[3:]
         depth_m = float(state.pos_ned_m[2])
         pressure = pressure_hpa(depth_m, self.gravity_m_s2)
@@ -104,10 +111,11 @@ class StateFrameEncoder:
             accel = accel + self.noise.accel_m_s2 * n[:3]
             gyro = gyro + self.noise.gyro_rad_s * n[3:6]
             pressure += self.noise.pressure_hpa * n[6]
-        s.xacc, s.yacc, s.zacc = accel
-        s.xgyro, s.ygyro, s.zgyro = gyro
+        s.time_usec = time_usec
+        s.xacc, s.yacc, s.zacc = accel.tolist()
+        s.xgyro, s.ygyro, s.zgyro = gyro.tolist()
         s.abs_pressure, s.pressure_alt = pressure, -depth_m
-        return pack(self._mav, o) + pack(self._mav, s)
+        return pack(self._mav, s)
 
 
 @dataclass(frozen=True)
@@ -121,8 +129,11 @@ class ActuatorFrame:
 
 @dataclass
 class LinkCounters:
-    """What the lockstep exchange saw: state frames resent, answers dropped as duplicate or stale."""
+    """What the lockstep exchange saw: answers taken (and the wall time of the first), state frames resent,
+    answers dropped as duplicate or stale, frames with non-finite commands."""
 
+    answered: int = 0
+    first_answer_s: float | None = None
     resent: int = 0
     duplicate: int = 0
     stale: int = 0
@@ -148,6 +159,7 @@ class SimLink:
         self.resend_timeout_s = resend_timeout_s
         self.peer: tuple[str, int] | None = None
         self.counters = LinkCounters()
+        self._frame: list[bytes] = []  # the datagrams of the state frame awaiting its answer
         self._last_answered_usec: int | None = None
 
     @property
@@ -157,35 +169,64 @@ class SimLink:
     def close(self) -> None:
         self._sock.close()
 
-    def exchange(self, state_datagram: bytes, time_usec: int) -> ActuatorFrame:
-        """Send the state frame stamped time_usec and block until the actuator frame with that stamp arrives."""
-        self._send(state_datagram)
+    def start_frame(self, datagram: bytes) -> None:
+        """Send the first datagram (ODOMETRY) of a new state frame: the autopilot steps on it."""
+        self._frame = [datagram]
+        self._send(datagram)
+
+    def add_to_frame(self, datagram: bytes) -> None:
+        """Send a further datagram of the state frame (HIL_SENSOR), made while the autopilot already steps."""
+        self._frame.append(datagram)
+        self._send(datagram)
+
+    def await_answer(self, time_usec: int) -> ActuatorFrame:
+        """Block until the actuator frame stamped time_usec arrives, resending the state frame on timeout."""
         deadline = time.monotonic() + self.resend_timeout_s
         while True:
-            self._sock.settimeout(max(deadline - time.monotonic(), 0.0))
-            try:
-                data, addr = self._sock.recvfrom(MAX_DATAGRAM_BYTES)
-            except TimeoutError:
+            received = self._receive_until(deadline)
+            if received is None:
                 self.counters.resent += self.peer is not None
-                self._send(state_datagram)
+                self._send_frame()
                 deadline = time.monotonic() + self.resend_timeout_s
                 continue
-            frame = self._receive(data, addr, state_datagram)
+            frame = self._receive(*received)
             if frame is None:
                 continue
             if frame.time_usec == time_usec:
                 self._last_answered_usec = time_usec
+                self.counters.answered += 1
+                if self.counters.first_answer_s is None:
+                    self.counters.first_answer_s = time.monotonic()
                 return frame
             if frame.time_usec == self._last_answered_usec:
                 self.counters.duplicate += 1
             else:
                 self.counters.stale += 1
 
-    def _send(self, datagram: bytes) -> None:
-        if self.peer is not None:
-            self._sock.sendto(datagram, self.peer)
+    def _receive_until(self, deadline_s: float) -> tuple[bytes, tuple] | None:
+        """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s)."""
+        left_s = deadline_s - time.monotonic()
+        if left_s <= 0:  # a zero socket timeout would mean non-blocking, not "time is up"
+            return None
+        self._sock.settimeout(left_s)
+        try:
+            return self._sock.recvfrom(MAX_DATAGRAM_BYTES)
+        except TimeoutError:
+            return None
 
-    def _receive(self, data: bytes, addr, state_datagram: bytes) -> ActuatorFrame | None:
+    def _send_frame(self) -> None:
+        for datagram in self._frame:
+            self._send(datagram)
+
+    def _send(self, datagram: bytes) -> None:
+        if self.peer is None:
+            return
+        try:
+            self._sock.sendto(datagram, self.peer)
+        except OSError:  # a full buffer or a vanished autopilot: the resend timer tries again
+            pass
+
+    def _receive(self, data: bytes, addr) -> ActuatorFrame | None:
         """The actuator frame in `data`, if any; a hello from a new address learns it and gets the state."""
         frame = None
         for m in parse_datagram(self._mav, data):
@@ -197,7 +238,7 @@ class SimLink:
                     self.counters.invalid += 1
             elif m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
                 self.peer = addr
-                self._send(state_datagram)
+                self._send_frame()
         if frame is not None:
             self.peer = addr
         return frame

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from sim.experiment.run import COLUMNS, run
-from sim.scenario import PAPER_TARGET, paper_scenario
+from sim.scenario import HOVER_TARGET, PAPER_TARGET, hover_scenario, paper_scenario
 from sitl_support import LossyRelay, autopilot_args, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
@@ -75,3 +75,25 @@ def test_five_percent_loss_gives_the_same_trajectory(paper_run, tmp_path):
     _, lossy = read_csv(tmp_path / "plant.csv")
     np.testing.assert_array_equal(lossy, lossless)  # lockstep: bit for bit, whatever was lost
     assert "states resent" in sim_err and " 0 states resent" not in sim_err
+
+
+def test_bluerov2_at_50_hz_matches_the_in_process_run(tmp_path):
+    scenario = hover_scenario("bluerov2-heavy", "hover-current")
+    sim_port = free_udp_port()
+    duration_s = scenario.steps * scenario.dt_s
+    sim = start("sim", *sim_args(sim_port, tmp_path, "--vehicle", "bluerov2-heavy", "--scenario", "hover-current",
+                                 "--duration", str(duration_s)))
+    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path, HOVER_TARGET[:3], "--controller", "lqr",
+                                                   "--vehicle", "bluerov2-heavy"))
+    try:
+        wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
+        assert sim.returncode == 0
+    finally:
+        stop(sim), stop(autopilot)
+    reference = run(scenario, "lqr", integrator="nonlinear").table
+    _, steps = read_csv(tmp_path / "steps.csv")
+    assert steps.shape == reference.shape == (3000, len(COLUMNS))
+    e, e_ref = steps[:, 2:14], reference[:, 2:14]
+    assert np.abs(e[:, :3] - e_ref[:, :3]).max() <= 1e-4
+    assert np.abs(e[:, 3:6] - e_ref[:, 3:6]).max() <= 1e-5
+    assert np.linalg.norm(e[-1, :3]) < 0.2 * np.linalg.norm(e[0, :3])  # it hovers near the target

@@ -1,0 +1,146 @@
+"""Benchmark of the SITL: lockstep closed-loop steps per second across the two processes, and real-time jitter.
+
+    python benchmarks/bench_sitl.py [--realtime-s 60] [--repeats 3]   (with the project installed)
+
+Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
+(HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed every time), the practical floor
+of any lockstep over this link. The closed loops are the real `tidehold-sim` and `tidehold-autopilot` processes
+(COC, armed in GUIDED), timed by the sim from its first answered step. The real-time run paces bluerov2-heavy at
+50 Hz; the autopilot reports its control-period jitter (|period − mean period|) and its CPU share.
+Targets: closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time jitter p99 < 2 ms.
+"""
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import re  # noqa: E402
+import socket  # noqa: E402
+import statistics  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+
+from sim.hil import parse_datagram  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PING_PONG_TRIPS = 5000
+CLOSED_LOOPS = (("paper-auv", 1999.0), ("bluerov2-heavy", 60.0))  # vehicle, sim seconds (1999 and 3000 steps)
+TARGET_STEPS_PER_S = 3000.0
+TARGET_JITTER_P99_MS = 2.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def pong(port: int, peer_port: int) -> None:
+    """The autopilot's half of the ping-pong: parse each state datagram, answer HIL_ACTUATOR_CONTROLS."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    mav = mavlink.MAVLink(None, 1, 1)
+    mav.robust_parsing = True
+    answer = mavlink.MAVLink_hil_actuator_controls_message(0, [0.0] * 16, 0, 1)
+    sock.sendto(b"hello", ("127.0.0.1", peer_port))
+    while True:
+        data, addr = sock.recvfrom(2048)
+        messages = parse_datagram(mav, data)
+        if not messages:
+            return
+        answer.time_usec = messages[0].time_usec
+        sock.sendto(answer.pack(mav), addr)
+
+
+def ping_pong(trips: int) -> float:
+    """Round trips per second of the sim's half: pack ODOMETRY + HIL_SENSOR, send, wait and parse the answer."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    port = free_udp_port()
+    child = subprocess.Popen([sys.executable, __file__, "--pong", str(port), str(sock.getsockname()[1])], cwd=ROOT)
+    sock.recvfrom(64)  # the pong side is up
+    mav = mavlink.MAVLink(None, 1, 200)
+    mav.robust_parsing = True
+    odometry = mavlink.MAVLink_odometry_message(0, 1, 12, 1.0, 2.0, 3.0, [1.0, 0, 0, 0], 0.1, 0.2, 0.3, 0.01, 0.02,
+                                                0.03, [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20)
+    sensor = mavlink.MAVLink_hil_sensor_message(0, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0, 0, 0, 1100.0, 0, -10.0,
+                                                15.0, 0x1A3F)
+    start = time.perf_counter()
+    for k in range(trips):
+        odometry.time_usec = sensor.time_usec = k
+        sock.sendto(odometry.pack(mav) + sensor.pack(mav), ("127.0.0.1", port))
+        parse_datagram(mav, sock.recvfrom(2048)[0])
+    rate = trips / (time.perf_counter() - start)
+    sock.sendto(b"stop", ("127.0.0.1", port))
+    child.wait(10)
+    sock.close()
+    return rate
+
+
+def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
+    """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr."""
+    sim_port = free_udp_port()
+    target = ["50", "50", "100"] if vehicle == "paper-auv" else ["0", "0", "10"]
+    sim = subprocess.Popen([sys.executable, "-m", "sim", "--vehicle", vehicle, "--port", str(sim_port),
+                            "--speedup", speedup, "--duration", str(duration_s)],
+                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    autopilot = subprocess.Popen([sys.executable, "-m", "autopilot", "--vehicle", vehicle, "--sim-port",
+                                  str(sim_port), "--gcs-port", str(free_udp_port()), "--api-port",
+                                  str(free_udp_port()), "--arm-on-start", "--mode", "GUIDED", "--target", *target],
+                                 cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    _, sim_err = sim.communicate(timeout=duration_s * 10 + 300)
+    autopilot.send_signal(subprocess.signal.SIGINT)
+    _, autopilot_err = autopilot.communicate(timeout=30)
+    return sim_err, autopilot_err
+
+
+def number(pattern: str, text: str) -> float:
+    match = re.search(pattern, text)
+    if match is None:
+        raise RuntimeError(f"{pattern!r} not in the process output:\n{text}")
+    return float(match.group(1))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--realtime-s", type=float, default=60.0, help="sim seconds of the real-time run (default 60)")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions of each throughput measurement")
+    p.add_argument("--pong", nargs=2, type=int, help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.pong:
+        pong(*args.pong)
+        return
+    print(f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
+          f"{os.cpu_count()} CPUs, medians of {args.repeats})\n")
+    floor = statistics.median(ping_pong(PING_PONG_TRIPS) for _ in range(args.repeats))
+    print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
+    print("|---|---:|---:|---|")
+    print(f"| pymavlink ping-pong (baseline) | {floor:,.0f} | 1.00 | |")
+    for vehicle, duration_s in CLOSED_LOOPS:
+        rates = [number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0]) for _ in range(args.repeats)]
+        rate = statistics.median(rates)
+        ok = rate >= max(floor / 2, TARGET_STEPS_PER_S)
+        print(f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {rate / floor:.2f} | "
+              f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |")
+    _, autopilot_err = run_sitl("bluerov2-heavy", args.realtime_s, "1")
+    p50 = number(r"jitter p50 ([\d.]+) ms", autopilot_err)
+    p99 = number(r"p99 ([\d.]+) ms", autopilot_err)
+    period = number(r"control period mean ([\d.]+) ms", autopilot_err)
+    cpu = number(r"\(([\d.]+) %\)", autopilot_err)
+    print(f"\n| real time, bluerov2-heavy 50 Hz, {args.realtime_s:g} s | value | target |")
+    print("|---|---:|---|")
+    print(f"| control period mean | {period:.3f} ms | 20 ms |")
+    print(f"| jitter p50 | {p50:.3f} ms | |")
+    print(f"| jitter p99 | {p99:.3f} ms | < {TARGET_JITTER_P99_MS:g} ms: "
+          f"{'met' if p99 < TARGET_JITTER_P99_MS else 'missed'} |")
+    print(f"| autopilot CPU share | {cpu:.1f} % | |")
+
+
+if __name__ == "__main__":
+    main()
