@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.experiment.cli import Progress
+from sim.experiment.cli import Progress, main
 from sim.steplog import COLUMNS, LEADING_COLUMNS
 
 PAPER_LQR_LOG10 = [5.820, 5.270, 5.066, 4.865, 4.668]
@@ -124,6 +124,15 @@ def bad_current_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     }
 
 
+def experiment_in_process(capsys, *args: str) -> tuple[int, str]:
+    """The CLI's `main` in this process (cheaper than a subprocess): its exit status and stderr."""
+    try:
+        status = main(list(args))
+    except SystemExit as exc:  # argparse's exit on a bad flag
+        status = exc.code
+    return status, capsys.readouterr().err
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -132,34 +141,44 @@ def bad_current_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
         (["--vehicle", "submarine"], "unknown vehicle 'submarine'"),
         (["--seed", "abc"], "invalid int value: 'abc'"),
         (["--integrator", "euler"], "invalid choice: 'euler'"),
+        (["--vehicle", "bluerov2-heavy", "--scenario", "load-change"], "'load-change' is paper-auv's"),
     ],
 )
-def test_bad_flags_end_with_a_message_not_a_traceback(tmp_path, args, message):
-    done = experiment("paper", "--out", str(tmp_path / "out"), *args)
-    assert done.returncode == 2
-    assert message in done.stderr
-    assert "Traceback" not in done.stderr
+def test_bad_flags_end_with_a_message(tmp_path, capsys, args, message):
+    status, stderr = experiment_in_process(capsys, "paper", "--out", str(tmp_path / "out"), *args)
+    assert status == 2
+    assert message in stderr
     assert not (tmp_path / "out").exists()  # nothing was run
 
 
 @pytest.mark.parametrize("case", ["missing", "bad header", "non-numeric row"])
-def test_bad_current_files_are_named_with_their_fault(tmp_path, case):
+def test_bad_current_files_are_named_with_their_fault(tmp_path, capsys, case):
     path, message = bad_current_files(tmp_path)[case]
-    done = experiment(
-        "paper", "--out", str(tmp_path / "out"), "--controllers", "lqr", "--current-file", str(path)
-    )
-    assert done.returncode == 2
-    assert message in done.stderr
-    assert "Traceback" not in done.stderr
+    out = str(tmp_path / "out")
+    status, stderr = experiment_in_process(capsys, "paper", "--out", out, "--current-file", str(path))
+    assert status == 2
+    assert message in stderr
 
 
-def test_output_that_is_a_file_is_refused(tmp_path):
+def test_output_that_is_a_file_is_refused(tmp_path, capsys):
     taken = tmp_path / "taken"
     taken.write_text("not a directory")
-    done = experiment("paper", "--out", str(taken), "--controllers", "lqr")
-    assert done.returncode == 2
-    assert "is not a directory" in done.stderr
-    assert "Traceback" not in done.stderr
+    status, stderr = experiment_in_process(capsys, "paper", "--out", str(taken))
+    assert status == 2
+    assert "is not a directory" in stderr
+
+
+def test_a_user_sees_a_message_not_a_traceback(tmp_path):
+    """The same failures through a real process: a bad flag, and a malformed file found after parsing."""
+    path, message = bad_current_files(tmp_path)["non-numeric row"]
+    for args, expected in (
+        (["--controllers", "pid"], "unknown controller 'pid'"),
+        (["--current-file", str(path)], message),
+    ):
+        done = experiment("paper", "--out", str(tmp_path / "out"), *args)
+        assert done.returncode == 2
+        assert expected in done.stderr
+        assert "Traceback" not in done.stderr
 
 
 def test_progress_bar_draws_only_for_long_work():

@@ -2,8 +2,8 @@
 
     tidehold-experiment paper --out DIR [--controllers lqr,smc,coc-paper] [--scenario current] ...
 
-Bad input ends with a one-line message and exit status 2 (1 when a file cannot be read or written), never a
-traceback.
+Bad input ends with a one-line message and exit status 2 (1 for a diverged run or a file that cannot be read
+or written), never a traceback.
 """
 
 import os
@@ -239,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # what the scenario, vehicle and current file say about bad input
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:
+    except (FloatingPointError, OSError) as exc:  # a diverged run; a file that cannot be read or written
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

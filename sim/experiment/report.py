@@ -202,14 +202,25 @@ def _coc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
 DIFFERENCE_TEXT = {"lqr": _lqr_text, "smc": _smc_text, "coc-paper": _coc_text}
 
 
+def _distance_text(name: str, ours: np.ndarray) -> str:
+    k = DETERMINISTIC_SEGMENTS
+    diff = np.abs(ours - np.array(AUTHORS_LOG10_SEGMENT_COST[name]))
+    return (
+        f"* **{PAPER_NAME[name]}** differs from the authors' by up to {diff[:k].max():.3f} in segments 1–{k} "
+        f"and {diff[k:].max():.3f} in segments {k + 1}–10."
+    )
+
+
 def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: dict[str, Run]) -> list[str]:
     lines = ["## What differs, and why", ""]
-    if setup.integrator != "paper":
+    if setup.integrator == "paper":
+        lines += [DIFFERENCE_TEXT[name](setup, _log10(sums), runs) for name, sums in segments.items()]
+    else:
         lines.append(
-            f"* This run integrates the full nonlinear model ({INTEGRATOR_TEXT[setup.integrator]}), not "
-            "the paper's frozen-matrix step, so not even the deterministic segments need to match the paper."
+            "* This run integrates the full nonlinear model (RK4, quaternion attitude), not the paper's "
+            "frozen-matrix step, so not even the deterministic segments need to match the paper."
         )
-    lines += [DIFFERENCE_TEXT[name](setup, _log10(sums), runs) for name, sums in segments.items()]
+        lines += [_distance_text(name, _log10(sums)) for name, sums in segments.items()]
     return [*lines, ""]
 
 

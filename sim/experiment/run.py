@@ -35,7 +35,10 @@ class Run:
 
 
 def run(scenario: Scenario, controller: str, integrator: str = "paper", progress=None) -> Run:
-    """Run `controller` through `scenario`; `progress(n)` is called after each step when given."""
+    """Run `controller` through `scenario`; `progress(n)` is called after each step when given.
+
+    Raises FloatingPointError when the state stops being finite (the closed loop diverged).
+    """
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s, **scenario.control_overrides)
     gains = solve_gains(VehicleDynamics(vehicle), settings)
@@ -47,7 +50,10 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
     table = np.zeros((scenario.steps, len(COLUMNS)))
     for n in range(1, scenario.steps + 1):
         state = plant.state
-        out = ctrl.step(state.x12, x_ref)
+        x12 = state.x12
+        if not np.isfinite(x12).all():
+            raise FloatingPointError(f"{controller} diverged: the state is not finite at iteration {n}")
+        out = ctrl.step(x12, x_ref)
         e = out.x_delta + out.x_eps
         thrust = allocator.allocate(out.tau)
         j_step = e @ Q @ e + settings.r_weight * (out.tau @ out.tau)
@@ -61,7 +67,9 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
     return Run(controller, scenario.name, table)
 
 
-def segment_sums(run: Run, segment_steps: int = 200, segments: int = 10, column: str = "J_step") -> np.ndarray:
+def segment_sums(
+    run: Run, segment_steps: int = 200, segments: int = 10, column: str = "J_step"
+) -> np.ndarray:
     """Per-segment sums of `column` (S9): segment s sums iterations 200(s-1)+1 … 200s-1.
 
     The J_step sums are the raw Fig. 6 costs; over "active" they count COC's steps with its switch on.
