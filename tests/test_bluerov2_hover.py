@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.control import CONTROLLERS, make_controller
 from autopilot.control.allocation import Allocator
-from sim.plant import Plant, PlantState
+from sim.plant import Environment, Plant, PlantState
 from sim.vehicle import load_vehicle
 
 VEHICLE = load_vehicle("bluerov2-heavy")
@@ -48,3 +48,22 @@ def test_hover_within_5_cm_and_2_degrees_in_30_s(controller, start):
     assert np.linalg.norm(x12[:3]) < 0.05
     assert np.degrees(np.abs(x12[3:6])).max() < 2.0
     assert np.all(commands >= -39.9 - 1e-9) and np.all(commands <= 51.4 + 1e-9)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_holds_station_in_a_current(controller):
+    """A steady 0.3 m/s current from ahead with 0.1 m/s downwards (drag 17 N; Munk pitch moment 0.37 N·m),
+    starting on target. Every controller holds station (at rest, level); SMC's switching authority exceeds the
+    drag, so it stays within its boundary-layer error d c / (M ρ/φ) ≈ 4 cm; LQR, with no integral action, sits
+    at drag / K: 17 cm downstream and 6 cm deep."""
+    dt_s = 1.0 / VEHICLE.control_rate_hz
+    ctrl = make_controller(controller, VEHICLE)
+    allocator = Allocator(VEHICLE.thrusters)
+    plant = Plant(VEHICLE, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    env = Environment(current_ned_m_s=np.array([-0.3, 0.0, 0.1]))
+    for _ in range(round(30.0 / dt_s)):
+        plant.step(allocator.allocate(ctrl.step(plant.state.x12, TARGET).tau), dt_s, env)
+    x12 = plant.state.x12
+    assert np.abs(x12[6:]).max() < 0.01
+    assert np.degrees(np.abs(x12[3:6])).max() < 5.0
+    assert np.linalg.norm(x12[:3]) < (0.05 if controller == "smc" else 0.25)
