@@ -103,8 +103,8 @@ def autopilot_capabilities(link, peer, p):
 
 def mission_start(link, peer, p):
     """Fly the mission in AUTO, from item param1 when given (0 and the home item: from the first waypoint)."""
-    first = p[0] if math.isfinite(p[0]) else 0
-    if first != int(first):
+    first = 0.0 if math.isnan(p[0]) else p[0]  # NaN: not given
+    if not math.isfinite(first) or first != int(first):
         return DENIED, []
     seq = max(int(first) - link.mission_seq_offset, 0)
     if first and not link.core.set_mission_current(seq).ok:

@@ -104,6 +104,7 @@ class GcsLink(Component):
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
         self._notice_s: dict = {}
+        self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
             "COMMAND_LONG": self._on_command_long,
             "COMMAND_INT": self._on_command_int,
@@ -372,6 +373,8 @@ class GcsLink(Component):
             self._send(peer, self._param_value(index))
             return
         self._broadcast(self._param_value(index))
+        if name in self.param_hooks:
+            self.param_hooks[name](self.params.value(name))
         if self.params.defs[index].restart and value != old:
             self._statustext(NOTICE, f"{name}: takes effect after a restart")
 

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import Waypoint
 from autopilot.gcs_link.geodetic import Origin
 
-__all__ = ["Item", "MissionProtocol"]
+__all__ = ["Item", "MissionProtocol", "xy_scale"]
 
 MAX_ITEMS = 1000
 REQUEST_TIMEOUT_S = 1.0  # re-request an item not received within this
@@ -30,6 +30,13 @@ GLOBAL_SCALE = 1e7  # degE7
 ABSOLUTE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
 RELATIVE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES)
+GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})  # MAV_FRAME_GLOBAL*
+LOCAL_FRAMES = frozenset({1, 7, 8, 9, 12, 20, 21})  # MAV_FRAME_LOCAL*, MAV_FRAME_BODY*
+
+
+def xy_scale(frame: int) -> float:
+    """MISSION_ITEM_INT's x, y per degree (global frames) or metre (local frames); 1 for other frames."""
+    return GLOBAL_SCALE if frame in GLOBAL_FRAMES else LOCAL_SCALE if frame in LOCAL_FRAMES else 1.0
 
 
 @dataclass(frozen=True)
@@ -52,8 +59,7 @@ class Item:
         """From MISSION_ITEM_INT, or MISSION_ITEM (float x, y: scaled here)."""
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
-            scale = LOCAL_SCALE if msg.frame == mavlink.MAV_FRAME_LOCAL_NED else GLOBAL_SCALE
-            x, y = (round(v * scale) if math.isfinite(v) else 0 for v in (x, y))
+            x, y = (round(v * xy_scale(msg.frame)) if math.isfinite(v) else 0 for v in (x, y))
         return Item(msg.frame, msg.command, msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z,
                     msg.autocontinue)
 

@@ -1,0 +1,52 @@
+"""The ground-station options of `tidehold-autopilot` (and `tidehold-sitl`, which passes them on)."""
+
+import argparse
+import time
+from pathlib import Path
+
+from autopilot.gcs_link.identity import IDENTITIES
+from autopilot.gcs_link.link import GcsLink, LinkConfig
+from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
+from autopilot.params import params_for_core
+
+__all__ = ["GCS_PORT", "API_PORT", "add_arguments", "gcs_link"]
+
+GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
+API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("ground stations (MAVLink)")
+    g.add_argument("--identity", choices=sorted(IDENTITIES), default="ardusub",
+                   help="how the vehicle presents itself: ardusub (default) or px4 (for MAVSDK offboard)")
+    g.add_argument("--gcs-host", default="127.0.0.1", help="where the ground stations run (default 127.0.0.1)")
+    g.add_argument("--gcs-port", type=int, default=None, help="stream to this UDP port (default 14550 + 10·instance)")
+    g.add_argument("--api-port", type=int, default=None, help="and to this one (default 14540 + 10·instance)")
+    g.add_argument("--gcs-listen-port", type=int, default=0,
+                   help="our own UDP port (default 0: any free one; replies go to whoever writes)")
+    g.add_argument("--param-file", type=Path, default=None,
+                   help="parameters are loaded from and saved to this file (default: not kept)")
+    g.add_argument("--signing-key-file", type=Path, default=None,
+                   help="MAVLink 2 signing key: 32 bytes or 64 hex digits")
+    g.add_argument("--signing-passphrase", default=None, help="MAVLink 2 signing key as sha256(passphrase)")
+
+
+def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple[GcsLink, list[str]]:
+    """The link the options ask for, with the parameter file loaded into `core`; and the warnings of loading.
+
+    Raises ValueError on an unreadable key file.
+    """
+    key = None
+    if args.signing_key_file is not None:
+        try:
+            key = key_from_file(args.signing_key_file)
+        except OSError as error:
+            raise ValueError(f"signing key: {error}") from error
+    elif args.signing_passphrase is not None:
+        key = key_from_passphrase(args.signing_passphrase)
+    gcs_port = GCS_PORT + 10 * instance if args.gcs_port is None else args.gcs_port
+    api_port = API_PORT + 10 * instance if args.api_port is None else args.api_port
+    targets = tuple((args.gcs_host, port) for port in dict.fromkeys((gcs_port, api_port)) if port > 0)
+    params, warnings = params_for_core(core, args.param_file)
+    config = LinkConfig(sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key)
+    return GcsLink(core, params, config, time.monotonic()), warnings

@@ -1,0 +1,148 @@
+"""What the ground-station tests share: a real SITL (sim and autopilot processes on free UDP ports) and
+pymavlink clients that wait on conditions with deadlines."""
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")  # before mavutil: MAVLink 2, common dialect
+os.environ.setdefault("MAVLINK_DIALECT", "common")
+
+import socket  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from pymavlink import mavutil  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+mavlink = mavutil.mavlink
+
+
+def free_udp_port() -> int:
+    """A UDP port the OS says is free now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Sitl:
+    """A sim and an autopilot process, streaming to two free ground-station ports (`gcs_port`, `api_port`)."""
+
+    def __init__(self, vehicle: str = "bluerov2-heavy", speedup: str = "max", autopilot_args: tuple = (),
+                 scenario: str = "hover"):
+        self.vehicle = vehicle
+        self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
+        self.sim_port = free_udp_port()
+        self._sim_args = [sys.executable, "-m", "sim", "--vehicle", vehicle, "--scenario", scenario,
+                          "--port", str(self.sim_port), "--speedup", speedup]
+        self.autopilot_args = list(autopilot_args)
+        self.sim = self.autopilot = None
+
+    def autopilot_command(self) -> list[str]:
+        return [sys.executable, "-m", "autopilot", "--vehicle", self.vehicle, "--sim-port", str(self.sim_port),
+                "--gcs-port", str(self.gcs_port), "--api-port", str(self.api_port), *self.autopilot_args]
+
+    def start(self) -> "Sitl":
+        self.sim = subprocess.Popen(self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.start_autopilot()
+        return self
+
+    def start_autopilot(self) -> None:
+        self.autopilot = subprocess.Popen(self.autopilot_command(), cwd=ROOT, stdout=subprocess.DEVNULL,
+                                          stderr=subprocess.PIPE, text=True)
+
+    def stop_autopilot(self) -> str:
+        """Stop the autopilot (as Ctrl-C does); returns what it wrote on stderr."""
+        return stop(self.autopilot)
+
+    def stop(self) -> None:
+        for p in (self.autopilot, self.sim):
+            if p is not None:
+                stop(p)
+
+    def __enter__(self) -> "Sitl":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> str:
+    """Terminate `process` (kill it if it lingers) and return its stderr when it was captured."""
+    if process.poll() is None:
+        process.terminate()
+        try:
+            process.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+    return process.stderr.read() if process.stderr else ""
+
+
+class Client:
+    """A pymavlink ground station listening on `port`; `wait` polls for a message with a deadline."""
+
+    def __init__(self, port: int, source_system: int = 255, key: bytes | None = None, timeout_s: float = 30.0):
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
+                                               source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True)
+        self.mav = self.conn.mav
+        self.seen: set[str] = set()
+        self.statustexts: list[str] = []
+        self.heartbeat = self.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, timeout_s)
+        self.sysid = self.heartbeat.get_srcSystem()
+
+    def recv(self, timeout_s: float):
+        m = self.conn.recv_match(blocking=True, timeout=timeout_s)
+        if m is not None:
+            self.seen.add(m.get_type())
+            if m.get_type() == "STATUSTEXT":
+                self.statustexts.append(m.text)
+            elif m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                self.heartbeat = m
+        return m
+
+    def drain(self) -> None:
+        """Read what is already waiting in the socket (messages sent while nobody listened)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
+    def wait(self, kind: str, condition=lambda m: True, timeout_s: float = 10.0):
+        """The next `kind` message satisfying `condition`; AssertionError after timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            m = self.recv(min(left, 0.2))
+            if m is not None and m.get_type() == kind and condition(m):
+                return m
+        raise AssertionError(f"no {kind} satisfying the condition within {timeout_s} s")
+
+    def wait_text(self, fragment: str, timeout_s: float = 5.0) -> str:
+        """A STATUSTEXT containing `fragment`, among those since the last `command` (or `statustexts.clear()`)
+        or arriving within timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for text in self.statustexts:
+                if fragment in text:
+                    return text
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no STATUSTEXT with {fragment!r} within {timeout_s} s: {self.statustexts}")
+            self.recv(0.2)
+
+    def absent(self, kind: str, condition=lambda m: True, duration_s: float = 2.0) -> bool:
+        """Whether no matching `kind` arrives for duration_s."""
+        try:
+            self.wait(kind, condition, duration_s)
+        except AssertionError:
+            return True
+        return False
+
+    def command(self, command: int, *params: float, timeout_s: float = 5.0):
+        """COMMAND_LONG to the autopilot; its COMMAND_ACK."""
+        p = [*params, *[0.0] * (7 - len(params))]
+        self.statustexts.clear()
+        self.mav.command_long_send(self.sysid, 1, command, 0, *p)
+        return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout_s)
+
+    def close(self) -> None:
+        self.conn.close()

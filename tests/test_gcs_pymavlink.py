@@ -1,0 +1,366 @@
+"""The ground-station link against pymavlink clients: one real SITL (bluerov2-heavy, ArduSub identity, speed-up
+max) shared by the module; every request checked by what comes back on the wire."""
+
+import math
+import socket
+import struct
+import time
+
+import pytest
+from gcs_support import Client, Sitl, mavlink
+from pymavlink.dialects.v20 import development as dialect
+
+GUIDED, POSHOLD, ALT_HOLD, AUTO, MANUAL = 4, 16, 2, 3, 19
+
+
+@pytest.fixture(scope="module")
+def sitl():
+    with Sitl(autopilot_args=("--controller", "coc-paper")) as s:
+        yield s
+
+
+@pytest.fixture
+def gcs(sitl):
+    c = Client(sitl.gcs_port)
+    yield c
+    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    c.close()
+
+
+def development(unknown):
+    """A message of pymavlink's development dialect, received as unknown by the common one."""
+    return dialect.MAVLink(None).decode(bytearray(unknown.get_msgbuf()))
+
+
+def position(c: Client):
+    p = c.wait("LOCAL_POSITION_NED")
+    return p.x, p.y, p.z
+
+
+def test_heartbeat_identifies_an_ardusub_autopilot_at_1_hz(gcs):
+    hb = gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert hb.system_status in (mavlink.MAV_STATE_STANDBY, mavlink.MAV_STATE_ACTIVE)
+    t0 = time.monotonic()
+    for _ in range(3):
+        gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
+    assert 1.5 < time.monotonic() - t0 < 4.5  # 1 Hz on the wall clock although the sim runs many times faster
+
+
+def test_default_streams_arrive_and_no_hil_traffic(gcs):
+    wanted = ["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYS_STATUS",
+              "EXTENDED_SYS_STATE", "BATTERY_STATUS", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW",
+              "ACTUATOR_OUTPUT_STATUS", "GPS_GLOBAL_ORIGIN", "HOME_POSITION"]
+    deadline = time.monotonic() + 10
+    while not set(wanted) <= gcs.seen and time.monotonic() < deadline:
+        gcs.recv(0.2)
+    assert set(wanted) <= gcs.seen
+    assert not {t for t in gcs.seen if t.startswith("HIL_") or t == "ODOMETRY"}
+    servo = gcs.wait("SERVO_OUTPUT_RAW")
+    pwm = [getattr(servo, f"servo{i}_raw") for i in range(1, 9)]
+    assert all(1100 <= p <= 1900 for p in pwm)  # the 8 thrusters in ArduSub order, µs
+    p = gcs.wait("SCALED_PRESSURE")
+    z = position(gcs)[2]
+    assert p.press_abs == pytest.approx(1013.25 + 1025 * 9.80665 * z / 100, abs=15)  # the vehicle moves: ±15 cm
+
+
+def test_arm_disarm_acknowledged_and_shown_in_the_heartbeat(gcs):
+    ack = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED, gcs.statustexts
+    assert (ack.target_system, ack.target_component) == (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
+    gcs.wait("HEARTBEAT", lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+             and m.system_status == mavlink.MAV_STATE_ACTIVE, 3)
+    gcs.wait_text("Armed")
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 3)
+
+
+def test_refused_and_unknown_commands_get_the_right_ack(gcs):
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 7).result == mavlink.MAV_RESULT_DENIED
+    assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF).result == mavlink.MAV_RESULT_UNSUPPORTED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 99).result == mavlink.MAV_RESULT_DENIED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 0, GUIDED).result == mavlink.MAV_RESULT_DENIED
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    gcs.wait("MISSION_ACK")
+    ack = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO)  # AUTO without a mission: the core refuses
+    assert ack.result == mavlink.MAV_RESULT_FAILED
+    gcs.wait_text("no mission")
+    assert gcs.heartbeat.custom_mode != AUTO
+
+
+def test_modes_by_command_long_command_int_and_set_mode(gcs):
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, ALT_HOLD).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == ALT_HOLD, 3)
+    gcs.mav.command_int_send(gcs.sysid, 1, 0, mavlink.MAV_CMD_DO_SET_MODE, 0, 0, 1, MANUAL, 0, 0, 0, 0, 0)
+    ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_MODE)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == MANUAL, 3)
+    gcs.mav.set_mode_send(gcs.sysid, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, POSHOLD)
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == POSHOLD, 3)
+    cm = development(gcs.wait("UNKNOWN_436", timeout_s=5))  # CURRENT_MODE: development dialect in pymavlink
+    assert (cm.custom_mode, cm.standard_mode) == (POSHOLD, 1)  # MAV_STANDARD_MODE_POSITION_HOLD
+
+
+def test_request_message_interval_and_capabilities(gcs):
+    ack = gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    caps = gcs.wait("AUTOPILOT_VERSION").capabilities
+    for bit in ("MAVLINK2", "MISSION_INT", "COMMAND_INT", "PARAM_FLOAT", "SET_POSITION_TARGET_LOCAL_NED",
+                "PARAM_ENCODE_C_CAST"):
+        assert caps & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{bit}")
+    assert not caps & (mavlink.MAV_PROTOCOL_CAPABILITY_FTP | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
+    assert gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("AUTOPILOT_VERSION")
+    assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 9999).result == mavlink.MAV_RESULT_UNSUPPORTED
+    assert gcs.command(mavlink.MAV_CMD_GET_HOME_POSITION).result == mavlink.MAV_RESULT_ACCEPTED
+    home = gcs.wait("HOME_POSITION")
+    origin = gcs.wait("GPS_GLOBAL_ORIGIN")
+    assert (home.latitude, home.longitude) == (origin.latitude, origin.longitude)
+    assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 435, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    modes = [development(gcs.wait("UNKNOWN_435")) for _ in range(6)]  # AVAILABLE_MODES, one per mode
+    assert sorted((m.mode_index, m.custom_mode, m.mode_name) for m in modes) == [
+        (1, 0, "STABILIZE"), (2, 2, "ALT_HOLD"), (3, 3, "AUTO"), (4, 4, "GUIDED"), (5, 16, "POSHOLD"),
+        (6, 19, "MANUAL")]
+
+
+def rate_hz(c: Client, kind: str, duration_s: float = 2.0) -> float:
+    c.drain()
+    c.wait(kind)
+    t0, n = time.monotonic(), 0
+    while time.monotonic() - t0 < duration_s:
+        m = c.recv(0.1)
+        n += m is not None and m.get_type() == kind
+    return n / duration_s
+
+
+def test_set_message_interval_is_per_peer(sitl, gcs):
+    other = Client(sitl.api_port)
+    try:
+        ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 40000)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        assert rate_hz(gcs, "ATTITUDE") > 17  # 25 Hz asked
+        assert rate_hz(other, "ATTITUDE") < 14  # the other ground station keeps the default 10 Hz
+        ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, -1)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        gcs.recv(0.3)
+        assert gcs.absent("ATTITUDE", duration_s=1.5)
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 0).result == 0
+        gcs.wait("ATTITUDE", timeout_s=3)
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result == mavlink.MAV_RESULT_UNSUPPORTED
+    finally:
+        other.close()
+
+
+def read_param(c: Client, name: str):
+    c.mav.param_request_read_send(c.sysid, 1, name.encode(), -1)
+    return c.wait("PARAM_VALUE", lambda m: m.param_id == name)
+
+
+def test_parameters_list_read_set_and_refusals(gcs):
+    gcs.mav.param_request_list_send(gcs.sysid, 1)
+    values = {}
+    first = gcs.wait("PARAM_VALUE")
+    values[first.param_index] = first
+    while len(values) < first.param_count:
+        m = gcs.wait("PARAM_VALUE", timeout_s=3)
+        values[m.param_index] = m
+    names = [values[i].param_id for i in range(first.param_count)]
+    for name in ("CTRL_TYPE", "LQR_Q_X", "LQR_R", "SMC_C", "SMC_RHO", "SMC_BLAYER", "COC_WINDOW", "COC_DET_LOG10",
+                 "THR_MAX_N", "FS_SIM_TMO_S", "FS_PILOT_TMO_S", "ORIGIN_LAT", "WP_RADIUS_M"):
+        assert name in names
+    assert all(len(n) <= 16 for n in names)
+    gcs.mav.param_request_read_send(gcs.sysid, 1, b"", 3)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_index == 3).param_id == names[3]
+
+    gcs.mav.param_set_send(gcs.sysid, 1, b"SMC_RHO", 0.5, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO").param_value == pytest.approx(0.5)
+    for bad in (500.0, math.nan, math.inf):
+        gcs.statustexts.clear()
+        gcs.mav.param_set_send(gcs.sysid, 1, b"SMC_RHO", bad, mavlink.MAV_PARAM_TYPE_REAL32)
+        assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO").param_value == pytest.approx(0.5)
+        gcs.wait_text("SMC_RHO")
+    assert read_param(gcs, "SMC_RHO").param_value == pytest.approx(0.5)
+    ctrl = read_param(gcs, "CTRL_TYPE")
+    assert ctrl.param_type == mavlink.MAV_PARAM_TYPE_INT32
+    gcs.mav.param_set_send(gcs.sysid, 1, b"CTRL_TYPE", 1.5, mavlink.MAV_PARAM_TYPE_INT32)  # C-cast: not whole
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "CTRL_TYPE").param_value == ctrl.param_value
+    gcs.statustexts.clear()
+    gcs.mav.param_set_send(gcs.sysid, 1, b"NO_SUCH_PARAM", 1, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.wait_text("NO_SUCH_PARAM")
+
+
+def test_q_change_resolves_gains_without_a_thrust_jump(gcs):
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, POSHOLD).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    before = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(3)]
+    gcs.statustexts.clear()
+    gcs.mav.param_set_send(gcs.sysid, 1, b"LQR_Q_X", 400.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "LQR_Q_X").param_value == 400.0
+    gcs.wait_text("ettings")
+    after = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(5)]
+    pwm = [[getattr(s, f"servo{i}_raw") for i in range(1, 9)] for s in before + after]
+    jumps = [max(abs(a - b) for a, b in zip(p, q, strict=True)) for p, q in zip(pwm, pwm[1:], strict=False)]
+    assert max(jumps) < 150  # µs between samples 0.2 s apart: a crossfade, not a step
+
+
+def mission_item(c, seq, n, e, d, frame=mavlink.MAV_FRAME_LOCAL_NED, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                 hold=0.0, radius=0.0, yaw=math.nan):
+    scale = 1e4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1e7
+    return mavlink.MAVLink_mission_item_int_message(c.sysid, 1, seq, frame, command, 0, 1, hold, radius, 0, yaw,
+                                                    round(n * scale), round(e * scale), d, 0)
+
+
+def upload(c: Client, items) -> int:
+    """Upload `items` answering each request; the final MISSION_ACK type."""
+    c.mav.mission_count_send(c.sysid, 1, len(items), 0)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        m = c.recv(0.2)
+        if m is not None and m.get_type() == "MISSION_ACK":
+            return m.type
+        if m is not None and m.get_type() == "MISSION_REQUEST_INT":
+            c.mav.send(items[m.seq])
+    raise AssertionError("mission upload never finished")
+
+
+def download(c: Client) -> list:
+    c.mav.mission_request_list_send(c.sysid, 1, 0)
+    count = c.wait("MISSION_COUNT").count
+    items = []
+    for seq in range(count):
+        c.mav.mission_request_int_send(c.sysid, 1, seq, 0)
+        items.append(c.wait("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s))
+    c.mav.mission_ack_send(c.sysid, 1, 0, 0)
+    return items
+
+
+def test_mission_upload_download_and_malformed_uploads(gcs):
+    home = mission_item(gcs, 0, 47.0, 8.0, 0.0, mavlink.MAV_FRAME_GLOBAL)
+    good = [home, mission_item(gcs, 1, 1.0, 2.0, 3.0, hold=2.0, radius=0.4),
+            mission_item(gcs, 2, 47.00001, 8.00001, -2.0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)]
+    assert upload(gcs, good) == mavlink.MAV_MISSION_ACCEPTED
+    stored = download(gcs)
+    assert len(stored) == 3
+    assert (stored[1].x, stored[1].y, stored[1].z, stored[1].param1, stored[1].current) == (10000, 20000, 3.0, 2.0, 1)
+    assert stored[2].frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+    bad_command = [home, mission_item(gcs, 1, 1, 2, 3, command=mavlink.MAV_CMD_NAV_LAND)]
+    bad_frame = [home, mission_item(gcs, 1, 1, 2, 3, frame=mavlink.MAV_FRAME_BODY_FRD)]
+    bad_param = [home, mission_item(gcs, 1, 1, 2, 3, hold=math.nan)]
+    bad_radius = [home, mission_item(gcs, 1, 1, 2, 3, radius=-1)]
+    bad_z = [home, mission_item(gcs, 1, 1, 2, math.inf)]
+    assert upload(gcs, bad_command) == mavlink.MAV_MISSION_UNSUPPORTED
+    assert upload(gcs, bad_frame) == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    assert upload(gcs, bad_param) == mavlink.MAV_MISSION_INVALID_PARAM1
+    assert upload(gcs, bad_radius) == mavlink.MAV_MISSION_INVALID_PARAM2
+    assert upload(gcs, bad_z) == mavlink.MAV_MISSION_INVALID_PARAM7
+    gcs.mav.mission_count_send(gcs.sysid, 1, 3, 0)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    gcs.mav.send(mission_item(gcs, 2, 1, 2, 3))  # skips items 0 and 1
+    assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_SEQUENCE
+    assert [(i.x, i.y, i.z) for i in download(gcs)] == [(i.x, i.y, i.z) for i in stored]  # unchanged
+
+    gcs.mav.mission_request_list_send(gcs.sysid, 1, mavlink.MAV_MISSION_TYPE_FENCE)
+    assert gcs.wait("MISSION_COUNT", lambda m: m.mission_type == mavlink.MAV_MISSION_TYPE_FENCE).count == 0
+    gcs.mav.mission_request_list_send(gcs.sysid, 1, mavlink.MAV_MISSION_TYPE_RALLY)
+    assert gcs.wait("MISSION_COUNT", lambda m: m.mission_type == mavlink.MAV_MISSION_TYPE_RALLY).count == 0
+
+
+def test_partial_upload_times_out_and_keeps_the_mission(gcs):
+    home = mission_item(gcs, 0, 47.0, 8.0, 0.0, mavlink.MAV_FRAME_GLOBAL)
+    assert upload(gcs, [home, mission_item(gcs, 1, 4, 4, 4)]) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_count_send(gcs.sysid, 1, 5, 0)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    gcs.mav.send(home)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
+    ack = gcs.wait("MISSION_ACK", timeout_s=15)  # we stop answering: re-requests, then a cancel
+    assert ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert [(i.x, i.z) for i in download(gcs)][1] == (40000, 4.0)
+
+
+def test_auto_flies_the_mission_and_reports_reached(gcs):
+    x, y, z = position(gcs)
+    home = mission_item(gcs, 0, 47.0, 8.0, 0.0, mavlink.MAV_FRAME_GLOBAL)
+    wps = [home, mission_item(gcs, 1, x + 1.0, y, z, radius=0.5), mission_item(gcs, 2, x + 1.0, y + 1.0, z)]
+    assert upload(gcs, wps) == mavlink.MAV_MISSION_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == AUTO, 3)
+    gcs.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 1, 60)
+    gcs.wait("MISSION_CURRENT", lambda m: m.seq == 2, 10)
+    gcs.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 2, 60)
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED  # not while flying it
+
+
+def test_guided_position_and_velocity_setpoints(gcs):
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    x, y, z = position(gcs)
+    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0x9F8,
+                                               1.0, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0.3, 0)
+    target = (x + 1.0, y - 1.0, z + 0.5)
+    t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: math.dist((m.x, m.y, m.z), target) < 0.05, 3)
+    assert t.yaw == pytest.approx(0.3)
+    gcs.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), target) < 0.3, 60)
+    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x1C0 | 0x7 | 0x400,
+                                               0, 0, 0, 0.0, 0.0, 0.5, 0, 0, 0, 0, 0)  # sink at 0.5 m/s
+    gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.z > target[2] + 0.5, 10)
+    gcs.statustexts.clear()
+    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8 & ~0x1C0,
+                                               9, 9, 9, 0, 0, 0, 1, 1, 1, 0, 0)  # acceleration: refused
+    gcs.wait_text("acceleration")
+    gcs.statustexts.clear()
+    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8,
+                                               math.nan, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    gcs.wait_text("not finite")
+    assert gcs.wait("POSITION_TARGET_LOCAL_NED").x < 8  # neither moved the target to 9 or nan
+
+
+def test_manual_control_drives_the_thrusters_in_manual(gcs):
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+
+    def forward_pwm():
+        gcs.mav.manual_control_send(gcs.sysid, 800, 0, 500, 0, 0)
+        s = gcs.wait("SERVO_OUTPUT_RAW")
+        return [getattr(s, f"servo{i}_raw") for i in range(1, 5)]
+
+    deadline = time.monotonic() + 5
+    while max(abs(p - 1500) for p in forward_pwm()) < 100:
+        assert time.monotonic() < deadline, "full forward stick never reached the horizontal thrusters"
+    gcs.statustexts.clear()
+    gcs.mav.manual_control_send(gcs.sysid, 5000, 0, 500, 0, 0)  # out of range: refused
+    gcs.wait_text("Pilot input refused")
+
+
+def test_timesync_ping_ftp_nak(gcs):
+    gcs.mav.timesync_send(0, 123456789)
+    assert gcs.wait("TIMESYNC", lambda m: m.ts1 == 123456789).tc1 > 0
+    gcs.mav.ping_send(42, 7, 0, 0)
+    ping = gcs.wait("PING", lambda m: m.seq == 7)
+    assert (ping.time_usec, ping.target_system) == (42, 255)
+    request = list(struct.pack("<HBBBBBBI", 11, 0, 4, 16, 0, 0, 0, 0) + b"@PARAM/param.pck")  # OpenFileRO
+    request += [0] * (251 - len(request))
+    gcs.mav.file_transfer_protocol_send(0, gcs.sysid, 1, request)
+    nak = gcs.wait("FILE_TRANSFER_PROTOCOL").payload
+    assert (nak[0] | nak[1] << 8, nak[3], nak[5], nak[12]) == (12, 129, 4, 10)
+
+
+def test_garbage_and_nonsense_never_hurt(sitl, gcs):
+    autopilot = next(iter(gcs.conn.clients))  # where the autopilot writes from
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for junk in (b"", b"\xfd" * 300, bytes(range(256)), b"\xfe\x09" + b"\x00" * 20):
+            s.sendto(junk, autopilot)
+    gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, math.nan, math.inf, 0, 0, 0, 0, 0)
+    assert gcs.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_DENIED
+    gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, math.nan, 1e30, 0, 0, 0, 0, 0)
+    assert gcs.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_UNSUPPORTED
+    gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_MISSION_START, 0, math.inf, 0, 0, 0, 0, 0, 0)
+    assert gcs.wait("COMMAND_ACK").result != mavlink.MAV_RESULT_ACCEPTED
+    gcs.statustexts.clear()
+    gcs.mav.param_request_read_send(gcs.sysid, 1, b"", 9999)
+    gcs.wait_text("unknown")
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    assert sitl.autopilot.poll() is None
