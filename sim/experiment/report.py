@@ -72,13 +72,22 @@ INTEGRATOR_TEXT = {
 class Setup:
     """How the experiment was run.
 
-    scenario : a `sim.scenario.PAPER_KINDS` name
-    vehicle : preset name
-    dt_s : control and plant step [s]
-    steps : iterations
-    integrator : "paper" or "nonlinear"
-    seed : seed of the generated disturbances
-    current_file : the replayed current CSV, or None
+    Attributes
+    ----------
+    scenario : str
+        A `sim.scenario.PAPER_KINDS` name.
+    vehicle : str
+        Preset name.
+    dt_s : float
+        Control and plant step [s].
+    steps : int
+        Iterations.
+    integrator : str
+        "paper" or "nonlinear".
+    seed : int
+        Seed of the generated disturbances.
+    current_file : str or None
+        The replayed current CSV, if any.
     """
 
     scenario: str
