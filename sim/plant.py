@@ -173,13 +173,13 @@ class Plant:
         if env.coupling == "paper-drag":
             R = rotation_from_quat(self.state.quat)
             self.tau_env, current = paper_drag_wrench(R, env.current_ned_m_s), None
+            tau = self.tau_thrust + self.tau_env
         elif env.coupling == "relative-velocity":
             current = np.asarray(env.current_ned_m_s, float)
             current = current if any(current.tolist()) else None
-            self.tau_env = np.zeros(6)
+            self.tau_env, tau = np.zeros(6), self.tau_thrust
         else:
             raise ValueError(f"unknown current coupling {env.coupling!r}")
-        tau = self.tau_thrust + self.tau_env
         self._current_ned_m_s = current
         if self.integrator == "paper":
             self.state = self._step_paper(dyn, tau, current, dt_s)
@@ -196,7 +196,8 @@ class Plant:
         h = dt_s / substeps
         for _ in range(substeps):
             x = _rk4_step(dyn, x, tau, current, h)
-        return PlantState(s.t_s + dt_s, np.array(x[:3]), np.array(x[3:7]), np.array(x[7:]))
+        x = np.array(x)  # one array, three views: a third of the cost of three arrays
+        return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 
     def _step_paper(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
