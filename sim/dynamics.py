@@ -33,7 +33,7 @@ def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 
 
 def restoring_forces(vehicle: Vehicle, R_body_to_ned: np.ndarray) -> np.ndarray:
-    """g(η) (Fossen eq. 4.6): gravity and buoyancy at r_g and r_b, in body FRD [N, N·m], moved to the left side."""
+    """g(η) (Fossen eq. 4.6): gravity and buoyancy at r_g and r_b, body FRD [N, N·m], on the left side."""
     down_body = R_body_to_ned[2, :]  # Rᵀ [0, 0, 1]
     f_g = vehicle.weight_n * down_body
     f_b = -vehicle.buoyancy_n * down_body

@@ -89,7 +89,8 @@ PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4
 
 
 def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
-    """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z body)."""
+    """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z
+    body)."""
     c_body = R_body_to_ned.T @ current_ned_m_s
     return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
 
@@ -139,7 +140,7 @@ def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) 
 
 
 class Plant:
-    """A vehicle, its thrusters and its state; `step(command, dt, env)` advances it and returns the new state."""
+    """A vehicle, its thrusters and its state; `step(command, dt, env)` advances it, returns the new state."""
 
     def __init__(self, vehicle: Vehicle, state: PlantState, integrator: str = "nonlinear"):
         if integrator not in INTEGRATORS:
