@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from sim.experiment.cli import Progress, main
-from sim.steplog import COLUMNS, LEADING_COLUMNS
+from sim.steplog import COLUMNS, LEADING_COLUMNS, StepLog
 
 PAPER_LQR_LOG10 = [5.820, 5.270, 5.066, 4.865, 4.668]
 INITIAL_ERROR = [-5.0, -5.0, 10.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]
@@ -191,3 +191,18 @@ def test_progress_bar_draws_only_for_long_work():
     assert quick.getvalue() == ""
     assert "[" + "#" * Progress.WIDTH + "] 100%" in slow.getvalue()
     assert slow.getvalue().endswith("\n")
+
+
+def test_step_log_round_trips_floats_and_writes_flags_as_integers(tmp_path):
+    """The writer the SITL shares: any prefix of the columns, floats back bit for bit, step/active as ints."""
+    path = tmp_path / "log.csv"
+    columns = ["step", "t", "e_x", "active"]
+    values = [7.0, 0.1 + 0.2, -1 / 3, True]
+    with StepLog(path, columns) as log:
+        log.write(values)
+    header, row = path.read_text().splitlines()
+    assert header == "step,t,e_x,active"
+    assert row.split(",")[0::3] == ["7", "1"]
+    assert [float(x) for x in row.split(",")[1:3]] == values[1:3]
+    with StepLog(tmp_path / "short.csv", columns) as log, pytest.raises(ValueError, match="4 values"):
+        log.write([1.0, 2.0])
