@@ -2,7 +2,9 @@
 
 A preset is a TOML file whose every number cites its source. `load_vehicle("paper-auv")` returns an immutable
 `Vehicle`; `with_thrust_limits` gives a copy with saturation turned on. Frames: body FRD about the body
-origin CO; SI units throughout.
+origin CO; SI units throughout. In a preset, added_mass and linear_damping may be given by their diagonal,
+thruster directions need not be unit vectors, and an ESC table (CSV beside the preset) gets its deadband made
+exact (see `_with_deadband`).
 """
 
 import dataclasses
