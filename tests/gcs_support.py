@@ -18,38 +18,58 @@ ROOT = Path(__file__).resolve().parents[1]
 mavlink = mavutil.mavlink
 
 
-def free_udp_port() -> int:
-    """A UDP port the OS says is free now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+def free_udp_port(kind: int = socket.SOCK_DGRAM) -> int:
+    """A UDP (or, with SOCK_STREAM, TCP) port the OS says is free now."""
+    with socket.socket(socket.AF_INET, kind) as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
 class Sitl:
-    """A sim and an autopilot process, streaming to two free ground-station ports (`gcs_port`, `api_port`)."""
+    """An autopilot and a sim process, streaming to two free ground-station ports (`gcs_port`, `api_port`).
+
+    The autopilot starts first: it is the Zenoh router the sim connects to.
+    """
 
     def __init__(self, vehicle: str = "bluerov2-heavy", speedup: str = "max", autopilot_args: tuple = (),
                  scenario: str = "hover"):
         self.vehicle = vehicle
         self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
         self.sim_port = free_udp_port()
+        self.zenoh = f"tcp/127.0.0.1:{free_udp_port(socket.SOCK_STREAM)}"
         self._sim_args = [sys.executable, "-m", "sim", "--vehicle", vehicle, "--scenario", scenario,
-                          "--port", str(self.sim_port), "--speedup", speedup]
+                          "--port", str(self.sim_port), "--speedup", speedup, "--zenoh-connect", self.zenoh]
         self.autopilot_args = list(autopilot_args)
         self.sim = self.autopilot = None
 
     def autopilot_command(self) -> list[str]:
         return [sys.executable, "-m", "autopilot", "--vehicle", self.vehicle, "--sim-port", str(self.sim_port),
-                "--gcs-port", str(self.gcs_port), "--api-port", str(self.api_port), *self.autopilot_args]
+                "--gcs-port", str(self.gcs_port), "--api-port", str(self.api_port), "--zenoh-listen", self.zenoh,
+                *self.autopilot_args]
 
     def start(self) -> "Sitl":
-        self.sim = subprocess.Popen(self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         self.start_autopilot()
+        self._wait_for_router()
+        self.sim = subprocess.Popen(self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                    text=True)
         return self
 
     def start_autopilot(self) -> None:
         self.autopilot = subprocess.Popen(self.autopilot_command(), cwd=ROOT, stdout=subprocess.DEVNULL,
                                           stderr=subprocess.PIPE, text=True)
+
+    def _wait_for_router(self, timeout_s: float = 30.0) -> None:
+        """Until the autopilot's Zenoh router accepts connections (the sim gives up if it cannot connect)."""
+        host, port = self.zenoh.removeprefix("tcp/").split(":")
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                socket.create_connection((host, int(port)), timeout=0.5).close()
+                return
+            except OSError:
+                if time.monotonic() > deadline or self.autopilot.poll() is not None:
+                    raise AssertionError(f"the autopilot never listened on {self.zenoh}") from None
+                time.sleep(0.05)  # polling a port: there is no event to wait on
 
     def stop_autopilot(self) -> str:
         """Stop the autopilot (as Ctrl-C does); returns what it wrote on stderr."""

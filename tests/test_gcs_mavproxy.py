@@ -1,0 +1,129 @@
+"""MAVProxy (headless, driven through its stdin as a user types) against a real SITL: mode names, parameters,
+arming, GUIDED, and a mission loaded with `wp load` that the vehicle then flies in AUTO."""
+
+import math
+import queue
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from gcs_support import Client, Sitl, mavlink
+
+from autopilot.gcs_link.geodetic import Origin
+
+MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
+MODULES = "mode,param,wp,arm,cmdlong,link,misc,rally,fence,log"
+
+
+class MavProxy:
+    """mavproxy.py listening on `port`, its output collected line by line."""
+
+    def __init__(self, port: int, cwd: Path):
+        self.process = subprocess.Popen(
+            [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}", f"--default-modules={MODULES}"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd)
+        self._lines: queue.Queue[str] = queue.Queue()
+        threading.Thread(target=lambda: [self._lines.put(line) for line in self.process.stdout], daemon=True).start()
+        self.output: list[str] = []
+
+    def send(self, command: str) -> None:
+        self.process.stdin.write(command + "\n")
+        self.process.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float = 10.0) -> re.Match:
+        """The first line from now on matching `pattern`; AssertionError after timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._lines.get(timeout=min(left, 0.2))
+            except queue.Empty:
+                continue
+            self.output.append(line)
+            if m := re.search(pattern, line):
+                return m
+        raise AssertionError(f"MAVProxy never printed /{pattern}/ in {timeout_s} s; last: {self.output[-15:]}")
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(5)
+            except subprocess.TimeoutExpired:  # its module threads can ignore SIGTERM
+                self.process.kill()
+                self.process.wait()
+
+
+@pytest.fixture(scope="module")
+def sitl():
+    with Sitl() as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def mavproxy(sitl, tmp_path_factory):
+    m = MavProxy(sitl.gcs_port, tmp_path_factory.mktemp("mavproxy"))
+    yield m
+    m.close()
+
+
+@pytest.fixture(scope="module")
+def api(sitl):
+    c = Client(sitl.api_port)
+    yield c
+    c.close()
+
+
+def test_connects_with_ardusub_mode_names_and_fetches_parameters_fast(mavproxy):
+    mavproxy.expect(r"Detected vehicle 1:1", 30)
+    detected = time.monotonic()
+    mavproxy.expect(r"Mode POSHOLD", 5)
+    mavproxy.expect(r"Received (\d+) parameters", 10)
+    assert time.monotonic() - detected < 3.0  # MAVFTP is NAKed: no 11 s wait for the fallback
+    mavproxy.send("param show SMC*")
+    assert float(mavproxy.expect(r"SMC_RHO\s+([-\d.e]+)").group(1)) > 0
+
+
+def test_param_set_changes_the_vehicle(mavproxy, api):
+    mavproxy.send("param set SMC_RHO 0.45")
+    mavproxy.expect(r"Controller settings changed|SMC_RHO", 10)
+    api.mav.param_request_read_send(api.sysid, 1, b"SMC_RHO", -1)
+    assert api.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO").param_value == pytest.approx(0.45)
+
+
+def test_mode_guided_and_arm_throttle(mavproxy, api):
+    mavproxy.send("mode GUIDED")
+    mavproxy.expect(r"GUIDED>|Mode GUIDED", 10)
+    api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == 4, 5)
+    mavproxy.send("arm throttle")
+    mavproxy.expect(r"ARMED|COMPONENT_ARM_DISARM: ACCEPTED", 10)
+    api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 5)
+
+
+def test_wp_load_then_auto_flies_the_mission(mavproxy, api, tmp_path):
+    api.drain()
+    p = api.wait("LOCAL_POSITION_NED")
+    origin = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
+    lat, lon, alt = origin.to_geodetic([p.x + 1.0, p.y + 0.5, p.z])
+    plan = tmp_path / "plan.txt"
+    plan.write_text(
+        "QGC WPL 110\n"
+        "0\t1\t0\t16\t0\t0\t0\t0\t47.0\t8.0\t0\t1\n"  # ArduPilot's home item
+        f"1\t0\t3\t16\t1\t0.4\t0\t0\t{lat:.9f}\t{lon:.9f}\t{alt:.3f}\t1\n"
+    )
+    mavproxy.send(f"wp load {plan}")
+    mavproxy.expect(r"Loaded 2 waypoint", 15)
+    deadline = time.monotonic() + 15
+    while True:  # MAVProxy prints nothing when the upload ends: ask the vehicle until it has the mission
+        api.mav.mission_request_list_send(api.sysid, 1, 0)
+        if api.wait("MISSION_COUNT").count == 2:
+            break
+        assert time.monotonic() < deadline, "the mission never arrived"
+    mavproxy.send("mode AUTO")
+    api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == 3, 10)
+    api.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 1, 90)
+    here = api.wait("LOCAL_POSITION_NED")
+    assert math.dist((here.x, here.y, here.z), (p.x + 1.0, p.y + 0.5, p.z)) < 0.6
