@@ -16,10 +16,12 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from autopilot.app import App, Component  # noqa: E402
+from autopilot.bus import open_bus  # noqa: E402
 from autopilot.control import CONTROLLERS  # noqa: E402
 from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
 from autopilot.gcs_link import options as gcs_options  # noqa: E402
 from autopilot.hil import HilLink  # noqa: E402
+from sim.bus import BusError, add_zenoh_arguments  # noqa: E402
 from sim.steplog import COLUMNS, StepLog  # noqa: E402
 from sim.vehicle import load_vehicle  # noqa: E402
 
@@ -102,6 +104,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="GUIDED hover target in world NED [m] and heading [deg]")
     p.add_argument("--log", type=Path, default=None, help="directory for steps.csv (one row per control step)")
     gcs_options.add_arguments(p)
+    add_zenoh_arguments(p)
     return p.parse_args(argv)
 
 
@@ -133,6 +136,14 @@ def main(argv: list[str] | None = None) -> int:
     gcs.param_hooks["FS_SIM_TMO_S"] = lambda timeout_s: setattr(hil, "link_timeout_s", timeout_s)
     app.add(hil)
     app.add(gcs)
+    try:
+        bus = open_bus(args, core, sysid)
+    except BusError as error:
+        app.close()
+        print(f"tidehold-autopilot: {error}", file=sys.stderr)
+        return 2
+    if bus is not None:
+        app.add(bus)
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
         app.add(StepRecorder(core, args.log / "steps.csv"))

@@ -1,7 +1,8 @@
 """`tidehold-gcs`: a command-line ground station for one Tidehold vehicle (or any MAVLink autopilot).
 
 Subcommands: `status`, `arm`, `disarm`, `mode NAME`, `hover N E D`, `mission upload|download FILE`,
-`param list|get|set`. `--connect` takes pymavlink's connection syntax; the default `udpin:0.0.0.0:14540`
+`param list|get|set`; `web` (the browser ground station); `echo`, `record`, `replay` (the Zenoh state bus).
+`--connect` takes pymavlink's connection syntax; the default `udpin:0.0.0.0:14540`
 listens where the autopilot streams for scripts (14540 + 10·instance with `--instance`). Exit codes: 0 done,
 1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time.
 
@@ -26,7 +27,8 @@ from autopilot.core import Mode  # noqa: E402
 from autopilot.gcs_link.identity import IDENTITIES, Identity  # noqa: E402
 from autopilot.gcs_link.mission import Item  # noqa: E402
 from autopilot.gcs_link.signing import key_from_file, key_from_passphrase  # noqa: E402
-from gcs import wpl  # noqa: E402
+from gcs import bus_tools, wpl  # noqa: E402
+from gcs.web.command import add_web_arguments, serve  # noqa: E402
 
 mavlink = mavutil.mavlink
 
@@ -447,6 +449,12 @@ def cmd_param(args) -> int:
     else:
         print(f"{args.name} {v.param_set(args.name, args.value):g}")
     return EXIT_OK
+
+
+subcommand("web", "the browser ground station, http://127.0.0.1:8080 + 10·instance", add_web_arguments)(serve)
+subcommand("echo", "print the samples on Zenoh keys as JSON lines", bus_tools.add_echo_arguments)(bus_tools.echo)
+subcommand("record", "record Zenoh keys to a file", bus_tools.add_record_arguments)(bus_tools.record)
+subcommand("replay", "put a recording back on the Zenoh bus", bus_tools.add_replay_arguments)(bus_tools.replay)
 
 
 def build_parser() -> argparse.ArgumentParser:

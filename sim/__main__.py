@@ -19,10 +19,12 @@ from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args  # noqa: E402
 from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder  # noqa: E402
 from sim.plant import INTEGRATORS, Plant, PlantState  # noqa: E402
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario  # noqa: E402
 from sim.steplog import StepLog  # noqa: E402
+from sim.truth import TruthPublisher  # noqa: E402
 
 HIL_PORT = 4560  # + 10 · instance
 TRUTH_COLUMNS = [
@@ -144,6 +146,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--resend-ms", type=float, default=20.0, help="resend an unanswered state after this [ms]")
     p.add_argument("--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR")
     p.add_argument("--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step")
+    add_zenoh_arguments(p)
     return p.parse_args(argv)
 
 
@@ -157,12 +160,17 @@ def main(argv: list[str] | None = None) -> int:
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
     noise = SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed}) if args.sensor_noise else SensorNoise()
+    try:
+        truth = TruthPublisher(endpoints_from_args(args, "sim", args.instance), args.instance + 1, scenario.vehicle)
+    except BusError as error:
+        print(f"tidehold-sim: {error}", file=sys.stderr)
+        return 2
     link = SimLink(args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000)
     encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2, noise)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
-    observers = []
+    observers = [truth]
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
         observers.append(TruthLog(args.log / "plant.csv"))

@@ -1,0 +1,133 @@
+"""The autopilot's samples on the Zenoh state bus: typed, versioned, msgpack-encoded (docs/bus.md).
+
+`tidehold/<sysid>/autopilot/control` carries one `ControlSample` per control step, `.../autopilot/status` one
+`StatusSample` at 2 Hz. Each struct encodes as a msgpack array whose first element is its tag (schema name and
+version): a field is only ever appended, with a default, within a version; anything else bumps the version.
+World NED, body FRD, SI; time is the sim's `time_usec`.
+"""
+
+import msgspec
+import numpy as np
+
+from autopilot.control.step import ControlStep
+
+__all__ = ["CONTROL_TOPIC", "STATUS_TOPIC", "ControlSample", "StatusSample", "control_sample"]
+
+CONTROL_TOPIC = "autopilot/control"
+STATUS_TOPIC = "autopilot/status"
+
+
+class ControlSample(msgspec.Struct, array_like=True, tag="control/1", frozen=True):
+    """One control step as the autopilot saw and answered it.
+
+    seq : control steps published since the process started (0, 1, 2, … with no gaps)
+    time_usec : sim time of the state frame [µs]
+    mode, armed, controller : the core's mode name, arming and controller name at this step
+    x12 : (12,) the state [x, y, z (world NED, m), φ, θ, ψ (rad), u, v, w (body FRD, m/s), p, q, r (rad/s)]
+    target_ned_m : (3,) hover target, world NED [m]; target_yaw_rad : its heading [rad]
+    error : (12,) e = x_δ + x_ε, the controller's error in the target's heading frame (zeros: controller idle)
+    x_delta, x_eps : (12,) COC's split of e into the disturbance part (SMC) and the hovering part (LQR)
+    tau_delta, tau_eps, tau : (6,) the sub-controllers' and the total body FRD wrench [N, N·m]
+    thrust_n : (n,) thruster commands [N]
+    j_k : COC's transition cost J_k; det : det(L_window); active : COC's disturbance branch on
+    controller_ran : False when no controller ran (disarmed, failsafe, MANUAL): the internals are then zero
+    loop_us : wall time from the state frame's arrival to this sample (the control step and its answer) [µs]
+    period_us : wall time since the previous control step's frame arrived [µs] (0 for the first)
+    """
+
+    seq: int
+    time_usec: int
+    mode: str
+    armed: bool
+    controller: str
+    x12: list[float]
+    target_ned_m: list[float]
+    target_yaw_rad: float
+    error: list[float]
+    x_delta: list[float]
+    x_eps: list[float]
+    tau_delta: list[float]
+    tau_eps: list[float]
+    tau: list[float]
+    thrust_n: list[float]
+    j_k: float
+    det: float
+    active: bool
+    controller_ran: bool
+    loop_us: float
+    period_us: float
+
+
+class StatusSample(msgspec.Struct, array_like=True, tag="status/1", frozen=True):
+    """The autopilot's health and configuration, at 2 Hz.
+
+    sysid : MAVLink system id; vehicle : preset name (the ground station draws its shape from it)
+    time_usec : sim time of the last state frame [µs]; mode, armed, controller : as in ControlSample
+    failsafes : active failsafes, e.g. ["sim link lost"] (empty: healthy)
+    sim_frame_age_s : wall time since the last state frame [s] (inf before the first); frames : control
+        steps so far
+    thrust_rating_n : (n,) each thruster's rating [N] (command 1.0 on the HIL link)
+    control_rate_hz : the preset's control rate; params : a summary of the tuning (name → value)
+    """
+
+    sysid: int
+    vehicle: str
+    time_usec: int
+    mode: str
+    armed: bool
+    controller: str
+    failsafes: list[str]
+    sim_frame_age_s: float
+    frames: int
+    thrust_rating_n: list[float]
+    control_rate_hz: float
+    params: dict[str, float]
+
+
+_ZEROS6, _ZEROS12 = [0.0] * 6, [0.0] * 12
+
+
+def control_sample(seq: int, core, loop_us: float, period_us: float) -> ControlSample:
+    """The sample of the step `core` (an `AutopilotCore`) just made."""
+    step: ControlStep | None = core.last_step
+    target = core.target
+    common = dict(
+        seq=seq,
+        time_usec=int(core.time_usec),
+        mode=core.mode.value,
+        armed=bool(core.armed),
+        controller=core.controller_name,
+        x12=core.x12.tolist(),
+        target_ned_m=np.asarray(target.pos_ned_m).tolist(),
+        target_yaw_rad=float(target.yaw_rad),
+        thrust_n=core.thrust_n.tolist(),
+        loop_us=loop_us,
+        period_us=period_us,
+    )
+    if step is None:
+        return ControlSample(
+            **common,
+            error=_ZEROS12,
+            x_delta=_ZEROS12,
+            x_eps=_ZEROS12,
+            tau_delta=_ZEROS6,
+            tau_eps=_ZEROS6,
+            tau=_ZEROS6,
+            j_k=0.0,
+            det=0.0,
+            active=False,
+            controller_ran=False,
+        )
+    return ControlSample(
+        **common,
+        error=(step.x_delta + step.x_eps).tolist(),
+        x_delta=step.x_delta.tolist(),
+        x_eps=step.x_eps.tolist(),
+        tau_delta=step.tau_delta.tolist(),
+        tau_eps=step.tau_eps.tolist(),
+        tau=step.tau.tolist(),
+        j_k=float(step.j_k),
+        det=float(step.det),
+        active=bool(step.active),
+        controller_ran=True,
+    )

@@ -1,0 +1,77 @@
+"""`tidehold-gcs web`: its options, and serving the page until Ctrl-C.
+
+The page lives in `gcs.web.app`; it is imported only when the page is served, because viser takes a second to
+import and the other `tidehold-gcs` subcommands should not pay for it.
+"""
+
+import argparse
+import signal
+import sys
+
+from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args, open_session
+
+__all__ = ["HTTP_PORT", "MAVLINK_PORT", "add_web_arguments", "serve"]
+
+HTTP_PORT = 8080  # + 10 · instance
+MAVLINK_PORT = 14550  # where autopilots stream to ground stations, + 10 · instance
+
+
+def add_web_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of `tidehold-gcs web` (with the Zenoh options of every process)."""
+    p.add_argument("--host", default="127.0.0.1", help="HTTP address to serve on (default loopback only)")
+    p.add_argument("--port", type=int, default=None, help=f"HTTP port (default {HTTP_PORT} + 10·instance)")
+    p.add_argument("--mavlink-host", default="127.0.0.1", help="UDP address to hear autopilots on")
+    p.add_argument(
+        "--mavlink-port",
+        type=int,
+        default=None,
+        help=f"UDP port where autopilots stream MAVLink (default {MAVLINK_PORT} + 10·instance)",
+    )
+    add_zenoh_arguments(p)
+
+
+def serve(args: argparse.Namespace) -> int:
+    """Serve the web GCS until Ctrl-C or SIGTERM; 1 when its session or sockets cannot open."""
+    import viser
+
+    from gcs.web.app import WebGcs
+    from gcs.web.feed import BusFeed
+    from gcs.web.link import GroundLink
+
+    http_port = HTTP_PORT + 10 * args.instance if args.port is None else args.port
+    mavlink_port = MAVLINK_PORT + 10 * args.instance if args.mavlink_port is None else args.mavlink_port
+    try:
+        session = open_session(endpoints_from_args(args, "gcs", args.instance))
+    except BusError as error:
+        print(f"tidehold-gcs: {error}", file=sys.stderr)
+        return 1
+    try:
+        link = GroundLink((args.mavlink_host, mavlink_port))
+    except OSError as error:
+        session.close()
+        print(
+            f"tidehold-gcs: cannot listen for MAVLink on udp {args.mavlink_host}:{mavlink_port}: {error}",
+            file=sys.stderr,
+        )
+        return 1
+    feed = BusFeed(session)
+    server = viser.ViserServer(host=args.host, port=http_port, verbose=False)
+    app = WebGcs(server, feed, link)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    print(
+        f"tidehold-gcs web: http://{args.host}:{server.get_port()} (MAVLink on udp {args.mavlink_host}:"
+        f"{mavlink_port})",
+        file=sys.stderr,
+        flush=True,
+    )
+    try:
+        app.run_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
+        server.stop()
+        feed.close()
+        link.close()
+        session.close()
+    return 0

@@ -1,0 +1,91 @@
+"""What the web ground station hears on the Zenoh bus: every vehicle's latest samples and a plot history.
+
+Subscribes to `tidehold/*/autopilot/control`, `.../autopilot/status` and `tidehold/*/sim/truth`. The Zenoh
+callbacks only decode and append (a few µs); the page's update loop reads the results. A payload that does not
+decode is counted and dropped.
+"""
+
+import threading
+from collections import deque
+from dataclasses import dataclass, field
+
+import msgspec
+import numpy as np
+import zenoh
+
+from autopilot.telemetry import CONTROL_TOPIC, STATUS_TOPIC, ControlSample, StatusSample
+from gcs.bus_tools import decode_sample
+from sim.bus import key, sysid_of
+from sim.kinematics import quat_from_euler
+from sim.truth import TRUTH_TOPIC, TruthSample
+
+__all__ = ["BusFeed", "VehicleFeed"]
+
+HISTORY = 600  # control samples kept per vehicle for the plots
+
+
+@dataclass
+class VehicleFeed:
+    """One system id's samples: the latest of each kind and the recent control steps (oldest first)."""
+
+    sysid: int
+    status: StatusSample | None = None
+    control: ControlSample | None = None
+    truth: TruthSample | None = None
+    history: deque = field(default_factory=lambda: deque(maxlen=HISTORY))
+    received: int = 0
+    lost: int = 0  # gaps in the control sequence numbers
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(position world NED [m], attitude quaternion body → NED): the truth, else the autopilot's x12."""
+        if self.truth is not None:
+            return np.array(self.truth.pos_ned_m), np.array(self.truth.quat)
+        if self.control is not None and np.all(np.isfinite(self.control.x12[:6])):
+            x = self.control.x12
+            return np.array(x[:3]), quat_from_euler(*x[3:6])
+        return None
+
+
+class BusFeed:
+    """The subscriptions of the web GCS on an open Zenoh session."""
+
+    def __init__(self, session: zenoh.Session):
+        self.vehicles: dict[int, VehicleFeed] = {}
+        self.bad_payloads = 0
+        self._lock = threading.Lock()
+        self._subscribers = [
+            session.declare_subscriber(key("*", topic), self._on_sample)
+            for topic in (CONTROL_TOPIC, STATUS_TOPIC, TRUTH_TOPIC)
+        ]
+
+    def close(self) -> None:
+        for s in self._subscribers:
+            s.undeclare()
+
+    def sysids(self) -> list[int]:
+        return sorted(self.vehicles)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        sysid = sysid_of(str(sample.key_expr))
+        try:
+            decoded = decode_sample(sample.payload.to_bytes())
+        except msgspec.MsgspecError:
+            self.bad_payloads += 1
+            return
+        if sysid is None:
+            self.bad_payloads += 1
+            return
+        with self._lock:
+            feed = self.vehicles.get(sysid)
+            if feed is None:
+                feed = self.vehicles[sysid] = VehicleFeed(sysid)
+        feed.received += 1
+        if isinstance(decoded, ControlSample):
+            if feed.control is not None and decoded.seq > feed.control.seq + 1:
+                feed.lost += decoded.seq - feed.control.seq - 1
+            feed.control = decoded
+            feed.history.append(decoded)
+        elif isinstance(decoded, StatusSample):
+            feed.status = decoded
+        elif isinstance(decoded, TruthSample):
+            feed.truth = decoded

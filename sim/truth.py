@@ -1,0 +1,99 @@
+"""The sim's ground truth on the Zenoh bus: `tidehold/<sysid>/sim/truth`, one `TruthSample` per sim step.
+
+What the plant really did, for ground stations, recorders and tests: the pose and velocities after the step,
+the current, the environment's wrench and the thruster forces actually produced (after lag and saturation).
+World NED, body FRD, SI.
+"""
+
+import msgspec
+import numpy as np
+import zenoh
+
+from sim.bus import SessionLater, ZenohEndpoints, encode, key
+from sim.dynamics import VehicleDynamics
+from sim.kinematics import rotation_from_quat
+from sim.plant import Environment, Plant, PlantState
+from sim.vehicle import Vehicle
+
+__all__ = ["TRUTH_TOPIC", "TruthPublisher", "TruthSample", "disturbance_wrench"]
+
+TRUTH_TOPIC = "sim/truth"
+
+
+class TruthSample(msgspec.Struct, array_like=True, tag="truth/1", frozen=True):
+    """The plant after one sim step.
+
+    seq : sim steps published since the process started; time_usec : sim time of this state [µs]
+    pos_ned_m : (3,) position, world NED [m]; quat : (4,) attitude body FRD → NED [w, x, y, z]
+    nu_body : (6,) body FRD velocity [u, v, w (m/s), p, q, r (rad/s)]
+    current_ned_m_s : (3,) water velocity over the step, world NED [m/s]
+    disturbance_body : (6,) the environment's wrench on the vehicle over the step, body FRD [N, N·m]: the
+        explicit wrench of the paper's drag model, or for a current acting through the relative velocity the
+        equivalent M (ν̇ − ν̇ in still water) at the step's start
+    thrust_n : (n,) thruster forces produced at the end of the step, after lag and saturation [N]
+    armed : the autopilot's actuator frame said armed
+    """
+
+    seq: int
+    time_usec: int
+    pos_ned_m: list[float]
+    quat: list[float]
+    nu_body: list[float]
+    current_ned_m_s: list[float]
+    disturbance_body: list[float]
+    thrust_n: list[float]
+    armed: bool
+
+
+def disturbance_wrench(dyn: VehicleDynamics, plant: Plant, env: Environment, start: PlantState) -> np.ndarray:
+    """The environment's wrench on the vehicle over the step that began at `start`, body FRD [N, N·m]."""
+    wrench = plant.tau_env.copy()
+    if env.coupling == "relative-velocity" and np.any(env.current_ned_m_s):
+        R, nu, tau = rotation_from_quat(start.quat), start.nu_body, plant.tau_thrust
+        wrench += dyn.M @ (dyn.acceleration(nu, R, tau, env.current_ned_m_s) - dyn.acceleration(nu, R, tau))
+    return wrench
+
+
+class TruthPublisher:
+    """A step observer of the sim loop (`sim.__main__.simulate`): publishes the plant's truth after each step
+    on `tidehold/<sysid>/sim/truth`, congestion control DROP (the sim never waits for a slow subscriber).
+
+    Its session opens in the background (the sim starts before the autopilot's router): steps made before it
+    is open are not published, and `seq` counts the published ones.
+    """
+
+    def __init__(self, endpoints: ZenohEndpoints, sysid: int, vehicle: Vehicle):
+        self._key = key(sysid, TRUTH_TOPIC)
+        self._dyn = VehicleDynamics(vehicle)
+        self._publisher: zenoh.Publisher | None = None
+        self._seq = 0
+        self._session = SessionLater(endpoints, self._declare)
+
+    def _declare(self, session: zenoh.Session) -> None:
+        self._publisher = session.declare_publisher(
+            self._key, congestion_control=zenoh.CongestionControl.DROP
+        )
+
+    def __call__(
+        self, plant: Plant, env: Environment, start: PlantState, thrust_command_n, armed: bool
+    ) -> None:
+        """Publish the step `plant` just made from `start` under `env`."""
+        if self._publisher is None:
+            return
+        s = plant.state
+        sample = TruthSample(
+            seq=self._seq,
+            time_usec=round(s.t_s * 1e6),
+            pos_ned_m=s.pos_ned_m.tolist(),
+            quat=s.quat.tolist(),
+            nu_body=s.nu_body.tolist(),
+            current_ned_m_s=np.asarray(env.current_ned_m_s, float).tolist(),
+            disturbance_body=disturbance_wrench(self._dyn, plant, env, start).tolist(),
+            thrust_n=plant.thrusters.thrust_n.tolist(),
+            armed=bool(armed),
+        )
+        self._publisher.put(encode(sample))
+        self._seq += 1
+
+    def close(self) -> None:
+        self._session.close()
