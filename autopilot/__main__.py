@@ -21,6 +21,7 @@ from autopilot.control import CONTROLLERS  # noqa: E402
 from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
 from autopilot.gcs_link import options as gcs_options  # noqa: E402
 from autopilot.hil import HilLink  # noqa: E402
+from autopilot.tlog import RecordingSocket, Tlog  # noqa: E402
 from sim.bus import BusError, add_zenoh_arguments  # noqa: E402
 from sim.steplog import COLUMNS, StepLog  # noqa: E402
 from sim.vehicle import load_vehicle  # noqa: E402
@@ -102,7 +103,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--arm-on-start", action="store_true", help="arm on the first state frame")
     p.add_argument("--target", nargs="+", metavar="N E D [YAW_DEG]", default=None,
                    help="GUIDED hover target in world NED [m] and heading [deg]")
-    p.add_argument("--log", type=Path, default=None, help="directory for steps.csv (one row per control step)")
+    p.add_argument("--log", type=Path, default=None,
+                   help="directory for steps.csv (one row per control step) and gcs.tlog (the GCS link's traffic)")
     gcs_options.add_arguments(p)
     add_zenoh_arguments(p)
     return p.parse_args(argv)
@@ -134,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         link_timeout_s, startup_requests(core, mode, args.arm_on_start, target),
     )
     gcs.param_hooks["FS_SIM_TMO_S"] = lambda timeout_s: setattr(hil, "link_timeout_s", timeout_s)
+    if args.log is not None:
+        args.log.mkdir(parents=True, exist_ok=True)
+        gcs.sock = RecordingSocket(gcs.sock, Tlog(args.log / "gcs.tlog"))  # before the loop watches it
     app.add(hil)
     app.add(gcs)
     try:
@@ -145,7 +150,6 @@ def main(argv: list[str] | None = None) -> int:
     if bus is not None:
         app.add(bus)
     if args.log is not None:
-        args.log.mkdir(parents=True, exist_ok=True)
         app.add(StepRecorder(core, args.log / "steps.csv"))
     for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
         signal.signal(signum, signal.default_int_handler)

@@ -17,8 +17,10 @@ from pathlib import Path
 
 from autopilot.gcs_link.options import API_PORT, GCS_PORT
 from sim.__main__ import HIL_PORT, choose_scenario, speedup
+from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
 WEB_PORT = 8080
+WEB_MAVLINK_PORT = 14551  # the web GCS's MAVLink port (ArduPilot's second output), clear of 14540/14550 + 10·N
 PAPER_SPEEDUP = 11.0  # 1999 steps of 1 s in about three minutes
 STOP_TIMEOUT_S = 10.0  # a child still running this long after SIGINT is killed
 
@@ -40,6 +42,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS_PORT} + 10·N)")
     p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API_PORT} + 10·N)")
     p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
+    p.add_argument("--zenoh-port", type=int, default=None,
+                   help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)")
     return p.parse_args(argv)
 
 
@@ -56,11 +60,12 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         speedup(args.speedup)  # refuse a bad value here rather than in the child
         pace = args.speedup
     sim_port = port(args.sim_port, HIL_PORT, args.instance)
+    zenoh = f"tcp/127.0.0.1:{port(args.zenoh_port, ZENOH_PORT, args.instance)}"
     python = [sys.executable, "-m"]
     common = ["--vehicle", args.vehicle, "--instance", str(args.instance)]
     logs = [] if args.log is None else ["--log", str(args.log)]
     sim = [*python, "sim", *common, "--seed", str(args.seed), "--port", str(sim_port),
-           "--speedup", pace, *logs]
+           "--speedup", pace, "--zenoh-connect", zenoh, *logs]
     if args.scenario is not None:
         sim += ["--scenario", args.scenario]
     if args.duration is not None:
@@ -70,18 +75,21 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
                  "--gcs-port", str(port(args.gcs_port, GCS_PORT, args.instance)),
                  "--api-port", str(port(args.api_port, API_PORT, args.instance)),
                  "--arm-on-start", "--mode", "GUIDED",
-                 "--target", *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))), *logs]
+                 "--target", *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))),
+                 "--zenoh-listen", zenoh, *logs]
     commands = {"sim": sim, "autopilot": autopilot}
     if not args.headless:
-        commands["web GCS"] = web_gcs_command(args)
+        commands["web GCS"] = web_gcs_command(args, zenoh)
+        autopilot += ["--extra-port", str(port(None, WEB_MAVLINK_PORT, args.instance))]
     return commands
 
 
-def web_gcs_command(args: argparse.Namespace) -> list[str]:
+def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     """The web ground station's command line (`python -m gcs web`)."""
     return [sys.executable, "-m", "gcs", "web", "--instance", str(args.instance),
-            "--port", str(port(args.web_port, WEB_PORT, args.instance)),
-            "--mavlink-port", str(port(args.gcs_port, GCS_PORT, args.instance))]
+            "--http-port", str(port(args.web_port, WEB_PORT, args.instance)),
+            "--mavlink-listen", f"127.0.0.1:{port(None, WEB_MAVLINK_PORT, args.instance)}",
+            "--zenoh-connect", zenoh]
 
 
 def where_to_connect(args: argparse.Namespace) -> str:

@@ -16,7 +16,7 @@ from gcs_support import free_udp_port, stop
 
 ROOT = Path(__file__).resolve().parents[1]
 
-__all__ = ["ROOT", "LossyRelay", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
+__all__ = ["ROOT", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
 
 
 def start(module: str, *args: str) -> subprocess.Popen:
@@ -25,15 +25,25 @@ def start(module: str, *args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def sim_args(port: int, log: Path, *extra: str) -> list[str]:
-    return ["--port", str(port), "--speedup", "max", "--log", str(log), *extra]
+def free_tcp_port() -> int:
+    """A TCP port the OS says is free now (for a Zenoh router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
-def autopilot_args(sim_port: int, log: Path, target, *extra: str) -> list[str]:
-    """An autopilot armed in GUIDED at `target` (N, E, D) from the first state frame, streaming to free ports."""
+def sim_args(port: int, log: Path, zenoh_port: int, *extra: str) -> list[str]:
+    """A sim at full speed on HIL `port`, logging to `log`, on the bus of the autopilot at `zenoh_port`."""
+    return ["--port", str(port), "--speedup", "max", "--log", str(log),
+            "--zenoh-connect", f"tcp/127.0.0.1:{zenoh_port}", *extra]
+
+
+def autopilot_args(sim_port: int, log: Path, target, zenoh_port: int, *extra: str) -> list[str]:
+    """An autopilot armed in GUIDED at `target` (N, E, D) from the first state frame, streaming to free ports,
+    its Zenoh router on `zenoh_port`."""
     return ["--sim-port", str(sim_port), "--gcs-port", str(free_udp_port()), "--api-port", str(free_udp_port()),
-            "--arm-on-start", "--mode", "GUIDED", "--target", *(str(float(v)) for v in target),
-            "--log", str(log), *extra]
+            "--zenoh-listen", f"tcp/127.0.0.1:{zenoh_port}", "--arm-on-start", "--mode", "GUIDED",
+            "--target", *(str(float(v)) for v in target), "--log", str(log), *extra]
 
 
 def wait_until(condition, timeout_s: float, what: str, processes: tuple[subprocess.Popen, ...] = ()):

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs_support import mavutil
 from sim.hil import parse_datagram
-from sitl_support import ROOT, free_udp_port, read_csv, stop, wait_until
+from sitl_support import ROOT, free_tcp_port, free_udp_port, read_csv, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -23,7 +24,7 @@ TIMEOUT_S = 120.0
 def launch(*args: str) -> subprocess.Popen:
     """`tidehold-sitl` (headless) on free ports, with `args`."""
     ports = ["--sim-port", str(free_udp_port()), "--gcs-port", str(free_udp_port()),
-             "--api-port", str(free_udp_port())]
+             "--api-port", str(free_udp_port()), "--zenoh-port", str(free_tcp_port())]
     return subprocess.Popen([sys.executable, "-m", "sim.launcher", "--headless", *ports, *args], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
@@ -81,6 +82,12 @@ def test_duration_runs_the_default_and_exits_0(tmp_path):
     _, steps = read_csv(tmp_path / "steps.csv")
     assert steps.shape[0] == 30
     assert np.linalg.norm(steps[-1, 2:5]) < np.linalg.norm(steps[0, 2:5])  # on its way to the paper's target
+    tlog = mavutil.mavlink_connection(str(tmp_path / "gcs.tlog"))  # what MAVExplorer reads
+    heartbeats = []
+    while (m := tlog.recv_match(type="HEARTBEAT")) is not None:
+        heartbeats.append(m)
+    assert heartbeats and all(m.get_srcSystem() == 1 for m in heartbeats)
+    assert heartbeats[-1].base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def test_ctrl_c_stops_every_child(tmp_path):

@@ -6,7 +6,7 @@ import pytest
 
 from sim.experiment.run import COLUMNS, run
 from sim.scenario import HOVER_TARGET, PAPER_TARGET, hover_scenario, paper_scenario
-from sitl_support import LossyRelay, autopilot_args, free_udp_port, read_csv, sim_args, start, stop, wait_until
+from sitl_support import LossyRelay, autopilot_args, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -18,9 +18,10 @@ def run_paper_sitl(log, relay_loss: float | None = None) -> tuple[str, str]:
     """The paper scenario with LQR for PAPER_STEPS steps; returns the sim's and the autopilot's stderr."""
     sim_port = free_udp_port()
     relay = None if relay_loss is None else LossyRelay(sim_port, relay_loss, seed=1)
-    sim = start("sim", *sim_args(sim_port, log, "--duration", str(PAPER_STEPS)))
+    zenoh_port = free_tcp_port()
+    sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(PAPER_STEPS)))
     autopilot = start("autopilot", *autopilot_args(sim_port if relay is None else relay.port, log,
-                                                   PAPER_TARGET[:3], "--controller", "lqr"))
+                                                   PAPER_TARGET[:3], zenoh_port, "--controller", "lqr"))
     try:
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
         assert sim.returncode == 0
@@ -81,10 +82,11 @@ def test_bluerov2_at_50_hz_matches_the_in_process_run(tmp_path):
     scenario = hover_scenario("bluerov2-heavy", "hover-current")
     sim_port = free_udp_port()
     duration_s = scenario.steps * scenario.dt_s
-    sim = start("sim", *sim_args(sim_port, tmp_path, "--vehicle", "bluerov2-heavy", "--scenario", "hover-current",
-                                 "--duration", str(duration_s)))
-    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path, HOVER_TARGET[:3], "--controller", "lqr",
-                                                   "--vehicle", "bluerov2-heavy"))
+    zenoh_port = free_tcp_port()
+    sim = start("sim", *sim_args(sim_port, tmp_path, zenoh_port, "--vehicle", "bluerov2-heavy",
+                                 "--scenario", "hover-current", "--duration", str(duration_s)))
+    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path, HOVER_TARGET[:3], zenoh_port,
+                                                   "--controller", "lqr", "--vehicle", "bluerov2-heavy"))
     try:
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
         assert sim.returncode == 0

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim.scenario import PAPER_TARGET
-from sitl_support import autopilot_args, csv_rows, free_udp_port, read_csv, sim_args, start, stop, wait_until
+from sitl_support import autopilot_args, csv_rows, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -21,9 +21,9 @@ RUN_TIMEOUT_S = 180.0
 def sitl(log, controller: str, sim_extra=(), kill_autopilot_after: int | None = None):
     """Sim and autopilot until the sim's end; the autopilot is killed (SIGKILL) and restarted once the sim has
     logged `kill_autopilot_after` steps. Returns the autopilot's stderr."""
-    sim_port = free_udp_port()
-    sim = start("sim", *sim_args(sim_port, log, "--duration", str(STEPS), *sim_extra))
-    ap_args = autopilot_args(sim_port, log / "autopilot", PAPER_TARGET[:3], "--controller", controller)
+    sim_port, zenoh_port = free_udp_port(), free_tcp_port()
+    sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(STEPS), *sim_extra))
+    ap_args = autopilot_args(sim_port, log / "autopilot", PAPER_TARGET[:3], zenoh_port, "--controller", controller)
     autopilot = start("autopilot", *ap_args)
     try:
         if kill_autopilot_after is not None:
@@ -52,16 +52,16 @@ def test_a_restarted_autopilot_picks_up_where_the_old_one_stopped(tmp_path):
 
 def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_path):
     sitl(tmp_path / "fresh", "coc-paper")
-    sim_port = free_udp_port()
+    sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     first, second = tmp_path / "first", tmp_path / "second"
-    sim = start("sim", *sim_args(sim_port, first, "--duration", str(STEPS), *PACED))
-    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path / "autopilot", PAPER_TARGET[:3]))
+    sim = start("sim", *sim_args(sim_port, first, zenoh_port, "--duration", str(STEPS), *PACED))
+    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path / "autopilot", PAPER_TARGET[:3], zenoh_port))
     try:
         wait_until(lambda: csv_rows(first / "plant.csv") >= STEPS // 2, RUN_TIMEOUT_S, "the first sim's progress",
                    (sim, autopilot))
         sim.send_signal(signal.SIGKILL)
         sim.wait()
-        sim = start("sim", *sim_args(sim_port, second, "--duration", str(STEPS)))
+        sim = start("sim", *sim_args(sim_port, second, zenoh_port, "--duration", str(STEPS)))
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the second sim's end", (autopilot,))
     finally:
         sim_err, autopilot_err = stop(sim), stop(autopilot)

@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--gcs-host", default="127.0.0.1", help="where the ground stations run (default 127.0.0.1)")
     g.add_argument("--gcs-port", type=int, default=None, help="stream to this UDP port (default 14550 + 10·instance)")
     g.add_argument("--api-port", type=int, default=None, help="and to this one (default 14540 + 10·instance)")
+    g.add_argument("--extra-port", type=int, action="append", default=[],
+                   help="and to this one too (repeatable; tidehold-sitl's web ground station)")
     g.add_argument("--gcs-listen-port", type=int, default=0,
                    help="our own UDP port (default 0: any free one; replies go to whoever writes)")
     g.add_argument("--param-file", type=Path, default=None,
@@ -46,7 +48,8 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
         key = key_from_passphrase(args.signing_passphrase)
     gcs_port = GCS_PORT + 10 * instance if args.gcs_port is None else args.gcs_port
     api_port = API_PORT + 10 * instance if args.api_port is None else args.api_port
-    targets = tuple((args.gcs_host, port) for port in dict.fromkeys((gcs_port, api_port)) if port > 0)
+    ports = dict.fromkeys((gcs_port, api_port, *args.extra_port))
+    targets = tuple((args.gcs_host, port) for port in ports if port > 0)
     params, warnings = params_for_core(core, args.param_file)
     config = LinkConfig(sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key)
     return GcsLink(core, params, config, time.monotonic()), warnings
