@@ -8,7 +8,7 @@ on the exact zero-order-hold discretisation, for control rates where the continu
 import numpy as np
 from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 
-from autopilot.control.step import ControlStep, tracking_error
+from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
 
 
 def continuous_lqr(A, B, Q, R) -> tuple[np.ndarray, np.ndarray]:
@@ -47,5 +47,5 @@ class LQR:
 
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
-        tau = self._minus_K @ e
-        return ControlStep(tau, np.zeros(12), e, np.zeros(6), tau)
+        tau = self._minus_K.dot(e)  # ndarray.dot: half the call cost of @ on a 6×12, the same bits
+        return ControlStep(tau, ZEROS_12, e, ZEROS_6, tau)

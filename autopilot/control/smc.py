@@ -10,7 +10,7 @@ saturation sat(s/φ), which removes the chattering at the price of a residual er
 
 import numpy as np
 
-from autopilot.control.step import ControlStep, tracking_error
+from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
 from sim.dynamics import VehicleDynamics
 from sim.kinematics import kinematics_matrix
 
@@ -44,4 +44,4 @@ class SMC:
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
         tau = self.force(x12, e)
-        return ControlStep(tau, e, np.zeros(12), tau, np.zeros(6))
+        return ControlStep(tau, e, ZEROS_12, tau, ZEROS_6)

@@ -7,6 +7,16 @@ import numpy as np
 from sim.kinematics import wrap_angle
 
 
+def _read_only_zeros(n: int) -> np.ndarray:
+    z = np.zeros(n)
+    z.flags.writeable = False
+    return z
+
+
+# The parts a controller does not have (LQR's x_δ, SMC's x_ε, …): shared and read-only, not allocated per step.
+ZEROS_6, ZEROS_12 = _read_only_zeros(6), _read_only_zeros(12)
+
+
 @dataclass
 class ControlStep:
     """One controller step (body FRD, SI).
@@ -34,5 +44,6 @@ class ControlStep:
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
     """e = x - x_ref on the 12-state, with the three angle errors wrapped to [-π, π)."""
     e = np.asarray(x12, float) - x_ref
-    e[3:6] = [wrap_angle(a) for a in e[3:6].tolist()]  # as floats: numpy's call cost dominates on 3 angles
+    phi, theta, psi = e[3:6].tolist()  # wrapped as floats: numpy's call cost would dominate on 3 angles
+    e[3], e[4], e[5] = wrap_angle(phi), wrap_angle(theta), wrap_angle(psi)
     return e
