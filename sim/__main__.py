@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         if c.answered > 1:
             rate = f" ({(c.answered - 1) / (time.monotonic() - c.first_answer_s):.0f} steps/s)"
         print(f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; {c.resent} "
-              f"states resent, {c.duplicate} duplicate and {c.stale} stale answers dropped", file=sys.stderr,
+              f"states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid answers dropped", file=sys.stderr,
               flush=True)
     return 0
 

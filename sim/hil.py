@@ -130,7 +130,7 @@ class ActuatorFrame:
 @dataclass
 class LinkCounters:
     """What the lockstep exchange saw: answers taken (and the wall time of the first), state frames resent,
-    answers dropped as duplicate or stale, frames with non-finite commands."""
+    answers dropped as duplicate or stale, and as invalid (non-finite commands, or not from the peer)."""
 
     answered: int = 0
     first_answer_s: float | None = None
@@ -227,18 +227,17 @@ class SimLink:
             pass
 
     def _receive(self, data: bytes, addr) -> ActuatorFrame | None:
-        """The actuator frame in `data`, if any; a hello from a new address learns it and gets the state."""
+        """The peer's actuator frame in `data`, if any. A hello (HEARTBEAT) from a new address makes it the
+        peer and gets the state frame at once; actuator frames from anyone else are dropped."""
         frame = None
         for m in parse_datagram(self._mav, data):
-            if m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
-                controls = np.array(m.controls[: self.thruster_count], float)
-                if np.all(np.isfinite(controls)):
-                    frame = ActuatorFrame(m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
-                else:
-                    self.counters.invalid += 1
-            elif m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
+            if m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
                 self.peer = addr
                 self._send_frame()
-        if frame is not None:
-            self.peer = addr
+            elif m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                controls = np.array(m.controls[: self.thruster_count], float)
+                if addr != self.peer or not np.all(np.isfinite(controls)):
+                    self.counters.invalid += 1
+                else:
+                    frame = ActuatorFrame(m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
         return frame

@@ -11,12 +11,13 @@ import time
 from pathlib import Path
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_support import free_udp_port, stop
 
 ROOT = Path(__file__).resolve().parents[1]
 
-__all__ = ["ROOT", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
+__all__ = ["ROOT", "Junk", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
 
 
 def start(module: str, *args: str) -> subprocess.Popen:
@@ -128,3 +129,46 @@ class LossyRelay:
         self._thread.join()
         self._near.close()
         self._far.close()
+
+
+class Junk:
+    """Sends bad input to UDP ports from a thread until `close()`: random bytes, truncated and corrupted MAVLink,
+    and well-formed HIL_ACTUATOR_CONTROLS (for every recent time, some with nan) from a stranger's address."""
+
+    def __init__(self, ports: list[int], seed: int = 0):
+        self.ports = ports
+        self.sent = 0
+        self._rng = random.Random(seed)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._mav = mavlink.MAVLink(None, 1, 1)
+        self._running = True
+        self._thread = threading.Thread(target=self._serve, daemon=True)
+        self._thread.start()
+
+    def _datagram(self, k: int) -> bytes:
+        frame = mavlink.MAVLink_hil_actuator_controls_message(
+            (k // 4) * 1_000_000, [float("nan") if k % 8 == 0 else 1.0] * 16, 129, 1).pack(self._mav)
+        kind = k % 4
+        if kind == 0:
+            return self._rng.randbytes(self._rng.randrange(1, 300))
+        if kind == 1:
+            return frame[: self._rng.randrange(1, len(frame))]
+        if kind == 2:
+            corrupted = bytearray(frame)
+            corrupted[self._rng.randrange(10, len(frame))] ^= 0xFF
+            return bytes(corrupted)
+        return frame
+
+    def _serve(self) -> None:
+        k = 0
+        while self._running:
+            for port in self.ports:
+                self._sock.sendto(self._datagram(k), ("127.0.0.1", port))
+            self.sent += 1
+            k += 1
+            time.sleep(0.001)  # a pace for the junk, not a synchronisation
+
+    def close(self) -> None:
+        self._running = False
+        self._thread.join()
+        self._sock.close()

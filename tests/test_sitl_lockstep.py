@@ -6,7 +6,7 @@ import pytest
 
 from sim.experiment.run import COLUMNS, run
 from sim.scenario import HOVER_TARGET, PAPER_TARGET, hover_scenario, paper_scenario
-from sitl_support import LossyRelay, autopilot_args, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
+from sitl_support import Junk, LossyRelay, autopilot_args, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -14,23 +14,28 @@ PAPER_STEPS = 999  # iterations 1-999: the paper scenario before its current sta
 RUN_TIMEOUT_S = 180.0
 
 
-def run_paper_sitl(log, relay_loss: float | None = None) -> tuple[str, str]:
-    """The paper scenario with LQR for PAPER_STEPS steps; returns the sim's and the autopilot's stderr."""
-    sim_port = free_udp_port()
+def run_paper_sitl(log, relay_loss: float | None = None, junk: bool = False) -> tuple[str, str]:
+    """The paper scenario with LQR for PAPER_STEPS steps, through a lossy relay or with junk sent to both HIL
+    sockets; returns the sim's and the autopilot's stderr."""
+    sim_port, autopilot_port, zenoh_port = free_udp_port(), free_udp_port(), free_tcp_port()
     relay = None if relay_loss is None else LossyRelay(sim_port, relay_loss, seed=1)
-    zenoh_port = free_tcp_port()
     sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(PAPER_STEPS)))
     autopilot = start("autopilot", *autopilot_args(sim_port if relay is None else relay.port, log,
-                                                   PAPER_TARGET[:3], zenoh_port, "--controller", "lqr"))
+                                                   PAPER_TARGET[:3], zenoh_port, "--controller", "lqr",
+                                                   "--hil-port", str(autopilot_port)))
+    junk_sender = Junk([sim_port, autopilot_port]) if junk else None
     try:
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
-        assert sim.returncode == 0
         if relay is not None:
             assert relay.dropped > 0.02 * relay.forwarded, "the relay should have lost about 5 % of the datagrams"
     finally:
-        sim_err, autopilot_err = stop(sim), stop(autopilot)
+        if junk_sender is not None:
+            junk_sender.close()
         if relay is not None:
             relay.close()
+        sim_err, autopilot_err = stop(sim), stop(autopilot)
+    assert sim.returncode == 0, sim_err
+    assert autopilot.returncode == 0, autopilot_err  # it was still running: stopped by the test
     return sim_err, autopilot_err
 
 
@@ -99,3 +104,11 @@ def test_bluerov2_at_50_hz_matches_the_in_process_run(tmp_path):
     assert np.abs(e[:, :3] - e_ref[:, :3]).max() <= 1e-4
     assert np.abs(e[:, 3:6] - e_ref[:, 3:6]).max() <= 1e-5
     assert np.linalg.norm(e[-1, :3]) < 0.2 * np.linalg.norm(e[0, :3])  # it hovers near the target
+
+
+def test_bad_input_on_both_hil_sockets_changes_nothing(paper_run, tmp_path):
+    sim_err, _ = run_paper_sitl(tmp_path, junk=True)
+    _, clean = read_csv(paper_run / "plant.csv")
+    _, junked = read_csv(tmp_path / "plant.csv")
+    np.testing.assert_array_equal(junked, clean)
+    assert " 0 invalid" not in sim_err  # it did see the stranger's actuator frames, and dropped them
