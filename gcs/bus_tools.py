@@ -7,6 +7,7 @@ bytes exactly as they travelled, so a replay puts on the bus what was recorded, 
 
 import argparse
 import json
+import signal
 import struct
 import sys
 import threading
@@ -56,6 +57,7 @@ def _subscribe(session: zenoh.Session, keys: list[str]) -> tuple[SimpleQueue, li
 
 
 def _session(args, role: str) -> zenoh.Session:
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # stop as on Ctrl-C: files closed, session too
     try:
         return open_session(endpoints_from_args(args, role, args.instance))
     except BusError as error:
@@ -91,6 +93,8 @@ def echo(args: argparse.Namespace) -> int:
             print(sample_json(key_expr, payload), flush=True)
             if args.count is not None and n >= args.count:
                 break
+    except KeyboardInterrupt:
+        pass
     finally:
         session.close()
     return EXIT_OK

@@ -45,6 +45,8 @@ DEFAULT_PORT = 7447  # the autopilot's Zenoh router listens here, + 10 · instan
 MODES = ("router", "peer", "client")
 
 _encoder = msgspec.msgpack.Encoder()
+# PROTOCOL/HOST:PORT (IPv6 hosts in brackets), optionally with Zenoh's #config or ?metadata suffix.
+_IP_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws)/(\[[0-9a-fA-F:]+\]|[A-Za-z0-9.-]+):\d{1,5}([#?].*)?$")
 
 
 class BusError(Exception):
@@ -100,6 +102,9 @@ def zenoh_config(endpoints: ZenohEndpoints) -> zenoh.Config:
     """
     if endpoints.mode is not None and endpoints.mode not in MODES:
         raise BusError(f"zenoh mode must be one of {', '.join(MODES)}, not {endpoints.mode!r}")
+    for endpoint in (*(endpoints.listen or ()), *(endpoints.connect or ())):
+        if endpoint.split("/")[0] in ("tcp", "udp", "tls", "quic", "ws") and not _IP_ENDPOINT.match(endpoint):
+            raise BusError(f"bad Zenoh endpoint {endpoint!r}: expected PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447")
     try:
         if endpoints.config_file is not None:
             config = zenoh.Config.from_file(str(endpoints.config_file))
