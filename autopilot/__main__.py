@@ -113,7 +113,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
-        vehicle = load_vehicle(args.vehicle)
+        vehicle = gcs_options.with_saved_thrust_limits(load_vehicle(args.vehicle), args.param_file)
         target = None if args.target is None else target_arg(args.target)
     except ValueError as error:
         print(f"tidehold-autopilot: {error}", file=sys.stderr)

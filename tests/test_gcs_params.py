@@ -97,3 +97,14 @@ def test_parameters_persist_across_an_autopilot_restart(tmp_path):
             c.mav.param_request_read_send(c.sysid, 1, name.encode(), -1)
             assert c.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n).param_value == pytest.approx(value)
         c.close()
+
+
+def test_saved_thrust_limits_apply_at_the_next_start(vehicle, tmp_path):
+    from autopilot.gcs_link.options import with_saved_thrust_limits
+
+    path = tmp_path / "limits.parm"
+    assert with_saved_thrust_limits(vehicle, path) is vehicle  # no file: the preset's
+    path.write_text("THR_MAX_N 20\n")
+    limited = with_saved_thrust_limits(vehicle, path)
+    assert list(limited.thrusters.max_thrust_n) == [20.0] * 8
+    assert list(limited.thrusters.min_thrust_n) == list(vehicle.thrusters.min_thrust_n)

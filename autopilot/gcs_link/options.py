@@ -4,12 +4,14 @@ import argparse
 import time
 from pathlib import Path
 
+from autopilot.control import CONTROLLERS, ControlSettings
 from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.link import GcsLink, LinkConfig
 from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
-from autopilot.params import params_for_core
+from autopilot.params import Params, definitions, params_for_core
+from sim.vehicle import Vehicle
 
-__all__ = ["GCS_PORT", "API_PORT", "add_arguments", "gcs_link"]
+__all__ = ["API_PORT", "GCS_PORT", "add_arguments", "gcs_link", "with_saved_thrust_limits"]
 
 GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
 API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
@@ -53,3 +55,18 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
     params, warnings = params_for_core(core, args.param_file)
     config = LinkConfig(sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key)
     return GcsLink(core, params, config, time.monotonic()), warnings
+
+
+def with_saved_thrust_limits(vehicle: Vehicle, param_file: Path | None) -> Vehicle:
+    """`vehicle` with the thruster limits THR_MIN_N / THR_MAX_N saved in `param_file` (those the autopilot
+    allocates within; read before the core is built, hence "at the next start"). One limit for every thruster.
+    """
+    params = Params(definitions(ControlSettings.for_vehicle(vehicle), CONTROLLERS[0]))
+    if param_file is not None:
+        params.load(param_file)  # its warnings are told when the full registry loads it
+    lo, hi = params.thrust_limits_n()
+    if lo is None and hi is None:
+        return vehicle
+    t = vehicle.thrusters
+    return vehicle.with_thrust_limits(t.min_thrust_n.max() if lo is None else lo,
+                                      t.max_thrust_n.min() if hi is None else hi)
