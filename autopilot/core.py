@@ -170,7 +170,7 @@ class AutopilotCore:
         if setpoint is None:  # MANUAL: the pilot's wrench alone
             tau = self._pilot_wrench()
         else:
-            self.last_step = self._control.step(self.time_usec, *heading_frame(self.x12, setpoint))
+            self.last_step = self._control.step(self.time_usec, *heading_frame(self.x12, setpoint, self.settings.position_leash_m))
             tau = self.last_step.tau + setpoint.wrench_ff
         self.thrust_n = self._allocator.allocate(tau)
         return self.thrust_n

@@ -67,11 +67,16 @@ class Setpoint:
     wrench_ff: np.ndarray
 
 
-def heading_frame(x12: np.ndarray, setpoint: Setpoint) -> tuple[np.ndarray, np.ndarray]:
+def heading_frame(
+    x12: np.ndarray, setpoint: Setpoint, leash_m: float = math.inf
+) -> tuple[np.ndarray, np.ndarray]:
     """The state and the reference as the controller sees them, in the setpoint's heading frame.
 
     State x12' = [Rz(ψ_ref)ᵀ p, φ, θ, ψ - ψ_ref, ν] and reference [Rz(ψ_ref)ᵀ p_ref, 0, …, 0], with
-    the free components of the reference set to the state's. For ψ_ref = 0 this is exactly the identity:
+    the free components of the reference set to the state's. A reference farther than `leash_m` from the
+    vehicle is pulled along the line to it until it is `leash_m` away (ArduPilot's position-controller leash):
+    a far setpoint is then approached as a near one would be, not with every thruster saturated, which on a
+    small vehicle costs the attitude. For ψ_ref = 0 and no leash this is exactly the identity:
     ψ - ψ_ref is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and
     use ψ only in periodic functions, so wrapping here would only change the last bits of their numbers.
     """
@@ -84,6 +89,10 @@ def heading_frame(x12: np.ndarray, setpoint: Setpoint) -> tuple[np.ndarray, np.n
     x, y = setpoint.pos_ned_m[0], setpoint.pos_ned_m[1]
     ref_h[:3] = c * x + s * y, c * y - s * x, setpoint.pos_ned_m[2]
     ref_h[setpoint.free] = x_h[setpoint.free]
+    offset = ref_h[:3] - x_h[:3]
+    distance = math.sqrt(offset @ offset)
+    if distance > leash_m:
+        ref_h[:3] = x_h[:3] + offset * (leash_m / distance)
     return x_h, ref_h
 
 

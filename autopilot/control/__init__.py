@@ -5,6 +5,7 @@ angles. Settings default to the vehicle preset's `[control]` table.
 """
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass
 
@@ -35,7 +36,8 @@ __all__ = [
 class ControlSettings:
     """Controller tuning. q_diag: LQR state weights (12,); r_weight: scalar R (R·I); riccati: "continuous"
     (CARE, as the reference) or "discrete" (DARE on the ZOH model at dt_s); design current d* and the
-    reference's linearisation quirk (see `linearize`)."""
+    reference's linearisation quirk (see `linearize`); position_leash_m: the largest position error the
+    controller is shown, farther setpoints are approached along the line (`autopilot.modes.heading_frame`)."""
 
     q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     r_weight: float = 1e-4
@@ -49,6 +51,7 @@ class ControlSettings:
     coc_warmup: str = "lqr"
     design_current_ned_m_s: tuple[float, float, float] | None = None
     paper_power_quirk: bool = False
+    position_leash_m: float = math.inf
 
     @staticmethod
     def for_vehicle(vehicle: Vehicle, **overrides) -> "ControlSettings":

@@ -1,14 +1,19 @@
 """Thrust allocation: body wrench τ → per-thruster forces f with τ ≈ B f.
 
 Unlimited thrusters get the minimum-norm solution f = B⁺τ. With limits, when B⁺τ leaves the box the
-allocator solves the bounded least-squares problem min ‖B f - τ‖ subject to f_min ≤ f ≤ f_max, which keeps the
-commanded wrench as well as the thrusters allow (rather than clipping each thruster, which distorts it).
+allocator solves the bounded least-squares problem min ‖W (B f - τ)‖ subject to f_min ≤ f ≤ f_max, which keeps
+the commanded wrench as well as the thrusters allow (rather than clipping each thruster, which distorts it).
+W normalises each axis by what the thrusters can give on it and weighs the moments ATTITUDE_PRIORITY times the
+forces: when not everything fits, attitude goes first, as in ArduSub's mixer, because a vehicle that keeps its
+attitude can still make up the position later, while one that rolls over cannot.
 """
 
 import numpy as np
 from scipy.optimize import lsq_linear
 
 from sim.vehicle import Thrusters
+
+ATTITUDE_PRIORITY = 10.0
 
 
 class Allocator:
@@ -17,10 +22,14 @@ class Allocator:
         self.B_pinv = np.linalg.pinv(self.B)
         self.lo, self.hi = thrusters.min_thrust_n, thrusters.max_thrust_n
         self.limited = thrusters.limited
+        axis_authority = np.abs(self.B).sum(axis=1)  # wrench of all thrusters at 1 N, per axis
+        priority = np.array([1.0, 1.0, 1.0, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY])
+        self._W = priority / np.where(axis_authority > 0, axis_authority, 1.0)
+        self._WB = self._W[:, None] * self.B
 
     def allocate(self, tau: np.ndarray) -> np.ndarray:
         """Thruster forces [N] for the body wrench tau (6,) [N, N·m]."""
         f = self.B_pinv @ tau
         if not self.limited or (np.all(f >= self.lo) and np.all(f <= self.hi)):
             return f
-        return lsq_linear(self.B, tau, bounds=(self.lo, self.hi), method="bvls").x
+        return lsq_linear(self._WB, self._W * tau, bounds=(self.lo, self.hi), method="bvls").x

@@ -1,17 +1,17 @@
 """Run one controller through one scenario in process, recording every step.
 
 The loop is the reference's (REFERENCE-IMPLEMENTATION S0): at iteration n = 1 … steps, record e_n, compute
-τ_n, allocate it to the thrusters, and integrate the plant over dt. The per-step cost is
-J_step = e_nᵀ (q_factor·Q) e_n + R ‖τ_n‖² (S9).
+τ_n, allocate it to the thrusters, and integrate the plant over dt. The control side is the autopilot's own
+`AutopilotCore`, armed in GUIDED at the scenario's target, so an experiment runs exactly the code the SITL
+runs. The per-step cost is J_step = e_nᵀ (q_factor·Q) e_n + R ‖τ_n‖² (S9).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control import ControlSettings, make_controller, solve_gains
-from autopilot.control.allocation import Allocator
-from sim.dynamics import VehicleDynamics
+from autopilot.control import ControlSettings
+from autopilot.core import AutopilotCore, Mode, Target
 from sim.plant import Plant
 from sim.scenario import Scenario
 from sim.steplog import COLUMNS, ERROR_COLUMNS
@@ -41,21 +41,22 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
     """
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s, **scenario.control_overrides)
-    gains = solve_gains(VehicleDynamics(vehicle), settings)
-    ctrl = make_controller(controller, vehicle, settings, gains)
-    allocator = Allocator(vehicle.thrusters)
+    core = AutopilotCore(vehicle, controller, settings)
     plant = Plant(vehicle, scenario.initial, integrator)
-    Q = gains.Q * scenario.cost_q_factor
-    x_ref = scenario.x_ref
+    core.control_step(0, plant.state.x12)  # the first state frame, disarmed: the pre-arm checks need one
+    for request in (core.set_mode(Mode.GUIDED), core.arm(),
+                    core.set_target(Target(scenario.target_pose[:3], scenario.target_pose[5]))):
+        assert request.ok, request.reason
+    Q = np.diag(settings.q_diag) * scenario.cost_q_factor
     table = np.zeros((scenario.steps, len(COLUMNS)))
     for n in range(1, scenario.steps + 1):
         state = plant.state
         x12 = state.x12
         if not np.isfinite(x12).all():
             raise FloatingPointError(f"{controller} diverged: the state is not finite at iteration {n}")
-        out = ctrl.step(x12, x_ref)
+        thrust = core.control_step(round(state.t_s * 1e6), x12)
+        out = core.last_step
         e = out.x_delta + out.x_eps
-        thrust = allocator.allocate(out.tau)
         j_step = e @ Q @ e + settings.r_weight * (out.tau @ out.tau)
         table[n - 1] = [
             n, state.t_s, *e, *out.tau, *thrust, j_step,
