@@ -15,7 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from autopilot.gcs_link.options import API_PORT, GCS_PORT
+from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
 from sim.__main__ import HIL_PORT, choose_scenario, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
@@ -44,6 +44,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
     p.add_argument("--zenoh-port", type=int, default=None,
                    help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)")
+    p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
+    add_vehicle_arguments(p.add_argument_group("ground stations (MAVLink)"))
     return p.parse_args(argv)
 
 
@@ -76,7 +78,9 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
                  "--api-port", str(port(args.api_port, API_PORT, args.instance)),
                  "--arm-on-start", "--mode", "GUIDED",
                  "--target", *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))),
-                 "--zenoh-listen", zenoh, *logs]
+                 "--zenoh-listen", zenoh, *logs, *vehicle_argv(args)]
+    if args.sysid is not None:
+        autopilot += ["--sysid", str(args.sysid)]
     commands = {"sim": sim, "autopilot": autopilot}
     if not args.headless:
         commands["web GCS"] = web_gcs_command(args, zenoh)
@@ -95,7 +99,7 @@ def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
 def where_to_connect(args: argparse.Namespace) -> str:
     gcs, api = port(args.gcs_port, GCS_PORT, args.instance), port(args.api_port, API_PORT, args.instance)
     lines = [
-        f"tidehold-sitl: vehicle sysid {args.instance + 1}",
+        f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
         f"  QGroundControl, MAVProxy: udp 127.0.0.1:{gcs}   (mavproxy.py --master udpin:127.0.0.1:{gcs})",
         f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (System().connect('udpin://127.0.0.1:{api}'))",
     ]

@@ -87,6 +87,27 @@ class Sitl:
         self.stop()
 
 
+class Launched:
+    """`tidehold-sitl --headless` (the launcher with its sim and autopilot) on free ports; it starts armed in
+    GUIDED, holding the scenario's target."""
+
+    def __init__(self, vehicle: str = "bluerov2-heavy", speedup: str = "max", launcher_args: tuple = ()):
+        self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
+        self.command = [sys.executable, "-m", "sim.launcher", "--vehicle", vehicle, "--headless", "--speedup", speedup,
+                        "--sim-port", str(free_udp_port()), "--gcs-port", str(self.gcs_port),
+                        "--api-port", str(self.api_port), "--zenoh-port", str(free_udp_port(socket.SOCK_STREAM)),
+                        *launcher_args]
+        self.process = None
+
+    def __enter__(self) -> "Launched":
+        self.process = subprocess.Popen(self.command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                        text=True)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        stop(self.process, timeout_s=20.0)
+
+
 def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> str:
     """Terminate `process` (kill it if it lingers) and return its stderr when it was captured."""
     if process.poll() is None:

@@ -1,17 +1,17 @@
-"""`tidehold-gcs` against a running SITL (bluerov2-heavy, speed-up max): exit codes, messages, and the vehicle
-really at the setpoint after `hover`."""
+"""`tidehold-gcs` against a running `tidehold-sitl` (bluerov2-heavy, speed-up max): exit codes, messages, and
+the vehicle really at the setpoint after `hover`."""
 
 import math
 import subprocess
 import sys
 
 import pytest
-from gcs_support import ROOT, Client, Sitl, free_udp_port
+from gcs_support import ROOT, Client, Launched, free_udp_port
 
 
 @pytest.fixture(scope="module")
 def sitl():
-    with Sitl() as s:
+    with Launched() as s:
         yield s
 
 
@@ -29,6 +29,8 @@ def gcs(sitl, *args, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
 
 
 def test_hover_reaches_the_setpoint_and_exits_0(sitl, watcher):
+    assert gcs(sitl, "mode", "POSHOLD").returncode == 0  # the launcher started it armed in GUIDED
+    assert gcs(sitl, "disarm").returncode == 0
     watcher.drain()
     p = watcher.wait("LOCAL_POSITION_NED")
     target = (round(p.x + 1.5, 2), round(p.y - 1.0, 2), round(p.z + 0.5, 2))
