@@ -10,6 +10,8 @@ import pytest
 from gcs_support import Client, Sitl, mavlink
 from pymavlink.dialects.v20 import development as dialect
 
+from autopilot.gcs_link.geodetic import Origin
+
 GUIDED, POSHOLD, ALT_HOLD, AUTO, MANUAL = 4, 16, 2, 3, 19
 
 
@@ -22,6 +24,7 @@ def sitl():
 @pytest.fixture
 def gcs(sitl):
     c = Client(sitl.gcs_port)
+    c.wait("LOCAL_POSITION_NED", timeout_s=30)  # the sim's state flows: the vehicle can arm
     yield c
     c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
     c.close()
@@ -364,3 +367,65 @@ def test_garbage_and_nonsense_never_hurt(sitl, gcs):
     gcs.wait_text("unknown")
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
     assert sitl.autopilot.poll() is None
+
+
+def test_global_and_body_frame_setpoints(gcs):
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    gcs.drain()
+    x, y, z = position(gcs)
+    lat, lon, _ = Origin(47.0, 8.0, 0.0).to_geodetic([x + 1.0, y - 0.5, z])  # the ORIGIN_* defaults
+    gcs.mav.set_position_target_global_int_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                                0xDF8, round(lat * 1e7), round(lon * 1e7), -z,
+                                                0, 0, 0, 0, 0, 0, 0, 0)
+    t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.x - (x + 1.0)) < 0.05, 3)
+    assert (t.y, t.z) == (pytest.approx(y - 0.5, abs=0.05), pytest.approx(z, abs=0.01))
+    heading = gcs.wait("ATTITUDE").yaw
+    gcs.drain()
+    x, y, z = position(gcs)
+    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, 0x9F8,
+                                               2.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0)  # 2 m ahead, same heading
+    t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.yaw - heading) < 0.1 and
+                 math.dist((m.x, m.y), (x + 2 * math.cos(heading), y + 2 * math.sin(heading))) < 0.2, 3)
+    assert t.z == pytest.approx(z, abs=0.2)
+
+
+def test_mission_set_current(gcs):
+    home = mission_item(gcs, 0, 47.0, 8.0, 0.0, mavlink.MAV_FRAME_GLOBAL)
+    gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, POSHOLD)
+    assert upload(gcs, [home, *(mission_item(gcs, i, i, 0, 5) for i in (1, 2, 3))]) == 0
+    gcs.mav.mission_set_current_send(gcs.sysid, 1, 2)
+    assert gcs.wait("MISSION_CURRENT", lambda m: m.seq == 2, 3).total == 4
+    gcs.statustexts.clear()
+    gcs.mav.mission_set_current_send(gcs.sysid, 1, 9)
+    gcs.wait_text("out of range")
+    assert gcs.wait("MISSION_CURRENT").seq == 2
+
+
+def test_pilot_input_lost_sticks_go_neutral(gcs):
+    gcs.mav.param_set_send(gcs.sysid, 1, b"FS_PILOT_TMO_S", 0.5, mavlink.MAV_PARAM_TYPE_REAL32)
+    gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FS_PILOT_TMO_S")
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    gcs.mav.manual_control_send(gcs.sysid, 0, 0, 500, 900, 0)  # yaw right, then silence
+    gcs.wait_text("Pilot input lost", 5)
+    gcs.drain()
+    s = gcs.wait("SERVO_OUTPUT_RAW")
+    assert all(abs(getattr(s, f"servo{i}_raw") - 1500) <= 30 for i in range(1, 9))  # MANUAL, neutral: no thrust
+
+
+def test_sim_loss_is_a_critical_failsafe():
+    with Sitl() as sitl:
+        c = Client(sitl.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED")
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+            sitl.sim.kill()
+            c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.system_status == mavlink.MAV_STATE_CRITICAL,
+                   10)
+            c.wait_text("Failsafe")
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED  # armed
+            c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_FAILED
+        finally:
+            c.close()
