@@ -13,16 +13,20 @@ FULL_THRUST_A = 17.0
 
 
 class Battery:
-    """Charge state of the simulated pack; `drain` advances it by one control step."""
+    """Charge state of the simulated pack; `update` drains it up to a sim time."""
 
     def __init__(self):
         self.consumed_mah = 0.0
         self.current_a = IDLE_A
+        self._time_usec: int | None = None
 
-    def drain(self, thrust_n: np.ndarray, rating_n: np.ndarray, dt_s: float) -> None:
-        """Draw the current of the thruster commands thrust_n [N] (ratings rating_n [N]) for dt_s [s]."""
-        load = np.abs(np.asarray(thrust_n) / rating_n) ** 1.5
-        self.current_a = IDLE_A + FULL_THRUST_A * float(np.sum(np.minimum(load, 1.0)))
+    def update(self, time_usec: int, thrust_n: np.ndarray, rating_n: np.ndarray) -> None:
+        """Drain the current of the thruster commands thrust_n [N] (ratings rating_n [N]) from the last update
+        to sim time time_usec (a time going backwards, a sim restart, drains nothing)."""
+        dt_s = 0.0 if self._time_usec is None else max(time_usec - self._time_usec, 0) * 1e-6
+        self._time_usec = time_usec
+        load = np.minimum(np.abs(np.asarray(thrust_n) / rating_n) ** 1.5, 1.0)
+        self.current_a = IDLE_A + FULL_THRUST_A * float(load.sum())
         self.consumed_mah = min(self.consumed_mah + self.current_a * dt_s / 3.6, CAPACITY_MAH)
 
     @property

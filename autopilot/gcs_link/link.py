@@ -100,7 +100,7 @@ class GcsLink(Component):
         self._next_heartbeat_s = now_s
         self._shown = None  # (armed, mode, failsafe) as the last heartbeat told
         self._shown_mission_current = core.mission_current
-        self._last_usec: int | None = None
+        self._last_usec: int | None = None  # sim time of the last velocity-target move
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
         self._notice_s: dict = {}
@@ -169,31 +169,24 @@ class GcsLink(Component):
         self._tell_changes(now_s)
 
     def on_timer(self, now_s: float) -> None:
-        """Heartbeat, due streams, mission-upload retries, pilot and velocity timeouts, forgotten peers."""
+        """Heartbeat, battery, due streams, mission-upload retries, the pilot timeout, velocity targets,
+        forgotten peers."""
         if now_s >= self._next_heartbeat_s:
             self._broadcast(streams.heartbeat(self))
             self._next_heartbeat_s = max(self._next_heartbeat_s + HEARTBEAT_PERIOD_S, now_s)
             self._refresh_peers(now_s)
+        self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
         self._send_streams(now_s)
         for addr, msg in self.mission.on_timer(now_s):
             if addr in self._peers:
                 self._send(self._peers[addr], msg)
         self._check_pilot(now_s)
-        if self._velocity is not None and now_s > self._velocity[1]:
-            self._velocity = None
+        self._move_velocity_target(now_s)
         self._tell_changes(now_s)
 
     def after_control_step(self, now_s: float) -> None:
-        """Advance what follows sim time (battery, velocity targets) and tell what the step changed."""
-        core = self.core
-        dt_s = 0.0 if self._last_usec is None else max(core.time_usec - self._last_usec, 0) * 1e-6
-        self._last_usec = core.time_usec
-        self.battery.drain(core.thrust_n, core.vehicle.thrusters.rating_n, dt_s)
-        if self._velocity is not None:
-            if core.mode is Mode.GUIDED:
-                core.set_target(Target(core.target.pos_ned_m + self._velocity[0] * dt_s, core.target.yaw_rad))
-            else:
-                self._velocity = None
+        """Tell what the step changed (events, waypoints reached, arm/mode/failsafe). Kept lean: it runs at
+        the control rate; what follows sim time more loosely happens on the timer."""
         self._tell_changes(now_s)
 
     # ---- what the streams read ----------------------------------------------------------------------------
@@ -442,6 +435,16 @@ class GcsLink(Component):
             return
         self.core.set_manual_input(*sticks)
         self._pilot_heard_s = now_s
+
+    def _move_velocity_target(self, now_s: float) -> None:
+        """A velocity setpoint moves the GUIDED target by the sim time since the last tick, until it expires."""
+        core = self.core
+        if self._velocity is not None and (core.mode is not Mode.GUIDED or now_s > self._velocity[1]):
+            self._velocity = None
+        if self._velocity is not None and self._last_usec is not None:
+            dt_s = max(core.time_usec - self._last_usec, 0) * 1e-6
+            core.set_target(Target(core.target.pos_ned_m + self._velocity[0] * dt_s, core.target.yaw_rad))
+        self._last_usec = core.time_usec
 
     def _check_pilot(self, now_s: float) -> None:
         """Pilot input failsafe: sticks neutral when the joystick falls silent for FS_PILOT_TMO_S."""
