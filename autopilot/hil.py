@@ -10,6 +10,7 @@ send, and after `link_timeout_s` of silence it raises the core's sim-link failsa
 """
 
 import collections
+import logging
 import math
 import socket
 import time
@@ -26,6 +27,9 @@ HELLO_PERIOD_S = 0.1  # wall time between hellos while the sim is silent
 LINK_TIMEOUT_FRAME_PERIODS = 3.0  # a slow-paced sim (1 Hz in real time) is not a lost one
 TIMING_SAMPLES = 65536  # control periods kept for the exit summary
 ACTUATOR_CHANNELS = 16
+HIL_SENSOR_ID = mavlink.MAVLINK_MSG_ID_HIL_SENSOR.to_bytes(3, "little")  # bytes 7-9 of a MAVLink 2 header
+
+log = logging.getLogger(__name__)
 
 
 def x12_from_odometry(m) -> np.ndarray:
@@ -100,6 +104,7 @@ class HilLink(Component):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=mavlink.MAV_COMP_ID_AUTOPILOT1)
         self._mav.robust_parsing = True
         self._rating_n = core.vehicle.thrusters.rating_n
+        self._no_thrust = np.zeros(core.vehicle.thrusters.count)
         self._controls = [0.0] * ACTUATOR_CHANNELS
         self._actuators = mavlink.MAVLink_hil_actuator_controls_message(
             0, self._controls, 0, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
@@ -113,7 +118,6 @@ class HilLink(Component):
         self._frame_period_s = 0.0
         self._last_hello_s = -math.inf
         self._link_lost = False
-        self.sensor = None  # the latest HIL_SENSOR (IMU, pressure; it follows its ODOMETRY), for whoever wants it
         self.plant_resets = 0
         self.resent_answers = 0
         self.timing = ControlTiming()
@@ -126,16 +130,11 @@ class HilLink(Component):
         return [self._sock]
 
     def on_datagram(self, sock, data: bytes, addr, now_s: float) -> None:
-        if addr != self.sim_address:
+        if addr != self.sim_address or data[7:10] == HIL_SENSOR_ID:  # the core flies ODOMETRY's ground truth
             return
-        odometry = None
         for m in parse_datagram(self._mav, data):
             if m.id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                odometry = m
-            elif m.id == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
-                self.sensor = m
-        if odometry is not None:
-            self._on_state(odometry, now_s)
+                self._on_state(m, now_s)
 
     def on_timer(self, now_s: float) -> None:
         silent_s = math.inf if self._last_frame_s is None else now_s - self._last_frame_s
@@ -166,11 +165,15 @@ class HilLink(Component):
             self.plant_resets += 1
             self.core.plant_reset()
         x12 = x12_from_odometry(odometry)
-        thrust_n = self.core.control_step(time_usec, x12)
-        if self._on_first_frame is not None:
-            self._on_first_frame()
-            self._on_first_frame = None
+        try:
             thrust_n = self.core.control_step(time_usec, x12)
+            if self._on_first_frame is not None:
+                self._on_first_frame()
+                self._on_first_frame = None
+                thrust_n = self.core.control_step(time_usec, x12)
+        except Exception:  # a bug must not stop the sim's clock: this step gets zero thrust, and a traceback
+            log.exception("control step at %d µs failed; answering zero thrust", time_usec)
+            thrust_n = self._no_thrust
         self._controls[: len(thrust_n)] = (thrust_n / self._rating_n).tolist()
         a = self._actuators
         a.time_usec = time_usec

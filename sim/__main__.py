@@ -108,25 +108,32 @@ def simulate(
     """Run `steps` lockstep steps (None: until interrupted).
 
     After each step every observer is called as `observer(plant, env, start, thrust_command_n, armed)`: the
-    plant after the step, the environment held over it, the state at its start, the commands applied [N].
+    plant after the step, the environment held over it, the state at its start, the commands applied [N]. They
+    run once the next state is on its way, while the autopilot computes, so they cost the lockstep nothing.
     """
     dt_usec = round(scenario.dt_s * 1e6)
     rating_n = scenario.vehicle.thrusters.rating_n
     no_thrust = np.zeros(scenario.vehicle.thrusters.count)
+    last_step = None  # (env, start, thrust_n, armed) of the step the observers have not seen yet
     k = 0
     while steps is None or k < steps:
         pacer.wait(k)
         time_usec = k * dt_usec
         start = plant.state
         link.start_frame(encoder.odometry(time_usec, start))
-        link.add_to_frame(encoder.sensor(time_usec, start, plant.specific_force_body()))  # while the autopilot steps
+        if last_step is not None:
+            for observer in observers:
+                observer(plant, *last_step)
+        link.add_to_frame(encoder.sensor(time_usec, start, plant.specific_force_body()))
         frame = link.await_answer(time_usec)
         thrust_n = frame.controls * rating_n if frame.armed else no_thrust
         env = scenario.environment(k + 1, start.t_s)
         plant.step(thrust_n, scenario.dt_s, env)
-        for observer in observers:
-            observer(plant, env, start, thrust_n, frame.armed)
+        last_step = (env, start, thrust_n, frame.armed)
         k += 1
+    if last_step is not None:
+        for observer in observers:
+            observer(plant, *last_step)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

@@ -48,10 +48,8 @@ def autopilot_args(sim_port: int, log: Path, target, zenoh_port: int, *extra: st
 
 
 def wait_until(condition, timeout_s: float, what: str, processes: tuple[subprocess.Popen, ...] = ()):
-    """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`).
-
-    Fails at once when one of `processes` has exited.
-    """
+    """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`, with
+    what `processes` wrote). Fails at once when one of `processes` has exited."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         value = condition()
@@ -61,7 +59,8 @@ def wait_until(condition, timeout_s: float, what: str, processes: tuple[subproce
             if p.poll() is not None:
                 raise AssertionError(f"waiting for {what}: {p.args[2]} exited with {p.returncode}: {stop(p)}")
         time.sleep(0.02)  # a polling interval, not a synchronisation
-    raise AssertionError(f"{what} not within {timeout_s} s")
+    outputs = "\n".join(f"{p.args[2]}: {stop(p)}" for p in processes)
+    raise AssertionError(f"{what} not within {timeout_s} s\n{outputs}")
 
 
 def read_csv(path: Path) -> tuple[list[str], np.ndarray]:

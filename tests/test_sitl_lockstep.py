@@ -25,7 +25,7 @@ def run_paper_sitl(log, relay_loss: float | None = None, junk: bool = False) -> 
                                                    "--hil-port", str(autopilot_port)))
     junk_sender = Junk([sim_port, autopilot_port]) if junk else None
     try:
-        wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
+        wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (sim, autopilot))
         if relay is not None:
             assert relay.dropped > 0.02 * relay.forwarded, "the relay should have lost about 5 % of the datagrams"
     finally:
