@@ -42,6 +42,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS_PORT} + 10·N)")
     p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API_PORT} + 10·N)")
     p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
+    p.add_argument("--web-mavlink-port", type=int, default=None,
+                   help=f"UDP port the autopilot streams to for the web GCS (default {WEB_MAVLINK_PORT} + 10·N)")
     p.add_argument("--zenoh-port", type=int, default=None,
                    help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)")
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
@@ -84,15 +86,15 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     commands = {"sim": sim, "autopilot": autopilot}
     if not args.headless:
         commands["web GCS"] = web_gcs_command(args, zenoh)
-        autopilot += ["--extra-port", str(port(None, WEB_MAVLINK_PORT, args.instance))]
+        autopilot += ["--extra-port", str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance))]
     return commands
 
 
 def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     """The web ground station's command line (`python -m gcs web`)."""
-    return [sys.executable, "-m", "gcs", "web", "--instance", str(args.instance),
-            "--http-port", str(port(args.web_port, WEB_PORT, args.instance)),
-            "--mavlink-listen", f"127.0.0.1:{port(None, WEB_MAVLINK_PORT, args.instance)}",
+    return [sys.executable, "-m", "gcs", "--instance", str(args.instance), "web",
+            "--port", str(port(args.web_port, WEB_PORT, args.instance)),
+            "--mavlink-port", str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance)),
             "--zenoh-connect", zenoh]
 
 

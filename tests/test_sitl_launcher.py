@@ -21,11 +21,15 @@ pytestmark = pytest.mark.slow
 TIMEOUT_S = 120.0
 
 
-def launch(*args: str) -> subprocess.Popen:
-    """`tidehold-sitl` (headless) on free ports, with `args`."""
+def launch(*args: str, headless: bool = True) -> subprocess.Popen:
+    """`tidehold-sitl` on free ports, with `args`."""
     ports = ["--sim-port", str(free_udp_port()), "--gcs-port", str(free_udp_port()),
              "--api-port", str(free_udp_port()), "--zenoh-port", str(free_tcp_port())]
-    return subprocess.Popen([sys.executable, "-m", "sim.launcher", "--headless", *ports, *args], cwd=ROOT,
+    if headless:
+        ports.append("--headless")
+    else:
+        ports += ["--web-port", str(free_tcp_port()), "--web-mavlink-port", str(free_udp_port())]
+    return subprocess.Popen([sys.executable, "-m", "sim.launcher", *ports, *args], cwd=ROOT,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
 
 
@@ -91,11 +95,11 @@ def test_duration_runs_the_default_and_exits_0(tmp_path):
 
 
 def test_ctrl_c_stops_every_child(tmp_path):
-    launcher = launch()
+    launcher = launch(headless=False)
     try:
         assert heartbeat_sysids(gcs_port(launcher), TIMEOUT_S) == {1}  # the autopilot is up
-        kids = wait_until(lambda: len(children(launcher.pid)) == 2 and children(launcher.pid), TIMEOUT_S,
-                          "the sim and the autopilot")
+        kids = wait_until(lambda: len(children(launcher.pid)) == 3 and children(launcher.pid), TIMEOUT_S,
+                          "the sim, the autopilot and the web GCS")
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(TIMEOUT_S) == 0
     finally:
