@@ -104,7 +104,7 @@ def zenoh_config(endpoints: ZenohEndpoints) -> zenoh.Config:
         raise BusError(f"zenoh mode must be one of {', '.join(MODES)}, not {endpoints.mode!r}")
     for endpoint in (*(endpoints.listen or ()), *(endpoints.connect or ())):
         if endpoint.split("/")[0] in ("tcp", "udp", "tls", "quic", "ws") and not _IP_ENDPOINT.match(endpoint):
-            raise BusError(f"bad Zenoh endpoint {endpoint!r}: expected PROTOCOL/HOST:PORT, e.g. tcp/127.0.0.1:7447")
+            raise BusError(f"bad Zenoh endpoint {endpoint!r}: want PROTOCOL/HOST:PORT (tcp/10.0.0.2:7447)")
     try:
         if endpoints.config_file is not None:
             config = zenoh.Config.from_file(str(endpoints.config_file))

@@ -14,12 +14,12 @@ from pathlib import Path
 import msgspec
 import numpy as np
 import pytest
+from sitl_support import ROOT, free_udp_port, stop
 
-from autopilot.telemetry import ControlSample, StatusSample
+from autopilot.telemetry import ControlSample
 from gcs.bus_tools import RECORDING_HEADER, decode_sample, read_recording
 from sim.bus import BusError, ZenohEndpoints, encode, key, open_session, sysid_of, zenoh_config
 from sim.truth import TruthSample
-from sitl_support import ROOT, free_udp_port, stop, wait_until
 
 TIMEOUT_S = 60.0
 
@@ -129,7 +129,8 @@ def test_record_and_replay_carry_samples_byte_for_byte(tmp_path: Path):
             f.write(len(data).to_bytes(4, "little") + data)
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     out = tmp_path / "out.bus"
-    recorder = gcs("record", "tidehold/**", "--out", str(out), "--duration", "30", "--zenoh-connect", endpoint)
+    recorder = gcs("record", "tidehold/**", "--out", str(out), "--duration", "30",
+                   "--zenoh-connect", endpoint)
     echo = gcs("echo", "tidehold/5/autopilot/control", "--count", "40", "--zenoh-connect", endpoint)
     replay = gcs("replay", str(recording), "--wait-s", "4", "--zenoh-listen", endpoint)
     try:
@@ -174,8 +175,9 @@ def test_a_subscriber_process_gets_every_control_step_in_lockstep(tmp_path: Path
          "--gcs-port", str(free_udp_port()), "--api-port", str(free_udp_port()), "--arm-on-start",
          "--zenoh-listen", endpoint], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     sim = subprocess.Popen(
-        [sys.executable, "-m", "sim", "--vehicle", "bluerov2-heavy", "--port", str(sim_port), "--speedup", "2",
-         "--zenoh-connect", endpoint], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        [sys.executable, "-m", "sim", "--vehicle", "bluerov2-heavy", "--port", str(sim_port),
+         "--speedup", "2", "--zenoh-connect", endpoint],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         lines = json_lines(echo, 600)
     finally:
