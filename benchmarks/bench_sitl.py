@@ -5,7 +5,8 @@
 Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
 (HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed every time), the practical floor
 of any lockstep over this link. The closed loops are the real `tidehold-sim` and `tidehold-autopilot` processes
-(COC, armed in GUIDED), timed by the sim from its first answered step. The real-time run paces bluerov2-heavy at
+(COC, armed in GUIDED), timed by the sim from its first answered step, each beside the same work done in one
+process without sockets (the most the two processes could reach if the link cost nothing). The real-time run paces bluerov2-heavy at
 50 Hz; the autopilot reports its control-period jitter (|period − mean period|) and its CPU share.
 Targets: closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time jitter p99 < 2 ms.
 """
@@ -26,7 +27,11 @@ from pathlib import Path  # noqa: E402
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from sim.hil import parse_datagram  # noqa: E402
+from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
+from autopilot.hil import x12_from_odometry  # noqa: E402
+from sim.__main__ import choose_scenario  # noqa: E402
+from sim.hil import StateFrameEncoder, pack, parse_datagram  # noqa: E402
+from sim.plant import Plant  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000
@@ -83,6 +88,34 @@ def ping_pong(trips: int) -> float:
     return rate
 
 
+def one_process(vehicle: str, steps: int) -> float:
+    """Steps per second of the same work in one process without sockets: the sim's encode and plant step, the
+    autopilot's parse, core step and answer. The most the two processes could do if the link cost nothing."""
+    scenario, integrator = choose_scenario(vehicle, None, 0)
+    plant = Plant(scenario.vehicle, scenario.initial, integrator)
+    core = AutopilotCore(scenario.vehicle, "coc-paper")
+    encoder = StateFrameEncoder(1, scenario.vehicle.gravity_m_s2)
+    sim_mav, autopilot_mav = mavlink.MAVLink(None, 1, 200), mavlink.MAVLink(None, 1, 1)
+    answer = mavlink.MAVLink_hil_actuator_controls_message(0, [0.0] * 16, 0, 1)
+    dt_usec = round(scenario.dt_s * 1e6)
+    rating_n = scenario.vehicle.thrusters.rating_n
+    start = time.perf_counter()
+    for k in range(steps):
+        state = plant.state
+        odometry = parse_datagram(autopilot_mav, encoder.odometry(k * dt_usec, state))[0]
+        encoder.sensor(k * dt_usec, state, plant.specific_force_body())
+        thrust_n = core.control_step(k * dt_usec, x12_from_odometry(odometry))
+        if k == 0:
+            core.set_mode(Mode.GUIDED)
+            core.arm()
+            core.set_target(Target(scenario.target_pose[:3], 0.0))
+            thrust_n = core.control_step(0, x12_from_odometry(odometry))
+        answer.controls[:8] = (thrust_n / rating_n).tolist()
+        frame = parse_datagram(sim_mav, pack(autopilot_mav, answer))[0]
+        plant.step(rating_n * frame.controls[:8], scenario.dt_s, scenario.environment(k + 1, state.t_s))
+    return steps / (time.perf_counter() - start)
+
+
 def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
     """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr."""
     sim_port = free_udp_port()
@@ -128,6 +161,10 @@ def main() -> None:
         ok = rate >= max(floor / 2, TARGET_STEPS_PER_S)
         print(f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {rate / floor:.2f} | "
               f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |")
+        steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
+        local = statistics.median(one_process(vehicle, steps) for _ in range(args.repeats))
+        print(f"| same work in one process, no link ({vehicle}) | {local:,.0f} | {local / floor:.2f} | "
+              "the ceiling |")
     _, autopilot_err = run_sitl("bluerov2-heavy", args.realtime_s, "1")
     p50 = number(r"jitter p50 ([\d.]+) ms", autopilot_err)
     p99 = number(r"p99 ([\d.]+) ms", autopilot_err)
