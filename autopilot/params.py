@@ -44,36 +44,85 @@ def definitions(
 ) -> list[ParamDef]:
     """The autopilot's parameters, defaulting to the given controller tuning and core settings."""
     q = [
-        ParamDef(f"LQR_Q_{axis}", settings.q_diag[i], 0.0, 1e9, description=f"LQR state weight Q on {axis.lower()}")
+        ParamDef(
+            f"LQR_Q_{axis}", settings.q_diag[i], 0.0, 1e9, description=f"LQR state weight Q on {axis.lower()}"
+        )
         for i, axis in enumerate(Q_NAMES)
     ]
     return [
-        ParamDef("CTRL_TYPE", CONTROLLERS.index(controller), 0, len(CONTROLLERS) - 1, True,
-                 description="controller: " + ", ".join(f"{i} {n}" for i, n in enumerate(CONTROLLERS))),
-        ParamDef("CTRL_BLEND_S", blend_s, 0.0, 10.0, units="s", description="crossfade on a controller change"),
+        ParamDef(
+            "CTRL_TYPE",
+            CONTROLLERS.index(controller),
+            0,
+            len(CONTROLLERS) - 1,
+            True,
+            description="controller: " + ", ".join(f"{i} {n}" for i, n in enumerate(CONTROLLERS)),
+        ),
+        ParamDef(
+            "CTRL_BLEND_S", blend_s, 0.0, 10.0, units="s", description="crossfade on a controller change"
+        ),
         *q,
         ParamDef("LQR_R", settings.r_weight, 1e-9, 1e6, description="LQR input weight (R = LQR_R I)"),
         ParamDef("SMC_C", settings.smc_c, 0.01, 100.0, units="s", description="SMC surface s = e + c nu"),
         ParamDef("SMC_RHO", settings.smc_rho, 0.0, 100.0, description="SMC switching gain rho"),
-        ParamDef("SMC_BLAYER", settings.smc_boundary_layer, 0.0, 10.0, description="SMC boundary layer (0: sign)"),
+        ParamDef(
+            "SMC_BLAYER", settings.smc_boundary_layer, 0.0, 10.0, description="SMC boundary layer (0: sign)"
+        ),
         # The reference's separation takes det() of the square window: 12 rows for the 12-state.
         ParamDef("COC_WINDOW", settings.coc_window, 12, 12, True, description="COC window rows (fixed: 12)"),
-        ParamDef("COC_DET_LOG10", math.log10(settings.coc_det_threshold), -300.0, 300.0,
-                 description="COC switch threshold: log10 of det(L)"),
-        ParamDef("THR_MIN_N", 0.0, -1e6, 0.0, units="N", restart=True,
-                 description="thruster reverse limit (0: the preset's)"),
-        ParamDef("THR_MAX_N", 0.0, 0.0, 1e6, units="N", restart=True,
-                 description="thruster forward limit (0: the preset's)"),
+        ParamDef(
+            "COC_DET_LOG10",
+            math.log10(settings.coc_det_threshold),
+            -300.0,
+            300.0,
+            description="COC switch threshold: log10 of det(L)",
+        ),
+        ParamDef(
+            "THR_MIN_N",
+            0.0,
+            -1e6,
+            0.0,
+            units="N",
+            restart=True,
+            description="thruster reverse limit (0: the preset's)",
+        ),
+        ParamDef(
+            "THR_MAX_N",
+            0.0,
+            0.0,
+            1e6,
+            units="N",
+            restart=True,
+            description="thruster forward limit (0: the preset's)",
+        ),
         ParamDef("FS_SIM_TMO_S", 0.5, 0.05, 60.0, units="s", description="sim link silence before failsafe"),
-        ParamDef("FS_PILOT_TMO_S", 3.0, 0.1, 60.0, units="s",
-                 description="pilot input silence before sticks go neutral"),
+        ParamDef(
+            "FS_PILOT_TMO_S",
+            3.0,
+            0.1,
+            60.0,
+            units="s",
+            description="pilot input silence before sticks go neutral",
+        ),
         ParamDef("ORIGIN_LAT", 47.0, -90.0, 90.0, units="deg", description="geodetic origin of local NED"),
         ParamDef("ORIGIN_LON", 8.0, -180.0, 180.0, units="deg", description="geodetic origin of local NED"),
         ParamDef("ORIGIN_ALT_M", 0.0, -11000.0, 9000.0, units="m", description="origin altitude AMSL"),
-        ParamDef("WP_RADIUS_M", acceptance_radius_m, 0.01, 100.0, units="m",
-                 description="waypoint acceptance radius when the item gives 0"),
-        ParamDef("PILOT_DEPTH_RATE", depth_rate_m_s, 0.01, 5.0, units="m/s",
-                 description="depth hold: target depth rate at full stick"),
+        ParamDef(
+            "WP_RADIUS_M",
+            acceptance_radius_m,
+            0.01,
+            100.0,
+            units="m",
+            description="waypoint acceptance radius when the item gives 0",
+        ),
+        ParamDef(
+            "PILOT_DEPTH_RATE",
+            depth_rate_m_s,
+            0.01,
+            5.0,
+            units="m/s",
+            description="depth hold: target depth rate at full stick",
+        ),
     ]
 
 
@@ -216,8 +265,13 @@ def params_for_core(core, path: Path | None = None) -> tuple[Params, list[str]]:
 
     Returns the registry (saving to `path` on every change) and the warnings of values refused on loading.
     """
-    defs = definitions(core.settings, core.controller_name, core.default_acceptance_radius_m,
-                       core.depth_rate_m_s, core.blend_s)
+    defs = definitions(
+        core.settings,
+        core.controller_name,
+        core.default_acceptance_radius_m,
+        core.depth_rate_m_s,
+        core.blend_s,
+    )
     params = Params(defs)
     warnings = params.load(path) if path is not None else []
     reason = apply_params(params, core)

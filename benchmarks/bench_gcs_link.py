@@ -5,8 +5,8 @@
 `after_control_step` runs after every control step of a lockstep run, so it is the cost that limits the
 speed-up; `on_timer` runs every 10 ms of wall time (heartbeat, battery, a velocity setpoint moving the target,
 due streams to two ground stations, here unreachable UDP ports so nothing waits). Medians and p99 over many
-calls on an armed bluerov2-heavy in GUIDED. Targets: after_control_step ≤ 5 µs (a lockstep step is a few hundred
-µs), on_timer ≤ 200 µs (2 % of its period).
+calls on an armed bluerov2-heavy in GUIDED. Targets: after_control_step ≤ 5 µs (a lockstep step is a few
+hundred µs), on_timer ≤ 200 µs (2 % of its period).
 """
 
 import statistics
@@ -16,7 +16,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import AutopilotCore, Mode
-from autopilot.gcs_link import GcsLink, LinkConfig
+from autopilot.gcs_link.link import GcsLink, LinkConfig
 from autopilot.params import params_for_core
 from sim.vehicle import load_vehicle
 
@@ -54,7 +54,8 @@ def main() -> None:
     results = {"after_control_step": timed(step, CALLS), "on_timer": timed(tick, CALLS // 10)}
     gcs = mavlink.MAVLink(None, 255, 190)
     sink_slowly = mavlink.MAVLink_set_position_target_local_ned_message(  # velocity only, 0.1 m/s down
-        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0xDC7, 0, 0, 0, 0, 0, 0.1, 0, 0, 0, 0, 0)
+        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0xDC7, 0, 0, 0, 0, 0, 0.1, 0, 0, 0, 0, 0
+    )
     link.on_datagram(link.sock, sink_slowly.pack(gcs), ("127.0.0.1", 11), time.monotonic())
     results["on_timer (velocity target)"] = timed(tick, CALLS // 10)
     link.close()

@@ -14,21 +14,21 @@ import os
 os.environ.setdefault("MAVLINK20", "1")  # before mavutil is imported: MAVLink 2, the common dialect
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
-import argparse  # noqa: E402
-import math  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from collections.abc import Callable  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
-from autopilot.core import Mode  # noqa: E402
-from autopilot.gcs_link.identity import IDENTITIES, Identity  # noqa: E402
-from autopilot.gcs_link.mission import Item  # noqa: E402
-from autopilot.gcs_link.signing import key_from_file, key_from_passphrase  # noqa: E402
-from gcs import bus_tools, wpl  # noqa: E402
-from gcs.web.command import add_web_arguments, serve  # noqa: E402
+from autopilot.gcs_link.identity import IDENTITIES, Identity
+from autopilot.gcs_link.mission_items import Item
+from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
+from autopilot.modes import Mode
+from gcs import bus_tools, wpl
+from gcs.web.command import add_web_arguments, serve
 
 mavlink = mavutil.mavlink
 
@@ -55,23 +55,29 @@ class Vehicle:
 
     def __init__(self, url: str, timeout_s: float, sysid: int | None = None, key: bytes | None = None):
         try:
-            self.conn = mavutil.mavlink_connection(url, source_system=GCS_SYSID, source_component=GCS_COMPID,
-                                                   autoreconnect=True)
+            self.conn = mavutil.mavlink_connection(
+                url, source_system=GCS_SYSID, source_component=GCS_COMPID, autoreconnect=True
+            )
         except Exception as error:  # mavutil raises whatever the transport raises
             raise CliError(f"cannot open {url}: {error}", EXIT_USAGE) from error
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True)
         self.statustexts: list[str] = []
         self.heartbeat = self.wait(
-            "HEARTBEAT", timeout_s,
-            lambda m: m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1 and m.type != mavlink.MAV_TYPE_GCS
-            and (sysid is None or m.get_srcSystem() == sysid),
+            "HEARTBEAT",
+            timeout_s,
+            lambda m: (
+                m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
+                and m.type != mavlink.MAV_TYPE_GCS
+                and (sysid is None or m.get_srcSystem() == sysid)
+            ),
         )
         if self.heartbeat is None:
             raise CliError(f"no autopilot heard on {url} within {timeout_s:g} s", EXIT_TIMEOUT)
         self.sysid = self.heartbeat.get_srcSystem()
-        self.identity = next((i for i in IDENTITIES.values() if i.autopilot == self.heartbeat.autopilot),
-                             IDENTITIES["ardusub"])
+        self.identity = next(
+            (i for i in IDENTITIES.values() if i.autopilot == self.heartbeat.autopilot), IDENTITIES["ardusub"]
+        )
 
     # ---- receiving --------------------------------------------------------------------------------------
 
@@ -124,7 +130,9 @@ class Vehicle:
     def require(self, command: int, what: str, *params: float) -> None:
         result = self.command(command, *params)
         if result != mavlink.MAV_RESULT_ACCEPTED:
-            name = mavlink.enums["MAV_RESULT"][result].name if result in mavlink.enums["MAV_RESULT"] else result
+            name = (
+                mavlink.enums["MAV_RESULT"][result].name if result in mavlink.enums["MAV_RESULT"] else result
+            )
             raise CliError(self.refusal(f"{what} refused ({name})"))
 
     def wait_state(self, condition: Callable[[], bool], timeout_s: float) -> bool:
@@ -138,10 +146,13 @@ class Vehicle:
 
     def set_mode(self, mode: Mode) -> None:
         number = self.identity.custom_mode(mode)
-        main, sub = ((number >> 16) & 0xFF, (number >> 24) & 0xFF) if self.identity.bytewise_ints else (number, 0)
+        main, sub = (
+            ((number >> 16) & 0xFF, (number >> 24) & 0xFF) if self.identity.bytewise_ints else (number, 0)
+        )
         name = self.identity.mode_name(mode)
-        self.require(mavlink.MAV_CMD_DO_SET_MODE, f"mode {name}", mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                     main, sub)
+        self.require(
+            mavlink.MAV_CMD_DO_SET_MODE, f"mode {name}", mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub
+        )
         if not self.wait_state(lambda: self.mode is mode, 3.0):
             raise CliError(f"mode {name} accepted but not reported", EXIT_TIMEOUT)
 
@@ -162,9 +173,14 @@ class Vehicle:
         """(value, MAV_PARAM_TYPE) of parameter `name`."""
         self.statustexts.clear()
         for _ in range(COMMAND_TRIES):
-            self.conn.mav.param_request_read_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), -1)
-            m = self.wait(["PARAM_VALUE", "STATUSTEXT"], COMMAND_WAIT_S,
-                          lambda m: getattr(m, "param_id", None) == name or name in getattr(m, "text", ""))
+            self.conn.mav.param_request_read_send(
+                self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), -1
+            )
+            m = self.wait(
+                ["PARAM_VALUE", "STATUSTEXT"],
+                COMMAND_WAIT_S,
+                lambda m: getattr(m, "param_id", None) == name or name in getattr(m, "text", ""),
+            )
             if m is not None and m.get_type() == "PARAM_VALUE":
                 return self._param(m)[1], m.param_type
             if m is not None:  # the vehicle says why (an unknown name)
@@ -197,7 +213,9 @@ class Vehicle:
             raise CliError(f"{name} takes whole numbers, not {value:g}")
         self.statustexts.clear()
         for _ in range(COMMAND_TRIES):
-            self.conn.mav.param_set_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), wire, kind)
+            self.conn.mav.param_set_send(
+                self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, name.encode(), wire, kind
+            )
             m = self.wait("PARAM_VALUE", COMMAND_WAIT_S, lambda m: m.param_id == name)
             if m is None:
                 continue
@@ -219,11 +237,15 @@ class Vehicle:
                 raise CliError("mission upload: no answer", EXIT_TIMEOUT)
             if m.get_type() == "MISSION_ACK":
                 if m.type != mavlink.MAV_MISSION_ACCEPTED:
-                    raise CliError(self.refusal(f"mission refused ({mavlink.enums['MAV_MISSION_RESULT'][m.type].name})"))
+                    raise CliError(
+                        self.refusal(f"mission refused ({mavlink.enums['MAV_MISSION_RESULT'][m.type].name})")
+                    )
                 return
             if not 0 <= m.seq < len(items):
                 raise CliError(f"mission upload: vehicle asked for item {m.seq} of {len(items)}")
-            self.conn.mav.send(items[m.seq].message((self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1), m.seq, m.seq == 0))
+            self.conn.mav.send(
+                items[m.seq].message((self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1), m.seq, m.seq == 0)
+            )
 
     def mission_download(self) -> tuple[list[Item], int]:
         """The vehicle's mission items and the current one's seq."""
@@ -235,7 +257,9 @@ class Vehicle:
         items, current = [], 0
         for seq in range(m.count):
             for _ in range(COMMAND_TRIES):
-                self.conn.mav.mission_request_int_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, seq, mission)
+                self.conn.mav.mission_request_int_send(
+                    self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, seq, mission
+                )
                 item = self.wait("MISSION_ITEM_INT", COMMAND_WAIT_S, lambda i, seq=seq: i.seq == seq)
                 if item is not None:
                     items.append(Item.from_message(item))
@@ -243,8 +267,9 @@ class Vehicle:
                     break
             else:
                 raise CliError(f"mission download: no item {seq}", EXIT_TIMEOUT)
-        self.conn.mav.mission_ack_send(self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_MISSION_ACCEPTED,
-                                       mission)
+        self.conn.mav.mission_ack_send(
+            self.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_MISSION_ACCEPTED, mission
+        )
         return items, current
 
 
@@ -277,22 +302,44 @@ def connect(args: argparse.Namespace) -> Vehicle:
 
 
 STATUS_LINES = (  # (message, its line in `status`)
-    ("LOCAL_POSITION_NED", lambda p: f"position NED  {p.x:9.2f} {p.y:9.2f} {p.z:9.2f} m   "
-                                     f"velocity {p.vx:6.2f} {p.vy:6.2f} {p.vz:6.2f} m/s"),
-    ("ATTITUDE", lambda a: f"attitude      roll {math.degrees(a.roll):7.2f}  pitch {math.degrees(a.pitch):7.2f}  "
-                           f"yaw {math.degrees(a.yaw):7.2f} deg"),
-    ("POSITION_TARGET_LOCAL_NED", lambda t: f"target NED    {t.x:9.2f} {t.y:9.2f} {t.z:9.2f} m   "
-                                            f"yaw {math.degrees(t.yaw):7.2f} deg"),
-    ("GLOBAL_POSITION_INT", lambda g: f"global        {g.lat * 1e-7:.7f} {g.lon * 1e-7:.7f}  "
-                                      f"depth {-g.relative_alt / 1000:.2f} m"),
-    ("SYS_STATUS", lambda s: f"battery       {s.voltage_battery / 1000:.2f} V  {s.current_battery / 100:.1f} A  "
-                             f"{s.battery_remaining} %"),
+    (
+        "LOCAL_POSITION_NED",
+        lambda p: (
+            f"position NED  {p.x:9.2f} {p.y:9.2f} {p.z:9.2f} m   "
+            f"velocity {p.vx:6.2f} {p.vy:6.2f} {p.vz:6.2f} m/s"
+        ),
+    ),
+    (
+        "ATTITUDE",
+        lambda a: (
+            f"attitude      roll {math.degrees(a.roll):7.2f}  pitch {math.degrees(a.pitch):7.2f}  "
+            f"yaw {math.degrees(a.yaw):7.2f} deg"
+        ),
+    ),
+    (
+        "POSITION_TARGET_LOCAL_NED",
+        lambda t: f"target NED    {t.x:9.2f} {t.y:9.2f} {t.z:9.2f} m   yaw {math.degrees(t.yaw):7.2f} deg",
+    ),
+    (
+        "GLOBAL_POSITION_INT",
+        lambda g: (
+            f"global        {g.lat * 1e-7:.7f} {g.lon * 1e-7:.7f}  depth {-g.relative_alt / 1000:.2f} m"
+        ),
+    ),
+    (
+        "SYS_STATUS",
+        lambda s: (
+            f"battery       {s.voltage_battery / 1000:.2f} V  {s.current_battery / 100:.1f} A  "
+            f"{s.battery_remaining} %"
+        ),
+    ),
 )
 
 
 def _status_lines(v: Vehicle) -> list[str]:
     state = mavlink.enums["MAV_STATE"][v.heartbeat.system_status].name.removeprefix("MAV_STATE_")
-    lines = [f"vehicle {v.sysid} ({v.identity.name})  {v.mode_name()}  {'ARMED' if v.armed else 'disarmed'}  {state}"]
+    armed = "ARMED" if v.armed else "disarmed"
+    lines = [f"vehicle {v.sysid} ({v.identity.name})  {v.mode_name()}  {armed}  {state}"]
     lines += [line(v.conn.messages[name]) for name, line in STATUS_LINES if name in v.conn.messages]
     if v.statustexts:
         lines.append(f"last message  {v.statustexts[-1]}")
@@ -341,7 +388,9 @@ def parse_mode(identity: Identity, name: str) -> Mode:
 
 
 def _add_mode(p):
-    p.add_argument("name", help="mode name, e.g. GUIDED, POSHOLD, ALT_HOLD, MANUAL (ardusub) or OFFBOARD (px4)")
+    p.add_argument(
+        "name", help="mode name, e.g. GUIDED, POSHOLD, ALT_HOLD, MANUAL (ardusub) or OFFBOARD (px4)"
+    )
 
 
 @subcommand("mode", "switch mode", _add_mode)
@@ -357,11 +406,17 @@ def _add_hover(p):
     p.add_argument("east", type=float, help="target east [m]")
     p.add_argument("down", type=float, help="target depth [m] (down positive)")
     p.add_argument("--yaw", type=float, default=None, help="heading [deg] (default: keep the current one)")
-    p.add_argument("--radius", type=float, default=None, help="done within this distance [m] (default WP_RADIUS_M)")
-    p.add_argument("--timeout", type=float, default=120.0, help="give up after this [s of wall time] (default 120)")
+    p.add_argument(
+        "--radius", type=float, default=None, help="done within this distance [m] (default WP_RADIUS_M)"
+    )
+    p.add_argument(
+        "--timeout", type=float, default=120.0, help="give up after this [s of wall time] (default 120)"
+    )
 
 
-@subcommand("hover", "hover at a point: GUIDED, armed, the setpoint, until within the acceptance radius", _add_hover)
+@subcommand(
+    "hover", "hover at a point: GUIDED, armed, the setpoint, until within the acceptance radius", _add_hover
+)
 def cmd_hover(args) -> int:
     """Switches to GUIDED (OFFBOARD on px4) and arms when needed, then streams the setpoint until there."""
     target = [args.north, args.east, args.down] + ([args.yaw] if args.yaw is not None else [])
@@ -382,12 +437,29 @@ def cmd_hover(args) -> int:
         now = time.monotonic()
         if now >= next_setpoint_s:
             v.conn.mav.set_position_target_local_ned_send(
-                0, v.sysid, mavlink.MAV_COMP_ID_AUTOPILOT1, mavlink.MAV_FRAME_LOCAL_NED, mask,
-                args.north, args.east, args.down, 0, 0, 0, 0, 0, 0, yaw, 0)
+                0,
+                v.sysid,
+                mavlink.MAV_COMP_ID_AUTOPILOT1,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mask,
+                args.north,
+                args.east,
+                args.down,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                yaw,
+                0,
+            )
             next_setpoint_s = now + SETPOINT_PERIOD_S
         p = v.wait("LOCAL_POSITION_NED", 0.5)
         if v.mode is not Mode.GUIDED or not v.armed:
-            raise CliError(v.refusal(f"hover interrupted: {v.mode_name()}, {'armed' if v.armed else 'disarmed'}"))
+            raise CliError(
+                v.refusal(f"hover interrupted: {v.mode_name()}, {'armed' if v.armed else 'disarmed'}")
+            )
         if p is None:
             if now > deadline:
                 raise CliError("hover: no position from the vehicle", EXIT_TIMEOUT)
@@ -397,8 +469,10 @@ def cmd_hover(args) -> int:
             print(f"reached ({distance:.2f} m from the target)")
             return EXIT_OK
         if now > deadline:
-            raise CliError(f"hover: not within {radius:g} m after {args.timeout:g} s ({distance:.2f} m away)",
-                           EXIT_TIMEOUT)
+            raise CliError(
+                f"hover: not within {radius:g} m after {args.timeout:g} s ({distance:.2f} m away)",
+                EXIT_TIMEOUT,
+            )
         if now >= next_progress_s:
             print(f"{distance:8.2f} m to go   at {p.x:.2f} {p.y:.2f} {p.z:.2f}", flush=True)
             next_progress_s = now + PROGRESS_PERIOD_S
@@ -438,8 +512,10 @@ def _add_param(p):
 
 @subcommand("param", "list, read or change parameters", _add_param)
 def cmd_param(args) -> int:
-    if args.action != "list" and args.name is None or args.action == "set" and args.value is None:
-        raise CliError(f"param {args.action} takes {'NAME VALUE' if args.action == 'set' else 'NAME'}", EXIT_USAGE)
+    if (args.action != "list" and args.name is None) or (args.action == "set" and args.value is None):
+        raise CliError(
+            f"param {args.action} takes {'NAME VALUE' if args.action == 'set' else 'NAME'}", EXIT_USAGE
+        )
     v = connect(args)
     if args.action == "list":
         for name, value in v.param_list():
@@ -452,21 +528,34 @@ def cmd_param(args) -> int:
 
 
 subcommand("web", "the browser ground station, http://127.0.0.1:8080 + 10·instance", add_web_arguments)(serve)
-subcommand("echo", "print the samples on Zenoh keys as JSON lines", bus_tools.add_echo_arguments)(bus_tools.echo)
+subcommand("echo", "print the samples on Zenoh keys as JSON lines", bus_tools.add_echo_arguments)(
+    bus_tools.echo
+)
 subcommand("record", "record Zenoh keys to a file", bus_tools.add_record_arguments)(bus_tools.record)
-subcommand("replay", "put a recording back on the Zenoh bus", bus_tools.add_replay_arguments)(bus_tools.replay)
+subcommand("replay", "put a recording back on the Zenoh bus", bus_tools.add_replay_arguments)(
+    bus_tools.replay
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tidehold-gcs", description=__doc__.split("\n")[0])
-    parser.add_argument("--connect", default=None, metavar="URL",
-                        help="pymavlink connection, e.g. udpin:0.0.0.0:14540 (the default), udpout:HOST:PORT, "
-                             "tcp:HOST:PORT")
-    parser.add_argument("--instance", type=int, default=0, help="vehicle instance N: default port 14540 + 10·N")
-    parser.add_argument("--sysid", type=int, default=None, help="talk to this system id (default: the first heard)")
+    parser.add_argument(
+        "--connect",
+        default=None,
+        metavar="URL",
+        help="pymavlink connection, e.g. udpin:0.0.0.0:14540 (the default), udpout:HOST:PORT, tcp:HOST:PORT",
+    )
+    parser.add_argument(
+        "--instance", type=int, default=0, help="vehicle instance N: default port 14540 + 10·N"
+    )
+    parser.add_argument(
+        "--sysid", type=int, default=None, help="talk to this system id (default: the first heard)"
+    )
     parser.add_argument("--wait", type=float, default=10.0, help="how long to wait for the vehicle [s]")
     parser.add_argument("--signing-key-file", type=Path, default=None, help="MAVLink 2 signing key file")
-    parser.add_argument("--signing-passphrase", default=None, help="MAVLink 2 signing passphrase (MAVProxy's)")
+    parser.add_argument(
+        "--signing-passphrase", default=None, help="MAVLink 2 signing passphrase (MAVProxy's)"
+    )
     sub = parser.add_subparsers(dest="subcommand", required=True, metavar="SUBCOMMAND")
     for name, (help_text, arguments, run) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)

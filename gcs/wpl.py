@@ -1,14 +1,14 @@
 """QGroundControl's mission text format (`QGC WPL 110`), read into and written from mission items.
 
 One item a line, tab-separated: index, current, frame, command, param1..param4, x (latitude [deg] or north
-[m]), y (longitude [deg] or east [m]), z, autocontinue. The items are `autopilot.gcs_link.mission.Item`, as
-MISSION_ITEM_INT carries them (x, y scaled by the frame: degE7, or m × 1e4).
+[m]), y (longitude [deg] or east [m]), z, autocontinue. The items are `autopilot.gcs_link.mission_items.Item`,
+as MISSION_ITEM_INT carries them (x, y scaled by the frame: degE7, or m × 1e4).
 """
 
 import math
 from pathlib import Path
 
-from autopilot.gcs_link.mission import Item, xy_scale
+from autopilot.gcs_link.mission_items import Item, xy_scale
 
 __all__ = ["HEADER", "read", "write"]
 
@@ -45,6 +45,8 @@ def write(path: Path, items: list[Item], current_seq: int = 0) -> None:
     rows = [HEADER]
     for i, it in enumerate(items):
         s = xy_scale(it.frame)
-        numbers = "\t".join(f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4, it.x / s, it.y / s, it.z))
+        numbers = "\t".join(
+            f"{v:.8f}" for v in (it.param1, it.param2, it.param3, it.param4, it.x / s, it.y / s, it.z)
+        )
         rows.append(f"{i}\t{int(i == current_seq)}\t{it.frame}\t{it.command}\t{numbers}\t{it.autocontinue}")
     Path(path).write_text("\n".join(rows) + "\n")

@@ -6,13 +6,13 @@ import os
 os.environ.setdefault("MAVLINK20", "1")  # before mavutil: MAVLink 2, common dialect
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
-import socket  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
 ROOT = Path(__file__).resolve().parents[1]
 mavlink = mavutil.mavlink
@@ -31,32 +31,65 @@ class Sitl:
     The autopilot starts first: it is the Zenoh router the sim connects to.
     """
 
-    def __init__(self, vehicle: str = "bluerov2-heavy", speedup: str = "max", autopilot_args: tuple = (),
-                 scenario: str = "hover"):
+    def __init__(
+        self,
+        vehicle: str = "bluerov2-heavy",
+        speedup: str = "max",
+        autopilot_args: tuple = (),
+        scenario: str = "hover",
+    ):
         self.vehicle = vehicle
         self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
         self.sim_port = free_udp_port()
         self.zenoh = f"tcp/127.0.0.1:{free_udp_port(socket.SOCK_STREAM)}"
-        self._sim_args = [sys.executable, "-m", "sim", "--vehicle", vehicle, "--scenario", scenario,
-                          "--port", str(self.sim_port), "--speedup", speedup, "--zenoh-connect", self.zenoh]
+        self._sim_args = [
+            sys.executable,
+            "-m",
+            "sim",
+            "--vehicle",
+            vehicle,
+            "--scenario",
+            scenario,
+            "--port",
+            str(self.sim_port),
+            "--speedup",
+            speedup,
+            "--zenoh-connect",
+            self.zenoh,
+        ]
         self.autopilot_args = list(autopilot_args)
         self.sim = self.autopilot = None
 
     def autopilot_command(self) -> list[str]:
-        return [sys.executable, "-m", "autopilot", "--vehicle", self.vehicle, "--sim-port", str(self.sim_port),
-                "--gcs-port", str(self.gcs_port), "--api-port", str(self.api_port), "--zenoh-listen", self.zenoh,
-                *self.autopilot_args]
+        return [
+            sys.executable,
+            "-m",
+            "autopilot",
+            "--vehicle",
+            self.vehicle,
+            "--sim-port",
+            str(self.sim_port),
+            "--gcs-port",
+            str(self.gcs_port),
+            "--api-port",
+            str(self.api_port),
+            "--zenoh-listen",
+            self.zenoh,
+            *self.autopilot_args,
+        ]
 
     def start(self) -> "Sitl":
         self.start_autopilot()
         self._wait_for_router()
-        self.sim = subprocess.Popen(self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                    text=True)
+        self.sim = subprocess.Popen(
+            self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
         return self
 
     def start_autopilot(self) -> None:
-        self.autopilot = subprocess.Popen(self.autopilot_command(), cwd=ROOT, stdout=subprocess.DEVNULL,
-                                          stderr=subprocess.PIPE, text=True)
+        self.autopilot = subprocess.Popen(
+            self.autopilot_command(), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
 
     def _wait_for_router(self, timeout_s: float = 30.0) -> None:
         """Until the autopilot's Zenoh router accepts connections (the sim gives up if it cannot connect)."""
@@ -93,15 +126,31 @@ class Launched:
 
     def __init__(self, vehicle: str = "bluerov2-heavy", speedup: str = "max", launcher_args: tuple = ()):
         self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
-        self.command = [sys.executable, "-m", "sim.launcher", "--vehicle", vehicle, "--headless", "--speedup", speedup,
-                        "--sim-port", str(free_udp_port()), "--gcs-port", str(self.gcs_port),
-                        "--api-port", str(self.api_port), "--zenoh-port", str(free_udp_port(socket.SOCK_STREAM)),
-                        *launcher_args]
+        self.command = [
+            sys.executable,
+            "-m",
+            "sim.launcher",
+            "--vehicle",
+            vehicle,
+            "--headless",
+            "--speedup",
+            speedup,
+            "--sim-port",
+            str(free_udp_port()),
+            "--gcs-port",
+            str(self.gcs_port),
+            "--api-port",
+            str(self.api_port),
+            "--zenoh-port",
+            str(free_udp_port(socket.SOCK_STREAM)),
+            *launcher_args,
+        ]
         self.process = None
 
     def __enter__(self) -> "Launched":
-        self.process = subprocess.Popen(self.command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                                        text=True)
+        self.process = subprocess.Popen(
+            self.command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
         return self
 
     def __exit__(self, *exc) -> None:
@@ -123,9 +172,14 @@ def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> str:
 class Client:
     """A pymavlink ground station listening on `port`; `wait` polls for a message with a deadline."""
 
-    def __init__(self, port: int, source_system: int = 255, key: bytes | None = None, timeout_s: float = 30.0):
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=source_system,
-                                               source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER)
+    def __init__(
+        self, port: int, source_system: int = 255, key: bytes | None = None, timeout_s: float = 30.0
+    ):
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}",
+            source_system=source_system,
+            source_component=mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        )
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True)
         self.mav = self.conn.mav
@@ -167,7 +221,9 @@ class Client:
                 if fragment in text:
                     return text
             if time.monotonic() > deadline:
-                raise AssertionError(f"no STATUSTEXT with {fragment!r} within {timeout_s} s: {self.statustexts}")
+                raise AssertionError(
+                    f"no STATUSTEXT with {fragment!r} within {timeout_s} s: {self.statustexts}"
+                )
             self.recv(0.2)
 
     def absent(self, kind: str, condition=lambda m: True, duration_s: float = 2.0) -> bool:

@@ -24,8 +24,13 @@ def watcher(sitl):
 
 def gcs(sitl, *args, timeout_s: float = 120.0) -> subprocess.CompletedProcess:
     url = f"udpin:127.0.0.1:{sitl.api_port}"
-    return subprocess.run([sys.executable, "-m", "gcs", "--connect", url, *args], cwd=ROOT, capture_output=True,
-                          text=True, timeout=timeout_s)
+    return subprocess.run(
+        [sys.executable, "-m", "gcs", "--connect", url, *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+    )
 
 
 def test_hover_reaches_the_setpoint_and_exits_0(sitl, watcher):
@@ -75,8 +80,22 @@ def test_refusals_have_messages_and_exit_codes(sitl, tmp_path):
 
 
 def test_no_vehicle_exits_3():
-    r = subprocess.run([sys.executable, "-m", "gcs", "--connect", f"udpin:127.0.0.1:{free_udp_port()}", "--wait", "1",
-                        "status"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "gcs",
+            "--connect",
+            f"udpin:127.0.0.1:{free_udp_port()}",
+            "--wait",
+            "1",
+            "status",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 3 and "no autopilot" in r.stderr
 
 

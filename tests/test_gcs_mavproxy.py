@@ -24,10 +24,22 @@ class MavProxy:
 
     def __init__(self, port: int, cwd: Path):
         self.process = subprocess.Popen(
-            [sys.executable, str(MAVPROXY), f"--master=udpin:127.0.0.1:{port}", f"--default-modules={MODULES}"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, cwd=cwd)
+            [
+                sys.executable,
+                str(MAVPROXY),
+                f"--master=udpin:127.0.0.1:{port}",
+                f"--default-modules={MODULES}",
+            ],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            cwd=cwd,
+        )
         self._lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(target=lambda: [self._lines.put(line) for line in self.process.stdout], daemon=True).start()
+        threading.Thread(
+            target=lambda: [self._lines.put(line) for line in self.process.stdout], daemon=True
+        ).start()
         self.output: list[str] = []
 
     def send(self, command: str) -> None:
@@ -45,7 +57,9 @@ class MavProxy:
             self.output.append(line)
             if m := re.search(pattern, line):
                 return m
-        raise AssertionError(f"MAVProxy never printed /{pattern}/ in {timeout_s} s; last: {self.output[-15:]}")
+        raise AssertionError(
+            f"MAVProxy never printed /{pattern}/ in {timeout_s} s; last: {self.output[-15:]}"
+        )
 
     def close(self) -> None:
         if self.process.poll() is None:
@@ -100,7 +114,11 @@ def test_mode_guided_and_arm_throttle(mavproxy, api):
     api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == 4, 5)
     mavproxy.send("arm throttle")
     mavproxy.expect(r"ARMED|COMPONENT_ARM_DISARM: ACCEPTED", 10)
-    api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 5)
+    api.wait(
+        "HEARTBEAT",
+        lambda m: m.get_srcComponent() == 1 and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        5,
+    )
 
 
 def test_wp_load_then_auto_flies_the_mission(mavproxy, api, tmp_path):

@@ -60,7 +60,9 @@ def test_ardusub_identity_connect_telemetry_arm_and_raw_mission():
             await mission.upload_mission(items)
             back = await mission.download_mission()
             assert [(i.seq, i.frame, i.x, i.y, i.z, i.param1) for i in back[1:]] == [
-                (1, 1, 10000, -20000, 2.0, 3.0), (2, 6, 470000100, 80000100, -3.0, 0.0)]
+                (1, 1, 10000, -20000, 2.0, 3.0),
+                (2, 6, 470000100, 80000100, -3.0, 0.0),
+            ]
             await ActionAsync(system).disarm()
         finally:
             mavsdk.destroy()

@@ -31,10 +31,16 @@ def test_names_fit_mavlink_and_keep_their_order(core):
     assert CONTROLLERS[int(params.value("CTRL_TYPE"))] == "lqr"
 
 
-@pytest.mark.parametrize("value, reason", [
-    (math.nan, "not finite"), (math.inf, "not finite"), (-1.0, "out of range"), (1e12, "out of range"),
-    ("x", "not a number"),
-])
+@pytest.mark.parametrize(
+    "value, reason",
+    [
+        (math.nan, "not finite"),
+        (math.inf, "not finite"),
+        (-1.0, "out of range"),
+        (1e12, "out of range"),
+        ("x", "not a number"),
+    ],
+)
 def test_refused_values_change_nothing(core, value, reason):
     params, _ = params_for_core(core)
     before = params.value("SMC_RHO")
@@ -95,7 +101,9 @@ def test_parameters_persist_across_an_autopilot_restart(tmp_path):
         c = Client(sitl.gcs_port)
         for name, value in (("SMC_RHO", 0.65), ("CTRL_TYPE", 1)):
             c.mav.param_request_read_send(c.sysid, 1, name.encode(), -1)
-            assert c.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n).param_value == pytest.approx(value)
+            assert c.wait("PARAM_VALUE", lambda m, n=name: m.param_id == n).param_value == pytest.approx(
+                value
+            )
         c.close()
 
 

@@ -1,6 +1,7 @@
-"""The ground-station link against pymavlink clients: one real SITL (bluerov2-heavy, ArduSub identity, speed-up
-max) shared by the module; every request checked by what comes back on the wire."""
+"""The ground-station link against pymavlink clients: one real SITL (bluerov2-heavy, ArduSub identity,
+speed-up max) shared by the module; every request checked by what comes back on the wire."""
 
+import itertools
 import math
 import socket
 import struct
@@ -52,9 +53,20 @@ def test_heartbeat_identifies_an_ardusub_autopilot_at_1_hz(gcs):
 
 
 def test_default_streams_arrive_and_no_hil_traffic(gcs):
-    wanted = ["ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "SYS_STATUS",
-              "EXTENDED_SYS_STATE", "BATTERY_STATUS", "SCALED_PRESSURE", "SERVO_OUTPUT_RAW",
-              "ACTUATOR_OUTPUT_STATUS", "GPS_GLOBAL_ORIGIN", "HOME_POSITION"]
+    wanted = [
+        "ATTITUDE",
+        "ATTITUDE_QUATERNION",
+        "LOCAL_POSITION_NED",
+        "GLOBAL_POSITION_INT",
+        "SYS_STATUS",
+        "EXTENDED_SYS_STATE",
+        "BATTERY_STATUS",
+        "SCALED_PRESSURE",
+        "SERVO_OUTPUT_RAW",
+        "ACTUATOR_OUTPUT_STATUS",
+        "GPS_GLOBAL_ORIGIN",
+        "HOME_POSITION",
+    ]
     deadline = time.monotonic() + 10
     while not set(wanted) <= gcs.seen and time.monotonic() < deadline:
         gcs.recv(0.2)
@@ -65,15 +77,22 @@ def test_default_streams_arrive_and_no_hil_traffic(gcs):
     assert all(1100 <= p <= 1900 for p in pwm)  # the 8 thrusters in ArduSub order, µs
     p = gcs.wait("SCALED_PRESSURE")
     z = position(gcs)[2]
-    assert p.press_abs == pytest.approx(1013.25 + 1025 * 9.80665 * z / 100, abs=15)  # the vehicle moves: ±15 cm
+    assert p.press_abs == pytest.approx(
+        1013.25 + 1025 * 9.80665 * z / 100, abs=15
+    )  # the vehicle moves: ±15 cm
 
 
 def test_arm_disarm_acknowledged_and_shown_in_the_heartbeat(gcs):
     ack = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED, gcs.statustexts
     assert (ack.target_system, ack.target_component) == (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
-    gcs.wait("HEARTBEAT", lambda m: m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-             and m.system_status == mavlink.MAV_STATE_ACTIVE, 3)
+    gcs.wait(
+        "HEARTBEAT",
+        lambda m: (
+            m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and m.system_status == mavlink.MAV_STATE_ACTIVE
+        ),
+        3,
+    )
     gcs.wait_text("Armed")
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
     gcs.wait("HEARTBEAT", lambda m: not m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, 3)
@@ -109,11 +128,19 @@ def test_request_message_interval_and_capabilities(gcs):
     ack = gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     caps = gcs.wait("AUTOPILOT_VERSION").capabilities
-    for bit in ("MAVLINK2", "MISSION_INT", "COMMAND_INT", "PARAM_FLOAT", "SET_POSITION_TARGET_LOCAL_NED",
-                "PARAM_ENCODE_C_CAST"):
+    for bit in (
+        "MAVLINK2",
+        "MISSION_INT",
+        "COMMAND_INT",
+        "PARAM_FLOAT",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "PARAM_ENCODE_C_CAST",
+    ):
         assert caps & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{bit}")
     assert not caps & (mavlink.MAV_PROTOCOL_CAPABILITY_FTP | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
-    assert gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    assert (
+        gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    )
     gcs.wait("AUTOPILOT_VERSION")
     assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 9999).result == mavlink.MAV_RESULT_UNSUPPORTED
     assert gcs.command(mavlink.MAV_CMD_GET_HOME_POSITION).result == mavlink.MAV_RESULT_ACCEPTED
@@ -123,8 +150,13 @@ def test_request_message_interval_and_capabilities(gcs):
     assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 435, 0).result == mavlink.MAV_RESULT_ACCEPTED
     modes = [development(gcs.wait("UNKNOWN_435")) for _ in range(6)]  # AVAILABLE_MODES, one per mode
     assert sorted((m.mode_index, m.custom_mode, m.mode_name) for m in modes) == [
-        (1, 0, "STABILIZE"), (2, 2, "ALT_HOLD"), (3, 3, "AUTO"), (4, 4, "GUIDED"), (5, 16, "POSHOLD"),
-        (6, 19, "MANUAL")]
+        (1, 0, "STABILIZE"),
+        (2, 2, "ALT_HOLD"),
+        (3, 3, "AUTO"),
+        (4, 4, "GUIDED"),
+        (5, 16, "POSHOLD"),
+        (6, 19, "MANUAL"),
+    ]
 
 
 def rate_hz(c: Client, kind: str, duration_s: float = 2.0) -> float:
@@ -148,9 +180,14 @@ def test_set_message_interval_is_per_peer(sitl, gcs):
         assert ack.result == mavlink.MAV_RESULT_ACCEPTED
         gcs.recv(0.3)
         assert gcs.absent("ATTITUDE", duration_s=1.5)
-        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 0).result == 0
+        assert (
+            gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE, 0).result == 0
+        )
         gcs.wait("ATTITUDE", timeout_s=3)
-        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result == mavlink.MAV_RESULT_UNSUPPORTED
+        assert (
+            gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 9999, 1000).result
+            == mavlink.MAV_RESULT_UNSUPPORTED
+        )
     finally:
         other.close()
 
@@ -169,8 +206,21 @@ def test_parameters_list_read_set_and_refusals(gcs):
         m = gcs.wait("PARAM_VALUE", timeout_s=3)
         values[m.param_index] = m
     names = [values[i].param_id for i in range(first.param_count)]
-    for name in ("CTRL_TYPE", "LQR_Q_X", "LQR_R", "SMC_C", "SMC_RHO", "SMC_BLAYER", "COC_WINDOW", "COC_DET_LOG10",
-                 "THR_MAX_N", "FS_SIM_TMO_S", "FS_PILOT_TMO_S", "ORIGIN_LAT", "WP_RADIUS_M"):
+    for name in (
+        "CTRL_TYPE",
+        "LQR_Q_X",
+        "LQR_R",
+        "SMC_C",
+        "SMC_RHO",
+        "SMC_BLAYER",
+        "COC_WINDOW",
+        "COC_DET_LOG10",
+        "THR_MAX_N",
+        "FS_SIM_TMO_S",
+        "FS_PILOT_TMO_S",
+        "ORIGIN_LAT",
+        "WP_RADIUS_M",
+    ):
         assert name in names
     assert all(len(n) <= 16 for n in names)
     gcs.mav.param_request_read_send(gcs.sysid, 1, b"", 3)
@@ -203,15 +253,26 @@ def test_q_change_resolves_gains_without_a_thrust_jump(gcs):
     gcs.wait_text("ettings")
     after = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(5)]
     pwm = [[getattr(s, f"servo{i}_raw") for i in range(1, 9)] for s in before + after]
-    jumps = [max(abs(a - b) for a, b in zip(p, q, strict=True)) for p, q in zip(pwm, pwm[1:], strict=False)]
+    jumps = [max(abs(a - b) for a, b in zip(p, q, strict=True)) for p, q in itertools.pairwise(pwm)]
     assert max(jumps) < 150  # µs between samples 0.2 s apart: a crossfade, not a step
 
 
-def mission_item(c, seq, n, e, d, frame=mavlink.MAV_FRAME_LOCAL_NED, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                 hold=0.0, radius=0.0, yaw=math.nan):
+def mission_item(
+    c,
+    seq,
+    n,
+    e,
+    d,
+    frame=mavlink.MAV_FRAME_LOCAL_NED,
+    command=mavlink.MAV_CMD_NAV_WAYPOINT,
+    hold=0.0,
+    radius=0.0,
+    yaw=math.nan,
+):
     scale = 1e4 if frame == mavlink.MAV_FRAME_LOCAL_NED else 1e7
-    return mavlink.MAVLink_mission_item_int_message(c.sysid, 1, seq, frame, command, 0, 1, hold, radius, 0, yaw,
-                                                    round(n * scale), round(e * scale), d, 0)
+    return mavlink.MAVLink_mission_item_int_message(
+        c.sysid, 1, seq, frame, command, 0, 1, hold, radius, 0, yaw, round(n * scale), round(e * scale), d, 0
+    )
 
 
 def upload(c: Client, items) -> int:
@@ -240,12 +301,21 @@ def download(c: Client) -> list:
 
 def test_mission_upload_download_and_malformed_uploads(gcs):
     home = mission_item(gcs, 0, 47.0, 8.0, 0.0, mavlink.MAV_FRAME_GLOBAL)
-    good = [home, mission_item(gcs, 1, 1.0, 2.0, 3.0, hold=2.0, radius=0.4),
-            mission_item(gcs, 2, 47.00001, 8.00001, -2.0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)]
+    good = [
+        home,
+        mission_item(gcs, 1, 1.0, 2.0, 3.0, hold=2.0, radius=0.4),
+        mission_item(gcs, 2, 47.00001, 8.00001, -2.0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),
+    ]
     assert upload(gcs, good) == mavlink.MAV_MISSION_ACCEPTED
     stored = download(gcs)
     assert len(stored) == 3
-    assert (stored[1].x, stored[1].y, stored[1].z, stored[1].param1, stored[1].current) == (10000, 20000, 3.0, 2.0, 1)
+    assert (stored[1].x, stored[1].y, stored[1].z, stored[1].param1, stored[1].current) == (
+        10000,
+        20000,
+        3.0,
+        2.0,
+        1,
+    )
     assert stored[2].frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
     bad_command = [home, mission_item(gcs, 1, 1, 2, 3, command=mavlink.MAV_CMD_NAV_LAND)]
@@ -301,22 +371,41 @@ def test_guided_position_and_velocity_setpoints(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     x, y, z = position(gcs)
-    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0x9F8,
-                                               1.0, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0.3, 0)
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0x9F8, 1.0, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0.3, 0
+    )
     target = (x + 1.0, y - 1.0, z + 0.5)
     t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: math.dist((m.x, m.y, m.z), target) < 0.05, 3)
     assert t.yaw == pytest.approx(0.3)
     gcs.wait("LOCAL_POSITION_NED", lambda m: math.dist((m.x, m.y, m.z), target) < 0.3, 60)
-    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x1C0 | 0x7 | 0x400,
-                                               0, 0, 0, 0.0, 0.0, 0.5, 0, 0, 0, 0, 0)  # sink at 0.5 m/s
+    gcs.mav.set_position_target_local_ned_send(
+        0,
+        gcs.sysid,
+        1,
+        mavlink.MAV_FRAME_LOCAL_NED,
+        0x1C0 | 0x7 | 0x400,
+        0,
+        0,
+        0,
+        0.0,
+        0.0,
+        0.5,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )  # sink at 0.5 m/s
     gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.z > target[2] + 0.5, 10)
     gcs.statustexts.clear()
-    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8 & ~0x1C0,
-                                               9, 9, 9, 0, 0, 0, 1, 1, 1, 0, 0)  # acceleration: refused
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8 & ~0x1C0, 9, 9, 9, 0, 0, 0, 1, 1, 1, 0, 0
+    )  # acceleration: refused
     gcs.wait_text("acceleration")
     gcs.statustexts.clear()
-    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8,
-                                               math.nan, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, math.nan, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+    )
     gcs.wait_text("not finite")
     assert gcs.wait("POSITION_TARGET_LOCAL_NED").x < 8  # neither moved the target to 9 or nan
 
@@ -356,9 +445,13 @@ def test_garbage_and_nonsense_never_hurt(sitl, gcs):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for junk in (b"", b"\xfd" * 300, bytes(range(256)), b"\xfe\x09" + b"\x00" * 20):
             s.sendto(junk, autopilot)
-    gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, math.nan, math.inf, 0, 0, 0, 0, 0)
+    gcs.mav.command_long_send(
+        gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, math.nan, math.inf, 0, 0, 0, 0, 0
+    )
     assert gcs.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_DENIED
-    gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, math.nan, 1e30, 0, 0, 0, 0, 0)
+    gcs.mav.command_long_send(
+        gcs.sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, math.nan, 1e30, 0, 0, 0, 0, 0
+    )
     assert gcs.wait("COMMAND_ACK").result == mavlink.MAV_RESULT_UNSUPPORTED
     gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_MISSION_START, 0, math.inf, 0, 0, 0, 0, 0, 0)
     assert gcs.wait("COMMAND_ACK").result != mavlink.MAV_RESULT_ACCEPTED
@@ -375,18 +468,40 @@ def test_global_and_body_frame_setpoints(gcs):
     gcs.drain()
     x, y, z = position(gcs)
     lat, lon, _ = Origin(47.0, 8.0, 0.0).to_geodetic([x + 1.0, y - 0.5, z])  # the ORIGIN_* defaults
-    gcs.mav.set_position_target_global_int_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                                0xDF8, round(lat * 1e7), round(lon * 1e7), -z,
-                                                0, 0, 0, 0, 0, 0, 0, 0)
+    gcs.mav.set_position_target_global_int_send(
+        0,
+        gcs.sysid,
+        1,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        0xDF8,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        -z,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.x - (x + 1.0)) < 0.05, 3)
     assert (t.y, t.z) == (pytest.approx(y - 0.5, abs=0.05), pytest.approx(z, abs=0.01))
     heading = gcs.wait("ATTITUDE").yaw
     gcs.drain()
     x, y, z = position(gcs)
-    gcs.mav.set_position_target_local_ned_send(0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, 0x9F8,
-                                               2.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0)  # 2 m ahead, same heading
-    t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.yaw - heading) < 0.1 and
-                 math.dist((m.x, m.y), (x + 2 * math.cos(heading), y + 2 * math.sin(heading))) < 0.2, 3)
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, 0x9F8, 2.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0
+    )  # 2 m ahead, same heading
+    t = gcs.wait(
+        "POSITION_TARGET_LOCAL_NED",
+        lambda m: (
+            abs(m.yaw - heading) < 0.1
+            and math.dist((m.x, m.y), (x + 2 * math.cos(heading), y + 2 * math.sin(heading))) < 0.2
+        ),
+        3,
+    )
     assert t.z == pytest.approx(z, abs=0.2)
 
 
@@ -411,7 +526,9 @@ def test_pilot_input_lost_sticks_go_neutral(gcs):
     gcs.wait_text("Pilot input lost", 5)
     gcs.drain()
     s = gcs.wait("SERVO_OUTPUT_RAW")
-    assert all(abs(getattr(s, f"servo{i}_raw") - 1500) <= 30 for i in range(1, 9))  # MANUAL, neutral: no thrust
+    assert all(
+        abs(getattr(s, f"servo{i}_raw") - 1500) <= 30 for i in range(1, 9)
+    )  # MANUAL, neutral: no thrust
 
 
 def test_sim_loss_is_a_critical_failsafe():
@@ -421,10 +538,15 @@ def test_sim_loss_is_a_critical_failsafe():
             c.wait("LOCAL_POSITION_NED")
             assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
             sitl.sim.kill()
-            c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.system_status == mavlink.MAV_STATE_CRITICAL,
-                   10)
+            c.wait(
+                "HEARTBEAT",
+                lambda m: m.get_srcComponent() == 1 and m.system_status == mavlink.MAV_STATE_CRITICAL,
+                10,
+            )
             c.wait_text("Failsafe")
-            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED  # armed
+            assert (
+                c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+            )  # armed
             c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
             assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_FAILED
         finally:

@@ -14,8 +14,9 @@ KEY = bytes(range(32))
 
 
 def arm_command(sysid: int, arm: int) -> common.MAVLink_command_long_message:
-    return common.MAVLink_command_long_message(sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, arm, 0, 0, 0, 0, 0,
-                                               0)
+    return common.MAVLink_command_long_message(
+        sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, arm, 0, 0, 0, 0, 0, 0
+    )
 
 
 def acks(sock: socket.socket, timeout_s: float = 2.0, enough: int | None = None) -> list:
@@ -48,7 +49,9 @@ def test_keyed_ground_station_is_served_and_unkeyed_commands_are_dropped(sitl):
     unkeyed = Client(sitl.api_port)  # it can still read our signed frames
     try:
         assert keyed.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
-        unkeyed.mav.command_long_send(unkeyed.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        unkeyed.mav.command_long_send(
+            unkeyed.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+        )
         assert unkeyed.absent("COMMAND_ACK", duration_s=2.0)
         dropped = keyed.wait("SYS_STATUS", lambda m: m.errors_comm > 0, 5).errors_comm
         assert not keyed.heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -71,8 +74,10 @@ def test_a_replayed_signed_command_is_refused(sitl):
     try:
         autopilot = next(iter(keyed.conn.clients))
         signed = arm_command(keyed.sysid, 0).pack(keyed.conn.mav)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s, \
-                socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other:
+        with (
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s,
+            socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other,
+        ):
             s.sendto(signed, autopilot)
             assert len(acks(s, 5.0, enough=1)) == 1
             s.sendto(signed, autopilot)  # the same bytes again
@@ -91,7 +96,9 @@ def test_setup_signing_turns_signing_on_and_off():
             gcs.wait_text("Signing on")
             gcs.conn.setup_signing(key, sign_outgoing=False)  # checks incoming: our frames are now signed
             gcs.wait("HEARTBEAT", lambda m: m.get_signed())
-            gcs.mav.command_long_send(gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
+            gcs.mav.command_long_send(
+                gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
+            )
             assert gcs.absent("COMMAND_ACK", duration_s=2.0)  # still unsigned: dropped
             gcs.conn.mav.signing.sign_outgoing = True
             assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED

@@ -11,7 +11,8 @@ from autopilot.core import Mode
 from autopilot.gcs_link import setpoints
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission import Item
+from autopilot.gcs_link.mission import waypoint
+from autopilot.gcs_link.mission_items import Item
 from autopilot.gcs_link.streams import pwm_us
 from sim.vehicle import load_vehicle
 
@@ -20,7 +21,13 @@ ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]
 
 def test_ardusub_mode_numbers_and_c_cast_ints():
     assert {m: ARDUSUB.custom_mode(m) for m in Mode} == {
-        Mode.STABILIZE: 0, Mode.DEPTH_HOLD: 2, Mode.AUTO: 3, Mode.GUIDED: 4, Mode.POSITION_HOLD: 16, Mode.MANUAL: 19}
+        Mode.STABILIZE: 0,
+        Mode.DEPTH_HOLD: 2,
+        Mode.AUTO: 3,
+        Mode.GUIDED: 4,
+        Mode.POSITION_HOLD: 16,
+        Mode.MANUAL: 19,
+    }
     assert ARDUSUB.mode_from_command(4, math.nan) is Mode.GUIDED
     assert ARDUSUB.mode_from_command(4.5, 0) is None and ARDUSUB.mode_from_command(7, 0) is None
     assert ARDUSUB.encode_int(2) == 2.0 and ARDUSUB.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
@@ -41,7 +48,10 @@ def test_pwm_from_the_esc_table_or_linear_over_the_rating():
     assert 1500 + rov.deadband_us <= pwm[3] and pwm[4] <= 1500 - rov.deadband_us  # out of the deadband
     auv = load_vehicle("paper-auv").thrusters
     r = auv.rating_n[0]
-    assert list(pwm_us(auv, np.array([0, r, -r, r / 2, 3 * r, 0, 0, 0]))) == [1500, 1900, 1100, 1700, 1900] + [1500] * 3
+    assert (
+        list(pwm_us(auv, np.array([0, r, -r, r / 2, 3 * r, 0, 0, 0])))
+        == [1500, 1900, 1100, 1700, 1900] + [1500] * 3
+    )
 
 
 def test_geodetic_round_trip():
@@ -54,7 +64,9 @@ def test_geodetic_round_trip():
 
 
 def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=0x9F8, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0), yaw=0.5):
-    return mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, frame, mask, *pos, *vel, 0, 0, 0, yaw, 0)
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, frame, mask, *pos, *vel, 0, 0, 0, yaw, 0
+    )
 
 
 def test_setpoint_frames_follow_ardusub():
@@ -70,14 +82,17 @@ def test_setpoint_frames_follow_ardusub():
     assert c.pos_ned_m is None and list(c.vel_ned_m_s) == [0.1, 0, 0] and c.yaw_rad is None
 
 
-@pytest.mark.parametrize("msg, why", [
-    (local(frame=mavlink.MAV_FRAME_LOCAL_ENU), "frame"),
-    (local(mask=0x9F8 & ~0x40), "acceleration"),
-    (local(mask=0x9F9), "all three axes"),
-    (local(mask=0xFFF), "neither"),
-    (local(pos=(math.nan, 0, 0)), "not finite"),
-    (local(yaw=math.inf), "not finite"),
-])
+@pytest.mark.parametrize(
+    "msg, why",
+    [
+        (local(frame=mavlink.MAV_FRAME_LOCAL_ENU), "frame"),
+        (local(mask=0x9F8 & ~0x40), "acceleration"),
+        (local(mask=0x9F9), "all three axes"),
+        (local(mask=0xFFF), "neither"),
+        (local(pos=(math.nan, 0, 0)), "not finite"),
+        (local(yaw=math.inf), "not finite"),
+    ],
+)
 def test_setpoints_refused_with_a_reason(msg, why):
     assert why in setpoints.from_local_ned(msg, np.zeros(12))
 
@@ -86,8 +101,23 @@ def test_global_setpoint_relative_altitude_is_minus_depth():
     origin = Origin(47.0, 8.0, 0.0)
     lat, lon, _ = origin.to_geodetic(np.array([3.0, 4.0, 0.0]))
     msg = mavlink.MAVLink_set_position_target_global_int_message(
-        0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0xDF8, round(lat * 1e7), round(lon * 1e7), -6.0,
-        0, 0, 0, 0, 0, 0, 0, 0)
+        0,
+        1,
+        1,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        0xDF8,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        -6.0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     assert setpoints.from_global_int(msg, origin).pos_ned_m == pytest.approx([3, 4, 6], abs=0.02)
 
 
@@ -103,19 +133,31 @@ def test_joystick_scaling_is_ardusubs():
 
 
 def item(**changes):
-    fields = dict(frame=mavlink.MAV_FRAME_LOCAL_NED, command=mavlink.MAV_CMD_NAV_WAYPOINT, param1=1.0, param2=0.5,
-                  param3=0.0, param4=math.nan, x=25000, y=-10000, z=4.0)
+    fields = dict(
+        frame=mavlink.MAV_FRAME_LOCAL_NED,
+        command=mavlink.MAV_CMD_NAV_WAYPOINT,
+        param1=1.0,
+        param2=0.5,
+        param3=0.0,
+        param4=math.nan,
+        x=25000,
+        y=-10000,
+        z=4.0,
+    )
     return Item(**{**fields, **changes})
 
 
 def test_mission_items_checked_and_converted():
     origin = Origin(47.0, 8.0, -1.0)
-    wp = item().waypoint(origin)
-    assert list(wp.pos_ned_m) == [2.5, -1.0, 4.0] and math.isnan(wp.yaw_rad) and (wp.hold_s, wp.acceptance_radius_m) == (
-        1.0, 0.5)
+    wp = waypoint(item(), origin)
+    assert (
+        list(wp.pos_ned_m) == [2.5, -1.0, 4.0]
+        and math.isnan(wp.yaw_rad)
+        and (wp.hold_s, wp.acceptance_radius_m) == (1.0, 0.5)
+    )
     absolute = item(frame=mavlink.MAV_FRAME_GLOBAL_INT, x=470000000, y=80000000, z=-11.0, param4=90.0)
-    assert absolute.waypoint(origin).pos_ned_m == pytest.approx([0, 0, 10]) and absolute.check() == 0
-    assert absolute.waypoint(origin).yaw_rad == pytest.approx(math.pi / 2)
+    assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10]) and absolute.check() == 0
+    assert waypoint(absolute, origin).yaw_rad == pytest.approx(math.pi / 2)
     assert item(command=mavlink.MAV_CMD_NAV_LAND).check() == mavlink.MAV_MISSION_UNSUPPORTED
     assert item(frame=mavlink.MAV_FRAME_LOCAL_ENU).check() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
     assert item(param1=-1.0).check() == mavlink.MAV_MISSION_INVALID_PARAM1

@@ -1,5 +1,5 @@
-"""The MAVLink ground-station side of the autopilot: `GcsLink`, a component of the process loop."""
+"""The MAVLink ground-station side of the autopilot: `link.GcsLink`, a component of the process loop.
 
-from autopilot.gcs_link.link import COMPONENT_ID, GcsLink, LinkConfig
-
-__all__ = ["COMPONENT_ID", "GcsLink", "LinkConfig"]
+Nothing is imported here, so that ground tools can use the light modules (identities, mission items, signing)
+without loading the link and the autopilot core.
+"""

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode
+from autopilot.modes import Mode
 
 __all__ = ["IDENTITIES", "Identity"]
 
@@ -35,7 +35,7 @@ class Identity:
     autopilot : MAV_AUTOPILOT of the heartbeat
     modes : internal mode → (custom_mode, name) that the heartbeat reports
     aliases : further custom_mode words that select an internal mode (e.g. PX4's AUTO.LOITER, MAVSDK's hold)
-    bytewise_ints : integer parameters travel as their int32 bits in the float (PX4) rather than cast (ArduPilot)
+    bytewise_ints : integer parameters travel as their int32 bits in the float (PX4), not cast (ArduPilot)
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     """
 

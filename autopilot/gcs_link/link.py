@@ -1,10 +1,11 @@
 """The ground-station link: one UDP socket, every ground station that talks to it, MAVLink 2 both ways.
 
 A `GcsLink` is a component of the autopilot process loop (docs/internals.md): it streams to the configured
-targets (UDP 14550 for QGroundControl and MAVProxy, 14540 for MAVSDK and scripts, by default) and to every
-address that sends it MAVLink, each peer with its own parser, sequence numbers, signing state and stream rates.
-It reads the AutopilotCore, calls its requests, and tells what happened (COMMAND_ACK, PARAM_VALUE, MISSION_ACK,
-STATUSTEXT). HEARTBEAT runs at 1 Hz on the wall clock, plus one right after an arm, mode or failsafe change.
+targets (UDP 14550 for QGroundControl and MAVProxy, 14540 for MAVSDK and scripts, by default) and to
+every address that sends it MAVLink, each peer with its own parser, sequence numbers, signing state and stream
+rates. It reads the AutopilotCore, calls its requests, and tells what happened (COMMAND_ACK, PARAM_VALUE,
+MISSION_ACK, STATUSTEXT). HEARTBEAT runs at 1 Hz on the wall clock, plus one right after an arm, mode or
+failsafe change.
 """
 
 import logging
@@ -211,7 +212,7 @@ class GcsLink(Component):
         peer.next_s[msg_id] = 0.0
 
     def refuse(self, text: str, now_s: float | None = None) -> None:
-        """Tell every ground station why something was refused; with now_s, at most once per NOTICE_PERIOD_S."""
+        """Tell every ground station why something was refused (with now_s: once per NOTICE_PERIOD_S)."""
         if now_s is not None:
             if now_s < self._notice_s.get(text, -math.inf) + NOTICE_PERIOD_S:
                 return
@@ -267,13 +268,16 @@ class GcsLink(Component):
                     self._send(peer, built[msg_id])
 
     def _tell_changes(self, now_s: float) -> None:
-        """STATUSTEXT of the core's events, MISSION_ITEM_REACHED, and a heartbeat at once on a state change."""
+        """STATUSTEXT of the core's events, MISSION_ITEM_REACHED, and a heartbeat at once on a change."""
         core = self.core
         while core.events:
             self._statustext(*core.events.popleft())
         while core.mission_reached:
-            self._broadcast(mavlink.MAVLink_mission_item_reached_message(core.mission_reached.popleft()
-                                                                         + self.mission_seq_offset))
+            self._broadcast(
+                mavlink.MAVLink_mission_item_reached_message(
+                    core.mission_reached.popleft() + self.mission_seq_offset
+                )
+            )
         if core.mission_current != self._shown_mission_current:
             self._shown_mission_current = core.mission_current
             self._broadcast(streams.mission_current(self))
@@ -302,8 +306,9 @@ class GcsLink(Component):
             self._send(peer, reply)
 
     def _on_command_long(self, peer, msg, now_s):
-        self._answer_command(peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                                         msg.param7))
+        self._answer_command(
+            peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+        )
 
     def _on_command_int(self, peer, msg, now_s):
         self._answer_command(peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z))
@@ -354,7 +359,11 @@ class GcsLink(Component):
             self.refuse(f"Param {name}: unknown")
             return
         index = self.params.index(name)
-        value = self.identity.decode_int(msg.param_value) if msg.param_type in INT_PARAM_TYPES else msg.param_value
+        value = (
+            self.identity.decode_int(msg.param_value)
+            if msg.param_type in INT_PARAM_TYPES
+            else msg.param_value
+        )
         old = self.params.value(name)
         reason = self.params.set(name, value)
         if not reason:
@@ -379,7 +388,9 @@ class GcsLink(Component):
 
     def _on_mission_count(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s))
+            self._reply(
+                peer, self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
+            )
 
     def _on_mission_item(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -391,7 +402,9 @@ class GcsLink(Component):
 
     def _on_mission_request_int(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, self.mission.on_request(self._source(msg), msg.seq, msg.mission_type, self.origin))
+            self._reply(
+                peer, self.mission.on_request(self._source(msg), msg.seq, msg.mission_type, self.origin)
+            )
 
     def _on_mission_clear_all(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -437,7 +450,7 @@ class GcsLink(Component):
         self._pilot_heard_s = now_s
 
     def _move_velocity_target(self, now_s: float) -> None:
-        """A velocity setpoint moves the GUIDED target by the sim time since the last tick, until it expires."""
+        """A velocity setpoint moves the GUIDED target by the sim time since the last tick, until expiry."""
         core = self.core
         if self._velocity is not None and (core.mode is not Mode.GUIDED or now_s > self._velocity[1]):
             self._velocity = None
@@ -471,10 +484,27 @@ class GcsLink(Component):
         if msg.target_system not in (0, self.sysid) or len(msg.payload) < 4:
             return
         seq = (msg.payload[0] | msg.payload[1] << 8) + 1
-        reply = [seq & 0xFF, (seq >> 8) & 0xFF, msg.payload[2], FTP_NAK, 1, msg.payload[3], 0, 0, 0, 0, 0, 0,
-                 FTP_FILE_NOT_FOUND]
-        self._send(peer, mavlink.MAVLink_file_transfer_protocol_message(
-            0, *self._source(msg), reply + [0] * (FTP_PAYLOAD_BYTES - len(reply))))
+        reply = [
+            seq & 0xFF,
+            (seq >> 8) & 0xFF,
+            msg.payload[2],
+            FTP_NAK,
+            1,
+            msg.payload[3],
+            0,
+            0,
+            0,
+            0,
+            0,
+            0,
+            FTP_FILE_NOT_FOUND,
+        ]
+        self._send(
+            peer,
+            mavlink.MAVLink_file_transfer_protocol_message(
+                0, *self._source(msg), reply + [0] * (FTP_PAYLOAD_BYTES - len(reply))
+            ),
+        )
 
     def _on_setup_signing(self, peer, msg, now_s):
         """SETUP_SIGNING: a new key for every peer (all zero: signing off). With a key already set, only a

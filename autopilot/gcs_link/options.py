@@ -11,8 +11,15 @@ from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
 from autopilot.params import Params, definitions, params_for_core
 from sim.vehicle import Vehicle
 
-__all__ = ["API_PORT", "GCS_PORT", "add_arguments", "add_vehicle_arguments", "gcs_link", "vehicle_argv",
-           "with_saved_thrust_limits"]
+__all__ = [
+    "API_PORT",
+    "GCS_PORT",
+    "add_arguments",
+    "add_vehicle_arguments",
+    "gcs_link",
+    "vehicle_argv",
+    "with_saved_thrust_limits",
+]
 
 GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
 API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
@@ -21,32 +28,59 @@ API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """tidehold-autopilot's ground-station options."""
     g = parser.add_argument_group("ground stations (MAVLink)")
-    g.add_argument("--gcs-host", default="127.0.0.1", help="where the ground stations run (default 127.0.0.1)")
-    g.add_argument("--gcs-port", type=int, default=None, help="stream to this UDP port (default 14550 + 10·instance)")
+    g.add_argument(
+        "--gcs-host", default="127.0.0.1", help="where the ground stations run (default 127.0.0.1)"
+    )
+    g.add_argument(
+        "--gcs-port", type=int, default=None, help="stream to this UDP port (default 14550 + 10·instance)"
+    )
     g.add_argument("--api-port", type=int, default=None, help="and to this one (default 14540 + 10·instance)")
-    g.add_argument("--extra-port", type=int, action="append", default=[],
-                   help="and to this one too (repeatable; tidehold-sitl's web ground station)")
-    g.add_argument("--gcs-listen-port", type=int, default=0,
-                   help="our own UDP port (default 0: any free one; replies go to whoever writes)")
+    g.add_argument(
+        "--extra-port",
+        type=int,
+        action="append",
+        default=[],
+        help="and to this one too (repeatable; tidehold-sitl's web ground station)",
+    )
+    g.add_argument(
+        "--gcs-listen-port",
+        type=int,
+        default=0,
+        help="our own UDP port (default 0: any free one; replies go to whoever writes)",
+    )
     add_vehicle_arguments(g)
 
 
 def add_vehicle_arguments(group) -> None:
     """The options tidehold-sitl passes on to the autopilot as they are (see `vehicle_argv`)."""
-    group.add_argument("--identity", choices=sorted(IDENTITIES), default="ardusub",
-                       help="how the vehicle presents itself: ardusub (default) or px4 (for MAVSDK offboard)")
-    group.add_argument("--param-file", type=Path, default=None,
-                       help="parameters are loaded from and saved to this file (default: not kept)")
-    group.add_argument("--signing-key-file", type=Path, default=None,
-                       help="MAVLink 2 signing key: 32 bytes or 64 hex digits")
-    group.add_argument("--signing-passphrase", default=None, help="MAVLink 2 signing key as sha256(passphrase)")
+    group.add_argument(
+        "--identity",
+        choices=sorted(IDENTITIES),
+        default="ardusub",
+        help="how the vehicle presents itself: ardusub (default) or px4 (for MAVSDK offboard)",
+    )
+    group.add_argument(
+        "--param-file",
+        type=Path,
+        default=None,
+        help="parameters are loaded from and saved to this file (default: not kept)",
+    )
+    group.add_argument(
+        "--signing-key-file", type=Path, default=None, help="MAVLink 2 signing key: 32 bytes or 64 hex digits"
+    )
+    group.add_argument(
+        "--signing-passphrase", default=None, help="MAVLink 2 signing key as sha256(passphrase)"
+    )
 
 
 def vehicle_argv(args: argparse.Namespace) -> list[str]:
     """The options of `add_vehicle_arguments` given in `args`, as command-line words for the autopilot."""
     words = ["--identity", args.identity]
-    for flag, value in (("--param-file", args.param_file), ("--signing-key-file", args.signing_key_file),
-                        ("--signing-passphrase", args.signing_passphrase)):
+    for flag, value in (
+        ("--param-file", args.param_file),
+        ("--signing-key-file", args.signing_key_file),
+        ("--signing-passphrase", args.signing_passphrase),
+    ):
         if value is not None:
             words += [flag, str(value)]
     return words
@@ -85,5 +119,6 @@ def with_saved_thrust_limits(vehicle: Vehicle, param_file: Path | None) -> Vehic
     if lo is None and hi is None:
         return vehicle
     t = vehicle.thrusters
-    return vehicle.with_thrust_limits(t.min_thrust_n.max() if lo is None else lo,
-                                      t.max_thrust_n.min() if hi is None else hi)
+    return vehicle.with_thrust_limits(
+        t.min_thrust_n.max() if lo is None else lo, t.max_thrust_n.min() if hi is None else hi
+    )

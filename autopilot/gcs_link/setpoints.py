@@ -55,7 +55,9 @@ def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
     return parts[0], parts[1]
 
 
-def _decode(type_mask: int, pos, vel, yaw: float) -> tuple[np.ndarray | None, np.ndarray | None, float | None] | str:
+def _decode(
+    type_mask: int, pos, vel, yaw: float
+) -> tuple[np.ndarray | None, np.ndarray | None, float | None] | str:
     parts = _mask_parts(type_mask)
     if isinstance(parts, str):
         return parts
@@ -111,4 +113,9 @@ def pilot_sticks(msg) -> tuple[float, float, float, float] | str:
     x, y, z, r = (n if v == AXIS_UNUSED else v for v, n in zip(raw, neutral, strict=True))
     if not (all(abs(v) <= JOYSTICK_FULL for v in (x, y, r)) and 0 <= z <= JOYSTICK_FULL):
         return "joystick input out of range"
-    return x / JOYSTICK_FULL, y / JOYSTICK_FULL, (JOYSTICK_Z_NEUTRAL - z) / JOYSTICK_Z_NEUTRAL, r / JOYSTICK_FULL
+    return (
+        x / JOYSTICK_FULL,
+        y / JOYSTICK_FULL,
+        (JOYSTICK_Z_NEUTRAL - z) / JOYSTICK_Z_NEUTRAL,
+        r / JOYSTICK_FULL,
+    )

@@ -1,9 +1,10 @@
 """MAVLink 2 message signing: the secret key, and setting up each peer's parser and packer with it.
 
 A key is 32 bytes: read from a file (32 raw bytes, or 64 hex digits), or the SHA-256 of a passphrase as
-MAVProxy's `signing setup PASSPHRASE` makes it. With a key, every incoming message must carry a valid signature
-with a timestamp newer than the last one seen on its stream (replays are refused); the one exception is
-RADIO_STATUS, which radios inject unsigned. Timestamps are in 10 µs units since 2015-01-01 (MAVLink).
+MAVProxy's `signing setup PASSPHRASE` makes it. With a key, every incoming message must carry a valid
+signature with a timestamp newer than the last one seen on its stream (replays are refused); the one
+exception is RADIO_STATUS, which radios inject unsigned. Timestamps are in 10 µs units since 2015-01-01
+(MAVLink).
 """
 
 import hashlib

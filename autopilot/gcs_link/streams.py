@@ -2,8 +2,8 @@
 
 Each builder takes the link's view of the vehicle (`ctx`: `.core` the AutopilotCore, `.identity`, `.origin`
 the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission_seq_offset`)
-and returns one message, or None while there is nothing to tell (no state from the sim yet). Timestamps are sim
-time (`core.time_usec`), the clock of the control loop; the stream rates are wall clock.
+and returns one message, or None while there is nothing to tell (no state from the sim yet). Timestamps are
+sim time (`core.time_usec`), the clock of the control loop; the stream rates are wall clock.
 """
 
 import math
@@ -54,13 +54,20 @@ def _state(ctx) -> np.ndarray | None:
 def heartbeat(ctx) -> mavlink.MAVLink_heartbeat_message:
     """HEARTBEAT: submarine, the identity's autopilot and mode number, armed flag, STANDBY/ACTIVE/CRITICAL."""
     core = ctx.core
-    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if core.armed else 0)
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+        mavlink.MAV_MODE_FLAG_SAFETY_ARMED if core.armed else 0
+    )
     if core.failsafe is not None:
         status = mavlink.MAV_STATE_CRITICAL
     else:
         status = mavlink.MAV_STATE_ACTIVE if core.armed else mavlink.MAV_STATE_STANDBY
     return mavlink.MAVLink_heartbeat_message(
-        mavlink.MAV_TYPE_SUBMARINE, ctx.identity.autopilot, base, ctx.identity.custom_mode(core.mode), status, 3
+        mavlink.MAV_TYPE_SUBMARINE,
+        ctx.identity.autopilot,
+        base,
+        ctx.identity.custom_mode(core.mode),
+        status,
+        3,
     )
 
 
@@ -77,7 +84,11 @@ def available_modes(ctx) -> list:
     modes = list(ctx.identity.modes)
     return [
         development.MAVLink_available_modes_message(
-            len(modes), i, STANDARD_MODES.get(mode, 0), ctx.identity.custom_mode(mode), 0,
+            len(modes),
+            i,
+            STANDARD_MODES.get(mode, 0),
+            ctx.identity.custom_mode(mode),
+            0,
             ctx.identity.mode_name(mode).encode(),
         )
         for i, mode in enumerate(modes, 1)
@@ -93,8 +104,19 @@ def current_mode(ctx):
 def sys_status(ctx):
     b = ctx.battery
     return mavlink.MAVLink_sys_status_message(
-        SENSORS, SENSORS, SENSORS_HEALTH, 0, round(b.voltage_v * 1000), round(b.current_a * 100),
-        b.remaining_pct, 0, min(ctx.dropped, 0xFFFF), 0, 0, 0, 0,
+        SENSORS,
+        SENSORS,
+        SENSORS_HEALTH,
+        0,
+        round(b.voltage_v * 1000),
+        round(b.current_a * 100),
+        b.remaining_pct,
+        0,
+        min(ctx.dropped, 0xFFFF),
+        0,
+        0,
+        0,
+        0,
     )
 
 
@@ -107,8 +129,15 @@ def battery_status(ctx):
     b = ctx.battery
     cells = [round(b.voltage_v * 1000)] + [0xFFFF] * 9
     return mavlink.MAVLink_battery_status_message(
-        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 0x7FFF, cells,
-        round(b.current_a * 100), round(b.consumed_mah), -1, b.remaining_pct,
+        0,
+        mavlink.MAV_BATTERY_FUNCTION_ALL,
+        mavlink.MAV_BATTERY_TYPE_LION,
+        0x7FFF,
+        cells,
+        round(b.current_a * 100),
+        round(b.consumed_mah),
+        -1,
+        b.remaining_pct,
     )
 
 
@@ -123,7 +152,9 @@ def attitude_quaternion(ctx):
     x = _state(ctx)
     if x is None:
         return None
-    return mavlink.MAVLink_attitude_quaternion_message(_boot_ms(ctx), *quat_from_euler(*x[3:6]), *x[9:12], [0.0] * 4)
+    return mavlink.MAVLink_attitude_quaternion_message(
+        _boot_ms(ctx), *quat_from_euler(*x[3:6]), *x[9:12], [0.0] * 4
+    )
 
 
 def _velocity_ned(x: np.ndarray) -> np.ndarray:
@@ -145,7 +176,13 @@ def global_position_int(ctx):
     v_cm_s = np.clip(np.round(_velocity_ned(x) * 100), -32768, 32767).astype(int)
     hdg_cdeg = round(math.degrees(x[5]) * 100) % 36000
     return mavlink.MAVLink_global_position_int_message(
-        _boot_ms(ctx), round(lat * 1e7), round(lon * 1e7), round(alt * 1000), round(-x[2] * 1000), *v_cm_s, hdg_cdeg
+        _boot_ms(ctx),
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(alt * 1000),
+        round(-x[2] * 1000),
+        *v_cm_s,
+        hdg_cdeg,
     )
 
 
@@ -160,8 +197,17 @@ def home_position(ctx):
     """Home is the local origin (0, 0, 0) at the surface."""
     o = ctx.origin
     return mavlink.MAVLink_home_position_message(
-        round(o.lat_deg * 1e7), round(o.lon_deg * 1e7), round(o.alt_m * 1000), 0.0, 0.0, 0.0,
-        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, ctx.core.time_usec,
+        round(o.lat_deg * 1e7),
+        round(o.lon_deg * 1e7),
+        round(o.alt_m * 1000),
+        0.0,
+        0.0,
+        0.0,
+        [1.0, 0.0, 0.0, 0.0],
+        0.0,
+        0.0,
+        0.0,
+        ctx.core.time_usec,
     )
 
 
@@ -208,17 +254,32 @@ def position_target_local_ned(ctx):
         return None
     t = core.target
     return mavlink.MAVLink_position_target_local_ned_message(
-        _boot_ms(ctx), mavlink.MAV_FRAME_LOCAL_NED, POSITION_TARGET_POS_YAW, *t.pos_ned_m, 0, 0, 0, 0, 0, 0,
-        t.yaw_rad, 0,
+        _boot_ms(ctx),
+        mavlink.MAV_FRAME_LOCAL_NED,
+        POSITION_TARGET_POS_YAW,
+        *t.pos_ned_m,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        t.yaw_rad,
+        0,
     )
 
 
 def mission_current(ctx):
     core = ctx.core
     total = len(core.mission) + ctx.mission_seq_offset if core.mission else 0
-    state = mavlink.MISSION_STATE_NO_MISSION if not core.mission else (
-        mavlink.MISSION_STATE_ACTIVE if core.mode is Mode.AUTO else mavlink.MISSION_STATE_NOT_STARTED)
-    return mavlink.MAVLink_mission_current_message(core.mission_current + ctx.mission_seq_offset, total, state, 0)
+    state = (
+        mavlink.MISSION_STATE_NO_MISSION
+        if not core.mission
+        else (mavlink.MISSION_STATE_ACTIVE if core.mode is Mode.AUTO else mavlink.MISSION_STATE_NOT_STARTED)
+    )
+    return mavlink.MAVLink_mission_current_message(
+        core.mission_current + ctx.mission_seq_offset, total, state, 0
+    )
 
 
 BUILDERS = {
