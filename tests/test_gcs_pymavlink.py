@@ -515,6 +515,22 @@ def test_mission_set_current(gcs):
     gcs.mav.mission_set_current_send(gcs.sysid, 1, 9)
     gcs.wait_text("out of range")
     assert gcs.wait("MISSION_CURRENT").seq == 2
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 3).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("MISSION_CURRENT", lambda m: m.seq == 3, 3)
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, 7).result == mavlink.MAV_RESULT_DENIED
+
+
+def test_standard_modes_and_message_interval_queries(gcs):
+    alt_hold = 4  # MAV_STANDARD_MODE_ALTITUDE_HOLD: depth hold
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_STANDARD_MODE, alt_hold).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == ALT_HOLD, 3)
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_STANDARD_MODE, 8).result == mavlink.MAV_RESULT_DENIED  # TAKEOFF
+    ack = gcs.command(mavlink.MAV_CMD_GET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    interval = gcs.wait(
+        "MESSAGE_INTERVAL", lambda m: m.message_id == mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
+    )
+    assert interval.interval_us == 100000  # the default 10 Hz
 
 
 def test_pilot_input_lost_sticks_go_neutral(gcs):
