@@ -41,6 +41,8 @@ def choose_scenario(vehicle: str, name: str | None, seed: int) -> tuple[Scenario
     paper integrator, so the SITL reproduces `tidehold-experiment`; other vehicles with the nonlinear one at
     their control rate.
     """
+    if name is not None and name not in PAPER_KINDS + HOVER_KINDS:
+        raise ValueError(f"unknown scenario {name!r}; choose from {', '.join(PAPER_KINDS + HOVER_KINDS)}")
     if name in PAPER_KINDS or (name is None and vehicle == "paper-auv"):
         scenario = paper_scenario(name or "current", seed, vehicle=vehicle)
     else:
@@ -48,14 +50,22 @@ def choose_scenario(vehicle: str, name: str | None, seed: int) -> tuple[Scenario
     return scenario, "paper" if scenario.vehicle.name == "paper-auv" else "nonlinear"
 
 
+def positive(text: str) -> float:
+    """A finite number > 0 (durations, timeouts)."""
+    value = float(text)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number > 0")
+    return value
+
+
 def speedup(text: str) -> float | None:
     """`--speedup`: a positive factor, or "max" (None: no pacing)."""
     if text == "max":
         return None
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError("speed-up must be > 0 or 'max'")
-    return value
+    try:
+        return positive(text)
+    except (ValueError, argparse.ArgumentTypeError):
+        raise argparse.ArgumentTypeError(f"speed-up must be a number > 0 or 'max', not {text!r}") from None
 
 
 class Pacer:
@@ -146,11 +156,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--integrator", choices=INTEGRATORS, default=None,
                    help="default: paper for paper scenarios, nonlinear otherwise")
     p.add_argument("--speedup", type=speedup, default=1.0, help="multiple of real time, or 'max' (default 1)")
-    p.add_argument("--duration", type=float, default=None, help="sim seconds to run, then exit 0 (default: forever)")
+    p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0 (default: forever)")
     p.add_argument("--instance", type=int, default=0, help="offsets the default port by 10·N")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on for the autopilot")
     p.add_argument("--port", type=int, default=None, help="HIL UDP port (default 4560 + 10·instance; 0: any)")
-    p.add_argument("--resend-ms", type=float, default=20.0, help="resend an unanswered state after this [ms]")
+    p.add_argument("--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]")
     p.add_argument("--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR")
     p.add_argument("--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step")
     add_zenoh_arguments(p)

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
-from sim.__main__ import HIL_PORT, choose_scenario, speedup
+from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
 WEB_PORT = 8080
@@ -25,15 +25,21 @@ PAPER_SPEEDUP = 11.0  # 1999 steps of 1 s in about three minutes
 STOP_TIMEOUT_S = 10.0  # a child still running this long after SIGINT is killed
 
 
+def speedup_text(text: str) -> str:
+    """--speedup as the sim will read it, refused here rather than in the child."""
+    speedup(text)
+    return text
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-sitl", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
     p.add_argument("--scenario", default=None, help="see tidehold-sim --help (default: the vehicle's)")
     p.add_argument("--controller", default="coc-paper", help="lqr, smc or coc-paper (default)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--speedup", default=None,
+    p.add_argument("--speedup", type=speedup_text, default=None,
                    help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)")
-    p.add_argument("--duration", type=float, default=None, help="sim seconds to run, then exit 0")
+    p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0")
     p.add_argument("--instance", type=int, default=0, help="offsets every port by 10·N; MAVLink sysid N+1")
     p.add_argument("--headless", action="store_true", help="no web ground station")
     p.add_argument("--log", type=Path, default=None,
@@ -58,11 +64,7 @@ def port(value: int | None, default: int, instance: int) -> int:
 def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     """The command line of each child process, by name."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
-    if args.speedup is None:
-        pace = repr(PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0)
-    else:
-        speedup(args.speedup)  # refuse a bad value here rather than in the child
-        pace = args.speedup
+    pace = repr(PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0) if args.speedup is None else args.speedup
     sim_port = port(args.sim_port, HIL_PORT, args.instance)
     zenoh = f"tcp/127.0.0.1:{port(args.zenoh_port, ZENOH_PORT, args.instance)}"
     python = [sys.executable, "-m"]
@@ -128,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         commands = child_commands(args)
-    except (ValueError, argparse.ArgumentTypeError) as error:
+    except ValueError as error:
         print(f"tidehold-sitl: {error}", file=sys.stderr)
         return 2
     for signum in (signal.SIGINT, signal.SIGTERM):

@@ -19,6 +19,7 @@ from sitl_support import ROOT, free_tcp_port, free_udp_port, read_csv, stop, wai
 pytestmark = pytest.mark.slow
 
 TIMEOUT_S = 120.0
+TIDEHOLD_SITL = Path(sys.executable).with_name("tidehold-sitl")  # the console script, as a user runs it
 
 
 def launch(*args: str, headless: bool = True) -> subprocess.Popen:
@@ -29,8 +30,8 @@ def launch(*args: str, headless: bool = True) -> subprocess.Popen:
         ports.append("--headless")
     else:
         ports += ["--web-port", str(free_tcp_port()), "--web-mavlink-port", str(free_udp_port())]
-    return subprocess.Popen([sys.executable, "-m", "sim.launcher", *ports, *args], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen([TIDEHOLD_SITL, *ports, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def gcs_port(launcher: subprocess.Popen) -> int:
