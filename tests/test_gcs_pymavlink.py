@@ -46,6 +46,8 @@ def test_heartbeat_identifies_an_ardusub_autopilot_at_1_hz(gcs):
     assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
     assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert hb.system_status in (mavlink.MAV_STATE_STANDBY, mavlink.MAV_STATE_ACTIVE)
+    gcs.drain()  # heartbeats already waiting would arrive all at once
+    gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
     t0 = time.monotonic()
     for _ in range(3):
         gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
@@ -246,15 +248,19 @@ def test_parameters_list_read_set_and_refusals(gcs):
 def test_q_change_resolves_gains_without_a_thrust_jump(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, POSHOLD).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-    before = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(3)]
+    servo = mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW
+    assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, servo, 20000).result == 0  # 50 Hz: fine sampling
+    gcs.drain()
+    before = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(5)]
     gcs.statustexts.clear()
     gcs.mav.param_set_send(gcs.sysid, 1, b"LQR_Q_X", 400.0, mavlink.MAV_PARAM_TYPE_REAL32)
     assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "LQR_Q_X").param_value == 400.0
     gcs.wait_text("ettings")
-    after = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(5)]
+    after = [gcs.wait("SERVO_OUTPUT_RAW") for _ in range(20)]
+    gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, servo, 0)
     pwm = [[getattr(s, f"servo{i}_raw") for i in range(1, 9)] for s in before + after]
     jumps = [max(abs(a - b) for a, b in zip(p, q, strict=True)) for p, q in itertools.pairwise(pwm)]
-    assert max(jumps) < 150  # µs between samples 0.2 s apart: a crossfade, not a step
+    assert max(jumps) < 150  # µs between samples ~0.2 s of sim time apart: a crossfade, not a step
 
 
 def mission_item(
