@@ -5,8 +5,9 @@
 with M = M_RB + M_A, C(ν) from M (eq. 6.43), D(ν) = D_L + diag(d_q |ν|) and g(η) from the centres of
 gravity and buoyancy (eq. 4.6). ν = [u, v, w, p, q, r] is the body FRD velocity, ν_r = ν − ν_c the velocity
 relative to the water. `VehicleDynamics` caches the constant matrices of one vehicle: as arrays for the
-controllers (C(ν), D(ν), g(η) as matrices and vectors) and as floats for `nu_dot`, the plant's hot path,
-where numpy's per-call cost on 3- and 6-vectors would dominate.
+matrix forms (C(ν), D(ν), g(η) as matrices and vectors) and as floats for the vector forms C(ν)ν, D(ν)ν,
+g(η) and `nu_dot`, the hot paths of the plant and the controllers, where numpy's per-call cost on 3- and
+6-vectors would dominate.
 """
 
 import operator
@@ -32,15 +33,36 @@ def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return C
 
 
+def restoring_from_down(weight_n: float, buoyancy_n: float, r_g_m, r_b_m, down_body) -> list[float]:
+    """g(η) (Fossen eq. 4.6) in float arithmetic: gravity W and buoyancy B at r_g and r_b [m], body FRD
+    [N, N·m], on the left side, from the NED down axis in body axes d = Rᵀ [0, 0, 1] (3 floats).
+
+    With f_g = W d and f_b = -B d, g(η) = -[f_g + f_b; r_g × f_g + r_b × f_b], the cross products written out.
+    """
+    d1, d2, d3 = down_body
+    g1, g2, g3 = weight_n * d1, weight_n * d2, weight_n * d3  # f_g
+    minus_b = -buoyancy_n
+    b1, b2, b3 = minus_b * d1, minus_b * d2, minus_b * d3  # f_b
+    x1, x2, x3 = r_g_m
+    y1, y2, y3 = r_b_m
+    return [
+        -(g1 + b1),
+        -(g2 + b2),
+        -(g3 + b3),
+        -((x2 * g3 - x3 * g2) + (y2 * b3 - y3 * b2)),
+        -((x3 * g1 - x1 * g3) + (y3 * b1 - y1 * b3)),
+        -((x1 * g2 - x2 * g1) + (y1 * b2 - y2 * b1)),
+    ]
+
+
 def restoring_forces(vehicle: Vehicle, R_body_to_ned: np.ndarray) -> np.ndarray:
     """g(η) (Fossen eq. 4.6): gravity and buoyancy at r_g and r_b, body FRD [N, N·m], on the left side."""
-    down_body = R_body_to_ned[2, :]  # Rᵀ [0, 0, 1]
-    f_g = vehicle.weight_n * down_body
-    f_b = -vehicle.buoyancy_n * down_body
-    return -np.concatenate([f_g + f_b, np.cross(vehicle.r_g_m, f_g) + np.cross(vehicle.r_b_m, f_b)])
+    down_body = R_body_to_ned[2, :].tolist()  # Rᵀ [0, 0, 1]
+    r_g, r_b = vehicle.r_g_m.tolist(), vehicle.r_b_m.tolist()
+    return np.array(restoring_from_down(vehicle.weight_n, vehicle.buoyancy_n, r_g, r_b, down_body))
 
 
-class _FloatMatrix:
+class FloatMatrix:
     """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros.
     Fossen's matrices are mostly diagonal, and in float arithmetic only the entries there cost time."""
 
@@ -80,14 +102,16 @@ class VehicleDynamics:
         self.d_quad = vehicle.quadratic_damping
         # The fastest decay rate of the linear damping, ρ(M⁻¹ D_L) [1/s]: how stiff the plant is at rest.
         self.linear_stiffness_1_s = float(np.max(np.abs(np.linalg.eigvals(self.M_inv @ self.D_lin))))
-        # Float copies for `nu_dot`.
-        self._Ms_rb = _FloatMatrix(0.5 * (self._C_rb_source + self._C_rb_source.T))
-        self._Ms_a = _FloatMatrix(0.5 * (self._C_a_source + self._C_a_source.T))
-        self._M_a_linear = _FloatMatrix(np.hstack([self.M_a[:, :3], np.zeros((6, 3))]))  # on ν̇_c = [v̇_c; 0]
-        self._D_lin = _FloatMatrix(self.D_lin)
+        # Float copies for the vector forms and `nu_dot`.
+        self._Ms_rb = FloatMatrix(0.5 * (self._C_rb_source + self._C_rb_source.T))
+        self._Ms_a = FloatMatrix(0.5 * (self._C_a_source + self._C_a_source.T))
+        self._M_a_linear = FloatMatrix(np.hstack([self.M_a[:, :3], np.zeros((6, 3))]))  # on ν̇_c = [v̇_c; 0]
+        self._D_lin = FloatMatrix(self.D_lin)
         self._d_quad = tuple(float(x) for x in self.d_quad)
-        self._M_inv = _FloatMatrix(self.M_inv)
+        self._M_inv = FloatMatrix(self.M_inv)
         self._quad_rate = tuple(float(x) for x in 2 * self.d_quad / np.diag(self.M))
+        self._weight_n, self._buoyancy_n = float(vehicle.weight_n), float(vehicle.buoyancy_n)
+        self._r_g_m, self._r_b_m = tuple(vehicle.r_g_m.tolist()), tuple(vehicle.r_b_m.tolist())
         self._net_weight_n = vehicle.weight_n - vehicle.buoyancy_n
         # Σ r × f of gravity and buoyancy = (W r_g - B r_b) × down_body.
         arm = vehicle.weight_n * vehicle.r_g_m - vehicle.buoyancy_n * vehicle.r_b_m
@@ -98,12 +122,62 @@ class VehicleDynamics:
         nu_r = nu if nu_r is None else nu_r
         return coriolis_from_mass(self._C_rb_source, nu) + coriolis_from_mass(self._C_a_source, nu_r)
 
+    def coriolis_force(self, nu, current_body=(0.0, 0.0, 0.0)) -> list[float]:
+        """C_RB(ν)ν + C_A(ν_r)ν_r [N, N·m] in float arithmetic, without building C(ν) (see `coriolis`).
+
+        Parameters
+        ----------
+        nu : 6 floats, body FRD velocity ν [m/s, rad/s]
+        current_body : 3 floats, water velocity in body axes v_c [m/s]; ν_r = ν - [v_c; 0] (the current is
+            irrotational: ν_r has ν's angular rates ω)
+
+        Notes
+        -----
+        C(ν)ν = [ω × a; v × a + ω × b] with [a; b] = M_s ν (M_s the symmetrised mass, Fossen eq. 6.43),
+        once with M_RB and ν, once with M_A and ν_r (same ω).
+        """
+        u, v, w, p, q, r = nu
+        uc, vc, wc = current_body
+        ur, vr, wr = u - uc, v - vc, w - wc
+        a1, a2, a3, b1, b2, b3 = self._Ms_rb @ nu
+        c1, c2, c3, e1, e2, e3 = self._Ms_a @ (ur, vr, wr, p, q, r)
+        ac1, ac2, ac3, be1, be2, be3 = a1 + c1, a2 + c2, a3 + c3, b1 + e1, b2 + e2, b3 + e3
+        return [
+            q * ac3 - r * ac2,
+            r * ac1 - p * ac3,
+            p * ac2 - q * ac1,
+            v * a3 - w * a2 + vr * c3 - wr * c2 + q * be3 - r * be2,
+            w * a1 - u * a3 + wr * c1 - ur * c3 + r * be1 - p * be3,
+            u * a2 - v * a1 + ur * c2 - vr * c1 + p * be2 - q * be1,
+        ]
+
     def damping(self, nu_r: np.ndarray) -> np.ndarray:
         """D(ν_r) = D_L + diag(d_q |ν_r|) [6×6]."""
         return self.D_lin + np.diag(self.d_quad * np.abs(nu_r))
 
+    def damping_force(self, nu_r) -> list[float]:
+        """D(ν_r)ν_r = D_L ν_r + d_q ⊙ |ν_r| ⊙ ν_r [N, N·m] for 6 floats ν_r [m/s, rad/s], in float
+        arithmetic."""
+        l1, l2, l3, l4, l5, l6 = self._D_lin @ nu_r
+        q1, q2, q3, q4, q5, q6 = self._d_quad
+        u, v, w, p, q, r = nu_r
+        return [
+            l1 + q1 * abs(u) * u,
+            l2 + q2 * abs(v) * v,
+            l3 + q3 * abs(w) * w,
+            l4 + q4 * abs(p) * p,
+            l5 + q5 * abs(q) * q,
+            l6 + q6 * abs(r) * r,
+        ]
+
     def restoring(self, R_body_to_ned: np.ndarray) -> np.ndarray:
-        return restoring_forces(self.vehicle, R_body_to_ned)
+        """g(η) (Fossen eq. 4.6) [N, N·m] for the rotation R body → NED (3×3)."""
+        return np.array(self.restoring_force(R_body_to_ned[2].tolist()))
+
+    def restoring_force(self, down_body) -> list[float]:
+        """g(η) (Fossen eq. 4.6) [N, N·m] in float arithmetic, from the NED down axis in body axes
+        Rᵀ [0, 0, 1] (3 floats): see `restoring_from_down`."""
+        return restoring_from_down(self._weight_n, self._buoyancy_n, self._r_g_m, self._r_b_m, down_body)
 
     def stiffness_1_s(self, nu_r) -> float:
         """Estimate of the fastest decay rate of the damping at ν_r [1/s]: the linear part's exact spectral
@@ -127,8 +201,7 @@ class VehicleDynamics:
 
         Notes
         -----
-        C(ν)ν = [ω × a; v × a + ω × b] with [a; b] = M_s ν (M_s the symmetrised mass, Fossen eq. 6.43),
-        once with M_RB and ν, once with M_A and ν_r (same ω: the current is irrotational). A current
+        C_RB(ν)ν + C_A(ν_r)ν_r from `coriolis_force` (Fossen eq. 6.43; the current is irrotational). A current
         constant in NED changes in body axes as v̇_c = -ω × v_c = v_c × ω (Fossen eq. 10.5), so
         M_A ν̇_r = M_A ν̇ - M_A [v̇_c; 0].
         """
@@ -136,9 +209,7 @@ class VehicleDynamics:
         uc, vc, wc = current_body
         ur, vr, wr = u - uc, v - vc, w - wc
         nu_r = (ur, vr, wr, p, q, r)
-        a1, a2, a3, b1, b2, b3 = self._Ms_rb @ nu
-        c1, c2, c3, e1, e2, e3 = self._Ms_a @ nu_r
-        ac1, ac2, ac3, be1, be2, be3 = a1 + c1, a2 + c2, a3 + c3, b1 + e1, b2 + e2, b3 + e3
+        cv1, cv2, cv3, cv4, cv5, cv6 = self.coriolis_force(nu, current_body)
         current_rate = (vc * r - wc * q, wc * p - uc * r, uc * q - vc * p, 0.0, 0.0, 0.0)  # [v_c × ω; 0]
         ma1, ma2, ma3, ma4, ma5, ma6 = self._M_a_linear @ current_rate
         dl1, dl2, dl3, dl4, dl5, dl6 = self._D_lin @ nu_r
@@ -147,17 +218,14 @@ class VehicleDynamics:
         k1, k2, k3 = self._restoring_arm
         f = self._net_weight_n  # g(η) = -[(W - B) d; (W r_g - B r_b) × d], d = down_body
         t1, t2, t3, t4, t5, t6 = tau
-        # τ + M_A [v̇_c; 0] - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g(η), C(ν)ν = [ω × a; v × a + ω × b]
+        # τ + M_A [v̇_c; 0] - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g(η)
         rhs = (
-            t1 + ma1 - (q * ac3 - r * ac2) - dl1 - dq1 * abs(ur) * ur + f * d1,
-            t2 + ma2 - (r * ac1 - p * ac3) - dl2 - dq2 * abs(vr) * vr + f * d2,
-            t3 + ma3 - (p * ac2 - q * ac1) - dl3 - dq3 * abs(wr) * wr + f * d3,
-            t4 + ma4 - (v * a3 - w * a2 + vr * c3 - wr * c2 + q * be3 - r * be2) - dl4 - dq4 * abs(p) * p
-            + (k2 * d3 - k3 * d2),
-            t5 + ma5 - (w * a1 - u * a3 + wr * c1 - ur * c3 + r * be1 - p * be3) - dl5 - dq5 * abs(q) * q
-            + (k3 * d1 - k1 * d3),
-            t6 + ma6 - (u * a2 - v * a1 + ur * c2 - vr * c1 + p * be2 - q * be1) - dl6 - dq6 * abs(r) * r
-            + (k1 * d2 - k2 * d1),
+            t1 + ma1 - cv1 - dl1 - dq1 * abs(ur) * ur + f * d1,
+            t2 + ma2 - cv2 - dl2 - dq2 * abs(vr) * vr + f * d2,
+            t3 + ma3 - cv3 - dl3 - dq3 * abs(wr) * wr + f * d3,
+            t4 + ma4 - cv4 - dl4 - dq4 * abs(p) * p + (k2 * d3 - k3 * d2),
+            t5 + ma5 - cv5 - dl5 - dq5 * abs(q) * q + (k3 * d1 - k1 * d3),
+            t6 + ma6 - cv6 - dl6 - dq6 * abs(r) * r + (k1 * d2 - k2 * d1),
         )
         return self._M_inv @ rhs
 

@@ -15,25 +15,40 @@ def skew(a: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
-def rotation_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
-    """Body → NED rotation R_zyx(φ, θ, ψ) (Fossen eq. 2.31)."""
+def _rotation_rows(phi: float, theta: float, psi: float) -> tuple[tuple[float, float, float], ...]:
+    """The three rows of R_zyx(φ, θ, ψ) (Fossen eq. 2.31) as floats."""
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-            [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-            [-sth, cth * sphi, cth * cphi],
-        ]
+    return (
+        (cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth),
+        (spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi),
+        (-sth, cth * sphi, cth * cphi),
     )
+
+
+def rotation_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Body → NED rotation R_zyx(φ, θ, ψ) (Fossen eq. 2.31)."""
+    return np.array(_rotation_rows(phi, theta, psi))
+
+
+def down_axis_from_euler(phi: float, theta: float) -> tuple[float, float, float]:
+    """The NED down axis in body axes, Rᵀ [0, 0, 1] = [-sin θ, cos θ sin φ, cos θ cos φ]: the last row of
+    R_zyx (Fossen eq. 2.31), as floats."""
+    cth = math.cos(theta)
+    return (-math.sin(theta), cth * math.sin(phi), cth * math.cos(phi))
+
+
+def _euler_rate_rows(phi: float, theta: float) -> tuple[tuple[float, float, float], ...]:
+    """The three rows of T(φ, θ) (Fossen eq. 2.41) as floats."""
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, tth = math.cos(theta), math.tan(theta)
+    return ((1.0, sphi * tth, cphi * tth), (0.0, cphi, -sphi), (0.0, sphi / cth, cphi / cth))
 
 
 def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     """T(φ, θ) mapping body rates [p, q, r] to Euler-angle rates (Fossen eq. 2.41); singular at θ = ±90°."""
-    cphi, sphi = math.cos(phi), math.sin(phi)
-    cth, tth = math.cos(theta), math.tan(theta)
-    return np.array([[1.0, sphi * tth, cphi * tth], [0.0, cphi, -sphi], [0.0, sphi / cth, cphi / cth]])
+    return np.array(_euler_rate_rows(phi, theta))
 
 
 def kinematics_matrix(eta: np.ndarray) -> np.ndarray:
@@ -42,6 +57,23 @@ def kinematics_matrix(eta: np.ndarray) -> np.ndarray:
     J[:3, :3] = rotation_from_euler(eta[3], eta[4], eta[5])
     J[3:, 3:] = euler_rate_matrix(eta[3], eta[4])
     return J
+
+
+def eta_dot(eta, nu) -> list[float]:
+    """η̇ = J(η) ν = [R(Θ) v; T(Θ) ω] (Fossen eq. 2.53) for 6 + 6 floats η = [x, y, z, φ, θ, ψ] [m, rad] and
+    ν [m/s, rad/s], in float arithmetic without building J: [m/s, rad/s]."""
+    _, _, _, phi, theta, psi = eta
+    u, v, w, p, q, r = nu
+    (r11, r12, r13), (r21, r22, r23), (r31, r32, r33) = _rotation_rows(phi, theta, psi)
+    (_, t12, t13), (_, t22, t23), (_, t32, t33) = _euler_rate_rows(phi, theta)  # T's 1st column: [1, 0, 0]
+    return [
+        r11 * u + r12 * v + r13 * w,
+        r21 * u + r22 * v + r23 * w,
+        r31 * u + r32 * v + r33 * w,
+        p + t12 * q + t13 * r,
+        t22 * q + t23 * r,
+        t32 * q + t33 * r,
+    ]
 
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
