@@ -4,7 +4,8 @@ Subcommands: `status`, `arm`, `disarm`, `mode NAME`, `hover N E D`, `mission upl
 `param list|get|set`; `web` (the browser ground station); `echo`, `record`, `replay` (the Zenoh state bus).
 `--connect` takes pymavlink's connection syntax; the default `udpin:0.0.0.0:14540`
 listens where the autopilot streams for scripts (14540 + 10·instance with `--instance`). Exit codes: 0 done,
-1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time.
+1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time, 130
+interrupted (Ctrl-C; it ends `status --watch` with 0).
 
 A subcommand is a function `run(args) -> int` registered with `subcommand`, so adding one is one function.
 """
@@ -34,7 +35,7 @@ mavlink = mavutil.mavlink
 
 API_PORT = 14540
 GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
-EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TIMEOUT = 0, 1, 2, 3
+EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 COMMAND_TRIES, COMMAND_WAIT_S = 3, 1.5
 SETPOINT_PERIOD_S = 0.5
 PROGRESS_PERIOD_S = 1.0
@@ -353,15 +354,18 @@ def _add_status(p):
 @subcommand("status", "one-screen summary of the vehicle", _add_status)
 def cmd_status(args) -> int:
     v = connect(args)
-    while True:
-        v.wait("SYS_STATUS", 1.5)
-        v.wait("LOCAL_POSITION_NED", 0.5)
-        lines = _status_lines(v)
-        if args.watch and sys.stdout.isatty():
-            print("\033[H\033[J", end="")
-        print("\n".join(lines), flush=True)
-        if not args.watch:
-            return EXIT_OK
+    try:
+        while True:
+            v.wait("SYS_STATUS", 1.5)
+            v.wait("LOCAL_POSITION_NED", 0.5)
+            lines = _status_lines(v)
+            if args.watch and sys.stdout.isatty():
+                print("\033[H\033[J", end="")
+            print("\n".join(lines), flush=True)
+            if not args.watch:
+                return EXIT_OK
+    except KeyboardInterrupt:  # how --watch ends
+        return EXIT_OK
 
 
 def arming(arm: bool) -> Callable[[argparse.Namespace], int]:
@@ -572,4 +576,5 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tidehold-gcs: {error}", file=sys.stderr)
         return error.code
     except KeyboardInterrupt:
-        return EXIT_OK
+        print("tidehold-gcs: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED

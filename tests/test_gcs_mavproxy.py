@@ -2,73 +2,12 @@
 arming, GUIDED, and a mission loaded with `wp load` that the vehicle then flies in AUTO."""
 
 import math
-import queue
-import re
-import subprocess
-import sys
-import threading
 import time
-from pathlib import Path
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, MavProxy, Sitl, mavlink
 
 from autopilot.gcs_link.geodetic import Origin
-
-MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-MODULES = "mode,param,wp,arm,cmdlong,link,misc,rally,fence,log"
-
-
-class MavProxy:
-    """mavproxy.py listening on `port`, its output collected line by line."""
-
-    def __init__(self, port: int, cwd: Path):
-        self.process = subprocess.Popen(
-            [
-                sys.executable,
-                str(MAVPROXY),
-                f"--master=udpin:127.0.0.1:{port}",
-                f"--default-modules={MODULES}",
-            ],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            cwd=cwd,
-        )
-        self._lines: queue.Queue[str] = queue.Queue()
-        threading.Thread(
-            target=lambda: [self._lines.put(line) for line in self.process.stdout], daemon=True
-        ).start()
-        self.output: list[str] = []
-
-    def send(self, command: str) -> None:
-        self.process.stdin.write(command + "\n")
-        self.process.stdin.flush()
-
-    def expect(self, pattern: str, timeout_s: float = 10.0) -> re.Match:
-        """The first line from now on matching `pattern`; AssertionError after timeout_s."""
-        deadline = time.monotonic() + timeout_s
-        while (left := deadline - time.monotonic()) > 0:
-            try:
-                line = self._lines.get(timeout=min(left, 0.2))
-            except queue.Empty:
-                continue
-            self.output.append(line)
-            if m := re.search(pattern, line):
-                return m
-        raise AssertionError(
-            f"MAVProxy never printed /{pattern}/ in {timeout_s} s; last: {self.output[-15:]}"
-        )
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(5)
-            except subprocess.TimeoutExpired:  # its module threads can ignore SIGTERM
-                self.process.kill()
-                self.process.wait()
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import socket
 import time
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, MavProxy, Sitl, mavlink
 from pymavlink.dialects.v20 import common
 
 from autopilot.gcs_link.signing import key_from_passphrase
@@ -107,3 +107,29 @@ def test_setup_signing_turns_signing_on_and_off():
             assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
         finally:
             gcs.close()
+
+
+def test_mavproxy_signing_setup_then_only_its_signed_commands_count(tmp_path):
+    with Sitl() as sitl:
+        mavproxy = MavProxy(sitl.gcs_port, tmp_path)
+        other = Client(sitl.api_port)  # no key: it reads our signed frames but cannot command
+        try:
+            mavproxy.expect(r"Detected vehicle", 30)
+            other.wait("LOCAL_POSITION_NED", timeout_s=30)
+            mavproxy.send("signing setup tidehold")
+            mavproxy.expect(r"Sent secret_key")
+            other.wait_text("Signing on")
+            mavproxy.send("arm throttle")
+
+            def armed(m):
+                return m.get_srcComponent() == 1 and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+            other.wait("HEARTBEAT", armed, 10)
+            other.mav.command_long_send(
+                other.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+            assert other.absent("COMMAND_ACK", duration_s=2.0)
+            assert armed(other.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1))
+        finally:
+            mavproxy.close()
+            other.close()
