@@ -41,6 +41,7 @@ INT_PARAM_TYPES = frozenset(range(mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARA
     mavlink.MAV_PARAM_TYPE_REAL32
 }
 FTP_NAK, FTP_FILE_NOT_FOUND = 129, 10
+STATUSTEXT_BYTES = 50
 FTP_PAYLOAD_BYTES = 251
 WARNING, NOTICE = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_NOTICE
 
@@ -252,7 +253,9 @@ class GcsLink(Component):
             self._send(peer, msg)
 
     def _statustext(self, severity: int, text: str) -> None:
-        self._broadcast(mavlink.MAVLink_statustext_message(severity, text[:50].encode(), 0, 0))
+        """STATUSTEXT to everyone: at most 50 bytes of UTF-8, never cutting a character in two."""
+        data = text.encode()[:STATUSTEXT_BYTES].decode(errors="ignore").encode()
+        self._broadcast(mavlink.MAVLink_statustext_message(severity, data, 0, 0))
 
     def _send_streams(self, now_s: float) -> None:
         built: dict = {}  # one message per stream and tick, packed for every peer due
@@ -287,9 +290,9 @@ class GcsLink(Component):
             self._broadcast(streams.heartbeat(self))
             self._broadcast(streams.current_mode(self))
 
-    def _for_us(self, msg, component_field: str = "target_component") -> bool:
+    def _for_us(self, msg) -> bool:
         """Whether a targeted message is addressed to this autopilot (or broadcast)."""
-        return msg.target_system in (0, self.sysid) and getattr(msg, component_field) in (0, COMPONENT_ID)
+        return msg.target_system in (0, self.sysid) and msg.target_component in (0, COMPONENT_ID)
 
     @staticmethod
     def _source(msg) -> tuple[int, int]:
@@ -371,7 +374,7 @@ class GcsLink(Component):
             if reason:
                 self.params.set(name, old)
         if reason:
-            self.refuse(f"{reason}"[:50])
+            self.refuse(reason)
             self._send(peer, self._param_value(index))
             return
         self._broadcast(self._param_value(index))
