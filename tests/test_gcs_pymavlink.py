@@ -573,3 +573,15 @@ def test_sim_loss_is_a_critical_failsafe():
             assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_FAILED
         finally:
             c.close()
+
+
+def test_system_id_is_settable_and_other_systems_are_not_answered():
+    with Sitl(autopilot_args=("--sysid", "7")) as sitl:
+        c = Client(sitl.gcs_port)
+        try:
+            assert (c.sysid, c.heartbeat.get_srcComponent()) == (7, 1)
+            c.mav.command_long_send(3, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+            assert c.absent("COMMAND_ACK", duration_s=1.5)  # addressed to system 3: not us
+            assert c.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148).result == mavlink.MAV_RESULT_ACCEPTED
+        finally:
+            c.close()
