@@ -11,6 +11,7 @@ import re
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -84,15 +85,11 @@ class Sitl:
     def start(self) -> "Sitl":
         self.start_autopilot()
         self._wait_for_router()
-        self.sim = subprocess.Popen(
-            self._sim_args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-        )
+        self.sim = spawn(self._sim_args)
         return self
 
     def start_autopilot(self) -> None:
-        self.autopilot = subprocess.Popen(
-            self.autopilot_command(), cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-        )
+        self.autopilot = spawn(self.autopilot_command())
 
     def _wait_for_router(self, timeout_s: float = 30.0) -> None:
         """Until the autopilot's Zenoh router accepts connections (the sim gives up if it cannot connect)."""
@@ -151,17 +148,24 @@ class Launched:
         self.process = None
 
     def __enter__(self) -> "Launched":
-        self.process = subprocess.Popen(
-            self.command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
-        )
+        self.process = spawn(self.command)
         return self
 
     def __exit__(self, *exc) -> None:
         stop(self.process, timeout_s=20.0)
 
 
+def spawn(command: list[str]) -> subprocess.Popen:
+    """Start a child in the project root; its stderr goes to a file (`.log`): a pipe nobody reads could fill
+    and block it."""
+    log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (lives as long as the child; `stop` closes it)
+    process = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log, text=True)
+    process.log = log
+    return process
+
+
 def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> str:
-    """Terminate `process` (kill it if it lingers) and return its stderr when it was captured."""
+    """Terminate `process` (kill it if it lingers) and return what it wrote on stderr."""
     if process.poll() is None:
         process.terminate()
         try:
@@ -169,7 +173,11 @@ def stop(process: subprocess.Popen, timeout_s: float = 10.0) -> str:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
-    return process.stderr.read() if process.stderr else ""
+    if process.log.closed:  # stopped before
+        return ""
+    with process.log:
+        process.log.seek(0)
+        return process.log.read()
 
 
 class Client:
