@@ -153,8 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         app.add(StepRecorder(core, args.log / "steps.csv"))
     for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
         signal.signal(signum, signal.default_int_handler)
-    print(f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; HIL to udp "
-          f"{args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}", file=sys.stderr, flush=True)
+    print(f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; HIL udp port {hil.address[1]} "
+          f"→ sim {args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}", file=sys.stderr, flush=True)
     try:
         app.run()
     except KeyboardInterrupt:

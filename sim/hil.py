@@ -5,8 +5,8 @@ quaternion body FRD → NED, body FRD velocities) and then `HIL_SENSOR` (acceler
 stamped with the sim time `time_usec`, to the address the autopilot last sent from. It then waits for the
 `HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes within
 the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are dropped and
-counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) gets the state frame at once.
-See docs/sitl.md.
+counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer once the old
+one has gone silent, and gets the state frame at once. See docs/sitl.md.
 """
 
 import math
@@ -30,6 +30,7 @@ SENSOR_FIELDS = (
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 MAX_DATAGRAM_BYTES = 2048
+PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list:
@@ -158,6 +159,7 @@ class SimLink:
         self.thruster_count = thruster_count
         self.resend_timeout_s = resend_timeout_s
         self.peer: tuple[str, int] | None = None
+        self._peer_heard_s = 0.0  # monotonic time of the peer's last valid MAVLink
         self.counters = LinkCounters()
         self._frame: list[bytes] = []  # the datagrams of the state frame awaiting its answer
         self._last_answered_usec: int | None = None
@@ -227,13 +229,21 @@ class SimLink:
             pass
 
     def _receive(self, data: bytes, addr) -> ActuatorFrame | None:
-        """The peer's actuator frame in `data`, if any. A hello (HEARTBEAT) from a new address makes it the
-        peer and gets the state frame at once; actuator frames from anyone else are dropped."""
+        """The peer's actuator frame in `data`, if any; actuator frames from anyone else are dropped.
+
+        A hello (HEARTBEAT) from a new address makes it the peer, and gets the state frame at once, when there is
+        no peer or the peer has been silent for PEER_TIMEOUT_S: a restarted autopilot takes over, a second one
+        started by mistake does not.
+        """
         frame = None
+        now_s = time.monotonic()
         for m in parse_datagram(self._mav, data):
+            if addr == self.peer:
+                self._peer_heard_s = now_s
             if m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
-                self.peer = addr
-                self._send_frame()
+                if self.peer is None or now_s - self._peer_heard_s > PEER_TIMEOUT_S:
+                    self.peer, self._peer_heard_s = addr, now_s
+                    self._send_frame()
             elif m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
                 controls = np.array(m.controls[: self.thruster_count], float)
                 if addr != self.peer or not np.all(np.isfinite(controls)):

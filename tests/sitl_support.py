@@ -13,24 +13,21 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_support import free_udp_port, stop
+from gcs_support import ROOT, free_udp_port, spawn, stop
 
-ROOT = Path(__file__).resolve().parents[1]
-
-__all__ = ["ROOT", "Junk", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "start", "stop", "wait_until"]
+__all__ = [
+    "ROOT", "Junk", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "spawn", "start", "stop", "wait_until",
+]
 
 
 def start(module: str, *args: str) -> subprocess.Popen:
-    """`python -m module args` from the project root; stderr captured (read it after `stop`)."""
-    return subprocess.Popen([sys.executable, "-m", module, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    """`python -m module args` from the project root (its stderr comes back from `stop`)."""
+    return spawn([sys.executable, "-m", module, *args])
 
 
 def free_tcp_port() -> int:
     """A TCP port the OS says is free now (for a Zenoh router)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_udp_port(socket.SOCK_STREAM)
 
 
 def sim_args(port: int, log: Path, zenoh_port: int, *extra: str) -> list[str]:
@@ -47,6 +44,11 @@ def autopilot_args(sim_port: int, log: Path, target, zenoh_port: int, *extra: st
             "--target", *(str(float(v)) for v in target), "--log", str(log), *extra]
 
 
+def name(process: subprocess.Popen) -> str:
+    """What a child is, for messages: `sim`, `autopilot`, `tidehold-sitl`."""
+    return process.args[2] if process.args[1] == "-m" else Path(process.args[0]).name
+
+
 def wait_until(condition, timeout_s: float, what: str, processes: tuple[subprocess.Popen, ...] = ()):
     """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`, with
     what `processes` wrote). Fails at once when one of `processes` has exited."""
@@ -57,9 +59,9 @@ def wait_until(condition, timeout_s: float, what: str, processes: tuple[subproce
             return value
         for p in processes:
             if p.poll() is not None:
-                raise AssertionError(f"waiting for {what}: {p.args[2]} exited with {p.returncode}: {stop(p)}")
+                raise AssertionError(f"waiting for {what}: {name(p)} exited with {p.returncode}: {stop(p)}")
         time.sleep(0.02)  # a polling interval, not a synchronisation
-    outputs = "\n".join(f"{p.args[2]}: {stop(p)}" for p in processes)
+    outputs = "\n".join(f"{name(p)}: {stop(p)}" for p in processes)
     raise AssertionError(f"{what} not within {timeout_s} s\n{outputs}")
 
 

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs_support import mavutil
 from sim.hil import parse_datagram
-from sitl_support import ROOT, free_tcp_port, free_udp_port, read_csv, stop, wait_until
+from sitl_support import free_tcp_port, free_udp_port, read_csv, spawn, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -30,8 +30,7 @@ def launch(*args: str, headless: bool = True) -> subprocess.Popen:
         ports.append("--headless")
     else:
         ports += ["--web-port", str(free_tcp_port()), "--web-mavlink-port", str(free_udp_port())]
-    return subprocess.Popen([TIDEHOLD_SITL, *ports, *args], cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    return spawn([str(TIDEHOLD_SITL), *ports, *args])
 
 
 def gcs_port(launcher: subprocess.Popen) -> int:

@@ -72,3 +72,28 @@ def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_pat
     # The time went backwards, so COC's memory (its 12-step window) was cleared: the autopilot that flew the
     # first sim flies the second exactly as a freshly started one does, with no stale thrust at the start.
     np.testing.assert_array_equal(second_run, fresh)
+
+
+def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path):
+    sitl(tmp_path / "reference", "lqr")
+    sim_port, zenoh_port = free_udp_port(), free_tcp_port()
+    log = tmp_path / "intruded"
+    sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(STEPS), *PACED))
+    first = start("autopilot", *autopilot_args(sim_port, log / "first", PAPER_TARGET[:3], zenoh_port,
+                                               "--controller", "lqr"))
+    second = None
+    try:
+        wait_until(lambda: csv_rows(log / "plant.csv") >= STEPS // 4, RUN_TIMEOUT_S, "the sim's progress",
+                   (sim, first))
+        # Another autopilot, another target, its own bus: it says hello to the same sim.
+        second = start("autopilot", *autopilot_args(sim_port, log / "second", [0.0, 0.0, 0.0], free_tcp_port(),
+                                                    "--controller", "lqr"))
+        wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (sim, first, second))
+    finally:
+        sim_err, _ = stop(sim), stop(first)
+        if second is not None:
+            stop(second)
+    assert sim.returncode == 0, sim_err
+    _, reference = read_csv(tmp_path / "reference" / "plant.csv")
+    _, intruded = read_csv(log / "plant.csv")
+    np.testing.assert_array_equal(intruded, reference)  # the first autopilot flew every step
