@@ -373,10 +373,23 @@ def test_auto_flies_the_mission_and_reports_reached(gcs):
     assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED  # not while flying it
 
 
+def still_position(c: Client, near=None):
+    """Where the vehicle is once it holds still (and, given `near`, within 0.1 m of it): offset setpoints
+    add to the autopilot's own position, which must not move meanwhile."""
+
+    def still(m):
+        there = near is None or math.dist((m.x, m.y, m.z), near) < 0.1
+        return there and math.hypot(m.vx, m.vy, m.vz) < 0.02
+
+    c.wait("LOCAL_POSITION_NED", still, 60)
+    c.drain()
+    return position(c)
+
+
 def test_guided_position_and_velocity_setpoints(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-    x, y, z = position(gcs)
+    x, y, z = still_position(gcs)
     gcs.mav.set_position_target_local_ned_send(
         0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0x9F8, 1.0, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0.3, 0
     )
@@ -494,9 +507,9 @@ def test_global_and_body_frame_setpoints(gcs):
     )
     t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: abs(m.x - (x + 1.0)) < 0.05, 3)
     assert (t.y, t.z) == (pytest.approx(y - 0.5, abs=0.05), pytest.approx(z, abs=0.01))
+
+    x, y, z = still_position(gcs, near=(t.x, t.y, t.z))
     heading = gcs.wait("ATTITUDE").yaw
-    gcs.drain()
-    x, y, z = position(gcs)
     gcs.mav.set_position_target_local_ned_send(
         0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, 0x9F8, 2.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0
     )  # 2 m ahead, same heading
