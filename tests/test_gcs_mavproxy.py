@@ -82,5 +82,6 @@ def test_wp_load_then_auto_flies_the_mission(mavproxy, api, tmp_path):
     mavproxy.send("mode AUTO")
     api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == 3, 10)
     api.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 1, 90)
+    api.drain()
     here = api.wait("LOCAL_POSITION_NED")
     assert math.dist((here.x, here.y, here.z), (p.x + 1.0, p.y + 0.5, p.z)) < 0.6
