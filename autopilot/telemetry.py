@@ -9,8 +9,6 @@ World NED, body FRD, SI; time is the sim's `time_usec`.
 import msgspec
 import numpy as np
 
-from autopilot.control.step import ControlStep
-
 __all__ = ["CONTROL_TOPIC", "STATUS_TOPIC", "ControlSample", "StatusSample", "control_sample"]
 
 CONTROL_TOPIC = "autopilot/control"
@@ -89,7 +87,7 @@ _ZEROS6, _ZEROS12 = [0.0] * 6, [0.0] * 12
 
 def control_sample(seq: int, core, loop_us: float, period_us: float) -> ControlSample:
     """The sample of the step `core` (an `AutopilotCore`) just made."""
-    step: ControlStep | None = core.last_step
+    step = core.last_step  # a ControlStep, or None when no controller ran
     target = core.target
     common = dict(
         seq=seq,

@@ -5,6 +5,10 @@ the current, the environment's wrench and the thruster forces actually produced 
 World NED, body FRD, SI.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import msgspec
 import numpy as np
 import zenoh
@@ -12,8 +16,10 @@ import zenoh
 from sim.bus import SessionLater, ZenohEndpoints, encode, key
 from sim.dynamics import VehicleDynamics
 from sim.kinematics import rotation_from_quat
-from sim.plant import Environment, Plant, PlantState
 from sim.vehicle import Vehicle
+
+if TYPE_CHECKING:  # for annotations only: the ground tools import the schema without the plant (scipy)
+    from sim.plant import Environment, Plant, PlantState
 
 __all__ = ["TRUTH_TOPIC", "TruthPublisher", "TruthSample", "disturbance_wrench"]
 

@@ -6,6 +6,7 @@ split of the error, and commands the selected vehicle over MAVLink like any grou
 controller, hover target). The scene refreshes at 30 Hz, the plots at 10 Hz.
 """
 
+import logging
 import math
 import threading
 import time
@@ -24,9 +25,17 @@ from sim.vehicle import load_vehicle
 
 __all__ = ["FRAME_RATE_HZ", "WebGcs"]
 
+log = logging.getLogger(__name__)
+
 FRAME_RATE_HZ = 30.0
 PLOT_EVERY = 3  # frames per plot refresh (10 Hz)
+FORCES_EVERY = 3  # frames per thruster and current arrow refresh (10 Hz)
+TRAIL_EVERY = 15  # frames per trail refresh (2 Hz)
+STATUS_EVERY = 15  # frames per status text refresh (2 Hz)
 PLOT_WINDOW = 500  # control steps shown
+X_SECONDS = {"x": {"time": False}}  # the x axis is sim time in seconds, not a date
+PLOT_PANEL_WIDTH_PX = 380
+SEABED_LENGTHS = 40  # the seabed grid's side, in vehicle lengths
 POSE_AXES = ("x", "y", "z", "φ", "θ", "ψ")
 PLOT_COLORS = ("#e6194b", "#3cb44b", "#4363d8", "#f58231", "#911eb4", "#42d4f4", "#f032e6", "#bfef45")
 NO_VEHICLE = "(none yet)"
@@ -76,7 +85,7 @@ class WebGcs:
         gui.add_markdown("**Tidehold** ground station")
         self.vehicle_menu = gui.add_dropdown("Vehicle", (NO_VEHICLE,), initial_value=NO_VEHICLE)
         self.vehicle_menu.on_update(lambda _: self._select(self._menu_sysid()))
-        self.status_md = gui.add_markdown("waiting for vehicles on the bus …")
+        # Buttons first, texts that change after them: a button that moves cannot be clicked.
         with gui.add_folder("Commands (MAVLink)"):
             self.arm_button = gui.add_button("Arm", color="red")
             self.disarm_button = gui.add_button("Disarm")
@@ -90,7 +99,8 @@ class WebGcs:
             self.yaw = gui.add_number("Yaw [deg]", 0.0, min=-180.0, max=180.0, step=0.1)
             self.go_button = gui.add_button("Go", color="green")
             self.center_button = gui.add_button("Center view")
-            self.reply_md = gui.add_markdown("Reply: –")
+        self.reply_md = gui.add_markdown("Reply: –")
+        self.status_md = gui.add_markdown("waiting for vehicles on the bus …")
         for number in (self.north, self.east, self.down, self.yaw):
             number.on_update(self._on_target_number)
         self.arm_button.on_click(lambda _: self._request(lambda s: self.link.arm(s, True)))
@@ -101,18 +111,21 @@ class WebGcs:
         )
         self.go_button.on_click(lambda _: self._request(self._go))
         self.center_button.on_click(lambda event: self._aim_camera(event.client))
-        with gui.add_folder("Plots (Zenoh)"):
+        plots = gui.add_panel()  # docked on the left: plots and commands in view together
+        with plots.add_tab("Live plots (Zenoh)"):
             self.error_plot = gui.add_uplot(
                 (np.zeros(1),) * 7,
                 _series([f"e_{a}" for a in POSE_AXES]),
                 title="pose error [m, rad]",
-                aspect=1.6,
+                scales=X_SECONDS,
+                aspect=1.9,
             )
             self.thrust_plot = gui.add_uplot(
                 (np.zeros(1),) * 9,
                 _series([f"F{i}" for i in range(1, 9)]),
                 title="thruster commands [N]",
-                aspect=1.6,
+                scales=X_SECONDS,
+                aspect=1.9,
             )
             self.split_axis = gui.add_dropdown("COC split of", POSE_AXES, initial_value="z")
             self.split_plot = gui.add_uplot(
@@ -123,8 +136,11 @@ class WebGcs:
                     dashed=(2,),
                 ),
                 title="COC: e = x_δ + x_ε",
-                aspect=1.6,
+                scales=X_SECONDS,
+                aspect=1.9,
             )
+        plots.dock_left()
+        plots.set_width(PLOT_PANEL_WIDTH_PX)
 
     def _menu_sysid(self) -> int | None:
         value = self.vehicle_menu.value
@@ -139,7 +155,7 @@ class WebGcs:
         self._show_reply(make(self.selected))
 
     def _show_reply(self, reply: Reply) -> None:
-        self.reply_md.content = f"Reply: {'✅' if reply.ok else '⛔'} {reply.text}"
+        self.reply_md.content = f"Reply: **{'done' if reply.ok else 'refused'}** · {reply.text}"
 
     def _set_mode(self, sysid: int) -> Reply:
         v = self.link.vehicles.get(sysid)
@@ -204,24 +220,24 @@ class WebGcs:
             [ident.identity.mode_name(m) for m in ident.identity.modes] if ident else [m.name for m in Mode]
         )
         self.mode_menu.options = names
-        feed = self.feed.vehicles[sysid]
-        pose = feed.pose()
-        depth = 0.0 if pose is None else float(pose[0][2])
+        pose = self.feed.vehicles[sysid].pose()
+        below = np.zeros(3) if pose is None else pose[0].copy()
+        below[2] += 2 * L
         if self._seabed is not None:
             self._seabed.remove()
         # A seabed grid two vehicle lengths below where the vehicle was first seen, cells of half a length.
         self._seabed = self.server.scene.add_grid(
             "/seabed",
-            infinite_grid=True,
+            width=SEABED_LENGTHS * L,
+            height=SEABED_LENGTHS * L,
             cell_size=0.5 * L,
             section_size=5 * L,
-            fade_distance=60 * L,
-            position=position_to_viewer([0.0, 0.0, depth + 2 * L]),
+            position=position_to_viewer(below),
             cell_color=(60, 90, 110),
             section_color=(90, 140, 170),
             plane_color=(10, 30, 45),
             plane_opacity=0.6,
-            shadow_opacity=0.2,
+            shadow_opacity=0.0,
         )
         for client in self.server.get_clients().values():
             self._aim_camera(client)
@@ -233,7 +249,7 @@ class WebGcs:
         L, p = scene.length_m, scene.position_viewer
         with client.atomic():
             client.camera.up_direction = (0.0, 0.0, 1.0)
-            client.camera.position = p + L * np.array([-2.2, -2.6, 1.6])
+            client.camera.position = p + L * np.array([-2.6, -3.0, 1.9])
             client.camera.look_at = p
 
     # ---- refresh ------------------------------------------------------------------------------------------
@@ -242,7 +258,10 @@ class WebGcs:
         period = 1.0 / FRAME_RATE_HZ
         next_s = time.monotonic()
         while not self._stop.is_set():
-            self.refresh()
+            try:
+                self.refresh()
+            except Exception:  # one bad frame must not take the page down
+                log.exception("refresh failed")
             next_s += period
             delay = next_s - time.monotonic()
             if delay < -period:  # fell behind (a loaded machine): skip frames rather than rush them
@@ -277,11 +296,11 @@ class WebGcs:
         pose = feed.pose()
         if pose is None:
             return
-        thrust = (
-            feed.control.thrust_n if feed.control is not None else np.zeros(scene.vehicle.thrusters.count)
-        )
-        current = feed.truth.current_ned_m_s if feed.truth is not None else None
-        scene.show(pose[0], pose[1], thrust, current)
+        scene.show_pose(*pose)
+        if self._frame % FORCES_EVERY == 0 and feed.control is not None:
+            scene.show_forces(feed.control.thrust_n, feed.truth.current_ned_m_s if feed.truth else None)
+        if self._frame % TRAIL_EVERY == 0:
+            scene.extend_trail()
 
     def _refresh_selected(self, feed: VehicleFeed) -> None:
         c = feed.control
@@ -290,6 +309,7 @@ class WebGcs:
             self._set_target_numbers(c.target_ned_m, c.target_yaw_rad)
         if self._frame % PLOT_EVERY == 0:
             self._refresh_plots(feed)
+        if self._frame % STATUS_EVERY == 0:
             self.status_md.content = self._status_text(feed)
             label = f"{feed.sysid} · {self.scenes[feed.sysid].vehicle.name}"
             if self.vehicle_menu.value != label:

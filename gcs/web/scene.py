@@ -22,7 +22,9 @@ IDLE_RGB = np.array([150, 150, 150])
 CURRENT_RGB = (60, 220, 200)
 TRAIL_RGB = (255, 255, 255)
 TRAIL_POINTS = 300
-TRAIL_MIN_STEP = 0.02  # of the vehicle length: closer points are not added
+TRAIL_MIN_STEP = 0.05  # of the vehicle length: closer points are not added
+CURRENT_LENGTHS_PER_M_S = 4.0
+VISIBLE_CHANGE = 0.01  # of a thruster's rating, or m/s of current: smaller changes are not re-sent
 
 
 def _arrow_style(length_m: float) -> dict:
@@ -50,33 +52,47 @@ class VehicleScene:
         self.length_m = vehicle_length_m(vehicle)
         self.root = f"/vehicles/{sysid}"
         self.body = scene.add_frame(f"{self.root}/body", show_axes=False)
-        scene.add_mesh_trimesh(f"{self.root}/body/mesh", vehicle_mesh(vehicle))
+        scene.add_mesh_trimesh(f"{self.root}/body/mesh", vehicle_mesh(vehicle), cast_shadow=False,
+                               receive_shadow=False)
         scene.add_label(
             f"{self.root}/body/label", f"sysid {sysid}", position=(0.0, 0.0, -0.6 * self.length_m)
         )
         self._positions, self._directions = thruster_geometry(vehicle)
         self._rating_n = vehicle.thrusters.rating_n
         self._trail: deque = deque(maxlen=TRAIL_POINTS)
+        self._current_node = scene.add_frame(f"/current/{sysid}", show_axes=False)
+        self._command: np.ndarray | None = None  # what the arrows show now
+        self._current: np.ndarray | None = None
         self.position_viewer = np.zeros(3)
 
-    def show(self, pos_ned_m: np.ndarray, quat: np.ndarray, thrust_n, current_ned_m_s) -> None:
-        """Draw the vehicle at pos_ned_m [m] with attitude quat (body → NED), its thrusters' commands
-        thrust_n [N] and the water current [m/s] (None: unknown)."""
+    def show_pose(self, pos_ned_m: np.ndarray, quat: np.ndarray) -> None:
+        """Draw the vehicle at pos_ned_m [m], world NED, with attitude quat (body → NED)."""
         self.position_viewer = position_to_viewer(pos_ned_m)
         self.body.position = self.position_viewer
         self.body.wxyz = attitude_to_viewer(quat)
-        self._show_thrust(np.asarray(thrust_n, float))
-        if current_ned_m_s is not None:
-            self._show_current(np.asarray(current_ned_m_s, float))
-        self._extend_trail()
+        self._current_node.position = self.position_viewer + np.array([0.0, 0.0, 0.8 * self.length_m])
 
-    def _show_thrust(self, thrust_n: np.ndarray) -> None:
-        if thrust_n.shape != self._rating_n.shape:
-            return
-        command = np.clip(thrust_n / self._rating_n, -1.5, 1.5)
-        # A thruster's arrow is the force it puts on the vehicle, body FRD, 0.5 L long at its rating.
-        ends = self._positions + self._directions * (0.5 * self.length_m * command)[:, None]
-        weight = np.clip(np.abs(command), 0.0, 1.0)[:, None]
+    def show_forces(self, thrust_n, current_ned_m_s) -> None:
+        """Thruster arrows for the commands thrust_n [N] and the current arrow [m/s, world NED] (None:
+        unknown); each re-sent to the browser only when it changed visibly."""
+        thrust_n = np.asarray(thrust_n, float)
+        if thrust_n.shape == self._rating_n.shape:
+            command = np.clip(thrust_n / self._rating_n, -1.5, 1.5)
+            if self._command is None or np.max(np.abs(command - self._command)) > VISIBLE_CHANGE:
+                self._command = command
+                self._show_thrust(command)
+        if current_ned_m_s is not None:
+            current = np.asarray(current_ned_m_s, float)
+            if self._current is None or np.max(np.abs(current - self._current)) > VISIBLE_CHANGE:
+                self._current = current
+                self._show_current(current)
+
+    def _show_thrust(self, command: np.ndarray) -> None:
+        # A thruster's arrow is the force it puts on the vehicle, body FRD: 0.6 L long at its rating, and
+        # as √|command| so that hovering's small commands still show.
+        scaled = np.sign(command) * np.sqrt(np.abs(command))
+        ends = self._positions + self._directions * (0.6 * self.length_m * scaled)[:, None]
+        weight = np.clip(np.abs(scaled), 0.0, 1.0)[:, None]
         hue = np.where(command[:, None] >= 0, FORWARD_RGB, REVERSE_RGB)
         colors = (IDLE_RGB + weight * (hue - IDLE_RGB)).astype(np.uint8)
         self.scene.add_arrows(
@@ -87,14 +103,15 @@ class VehicleScene:
         )
 
     def _show_current(self, current_ned_m_s: np.ndarray) -> None:
-        # Drawn above the vehicle, 1 L long per m/s, in world axes.
-        start = self.position_viewer + np.array([0.0, 0.0, 0.8 * self.length_m])
-        end = start + vector_to_viewer(current_ned_m_s) * self.length_m
+        # Drawn above the vehicle in world axes, CURRENT_LENGTHS_PER_M_S vehicle lengths per m/s.
+        end = vector_to_viewer(current_ned_m_s) * CURRENT_LENGTHS_PER_M_S * self.length_m
         self.scene.add_arrows(
-            f"/current/{self.sysid}", np.array([[start, end]]), CURRENT_RGB, **_arrow_style(self.length_m)
+            f"/current/{self.sysid}/arrow", np.array([[np.zeros(3), end]]), CURRENT_RGB,
+            **_arrow_style(self.length_m),
         )
 
-    def _extend_trail(self) -> None:
+    def extend_trail(self) -> None:
+        """Add the vehicle's position to its trail (when it moved) and redraw the trail."""
         p = self.position_viewer
         if self._trail and np.linalg.norm(p - self._trail[-1]) < TRAIL_MIN_STEP * self.length_m:
             return
