@@ -18,7 +18,7 @@ __all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core
 
 NAME_MAX_CHARS = 16
 Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
-SETTINGS_PREFIXES = ("LQR_", "SMC_", "COC_")
+SETTINGS_PREFIXES = ("LQR_", "SMC_", "COC_", "POS_")
 
 
 @dataclass(frozen=True)
@@ -76,6 +76,14 @@ def definitions(
             -300.0,
             300.0,
             description="COC switch threshold: log10 of det(L)",
+        ),
+        ParamDef(
+            "POS_LEASH_M",
+            settings.position_leash_m if math.isfinite(settings.position_leash_m) else 0.0,
+            0.0,
+            1e4,
+            units="m",
+            description="largest position error shown to the controller (0: none)",
         ),
         ParamDef(
             "THR_MIN_N",
@@ -223,6 +231,7 @@ class Params:
             smc_boundary_layer=v("SMC_BLAYER"),
             coc_window=int(v("COC_WINDOW")),
             coc_det_threshold=10.0 ** v("COC_DET_LOG10"),
+            position_leash_m=v("POS_LEASH_M") or math.inf,
         )
 
     def controller(self) -> str:
