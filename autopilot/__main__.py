@@ -1,4 +1,4 @@
-"""`tidehold-autopilot`: the autopilot process. One `AutopilotCore`, its HIL link to the sim, its ground links.
+"""`tidehold-autopilot`: the autopilot process: one `AutopilotCore`, its HIL link, its ground links.
 
 Control time is the sim's: one control step per state frame, whatever the wall clock does, so a lockstep run
 is deterministic at any speed. See docs/sitl.md.
@@ -8,23 +8,23 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
-import argparse  # noqa: E402
-import signal  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import signal
+import sys
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from autopilot.app import App, Component  # noqa: E402
-from autopilot.bus import open_bus  # noqa: E402
-from autopilot.control import CONTROLLERS  # noqa: E402
-from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
-from autopilot.gcs_link import options as gcs_options  # noqa: E402
-from autopilot.hil import HilLink  # noqa: E402
-from autopilot.tlog import RecordingSocket, Tlog  # noqa: E402
-from sim.bus import BusError, add_zenoh_arguments  # noqa: E402
-from sim.steplog import COLUMNS, StepLog  # noqa: E402
-from sim.vehicle import load_vehicle  # noqa: E402
+from autopilot.app import App, Component
+from autopilot.bus import open_bus
+from autopilot.control import CONTROLLERS
+from autopilot.core import AutopilotCore, Mode, Target
+from autopilot.gcs_link import options as gcs_options
+from autopilot.hil import HilLink
+from autopilot.tlog import RecordingSocket, Tlog
+from sim.bus import BusError, add_zenoh_arguments
+from sim.steplog import COLUMNS, StepLog
+from sim.vehicle import load_vehicle
 
 HIL_PORT = 4560  # where the sim listens, + 10 · instance
 
@@ -50,10 +50,23 @@ class StepRecorder(Component):
         e = out.x_delta + out.x_eps
         j_step = e @ (self._q_diag * e) + self.core.settings.r_weight * (out.tau @ out.tau)
         t_usec = self.core.time_usec
-        self._log.write([
-            t_usec // self._dt_usec + 1, t_usec * 1e-6, *e, *out.tau, *self.core.thrust_n, j_step,
-            *out.x_delta, *out.x_eps, *out.tau_delta, *out.tau_eps, out.j_k, out.det, out.active,
-        ])
+        self._log.write(
+            [
+                t_usec // self._dt_usec + 1,
+                t_usec * 1e-6,
+                *e,
+                *out.tau,
+                *self.core.thrust_n,
+                j_step,
+                *out.x_delta,
+                *out.x_eps,
+                *out.tau_delta,
+                *out.tau_eps,
+                out.j_k,
+                out.det,
+                out.active,
+            ]
+        )
 
     def close(self) -> None:
         self._log.close()
@@ -94,17 +107,32 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--instance", type=int, default=0, help="offsets every default port by 10·N; sysid N+1")
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default instance + 1)")
     p.add_argument("--sim-host", default="127.0.0.1", help="where the sim listens")
-    p.add_argument("--sim-port", type=int, default=None, help="the sim's HIL port (default 4560 + 10·instance)")
+    p.add_argument(
+        "--sim-port", type=int, default=None, help="the sim's HIL port (default 4560 + 10·instance)"
+    )
     p.add_argument("--hil-port", type=int, default=0, help="our HIL port (default 0: any free port)")
-    p.add_argument("--link-timeout", type=float, default=None,
-                   help="sim silence that raises the failsafe [s of wall time] (at least 3 frame periods; "
-                        "default: parameter FS_SIM_TMO_S)")
+    p.add_argument(
+        "--link-timeout",
+        type=float,
+        default=None,
+        help="sim silence that raises the failsafe [s of wall time] (at least 3 frame periods; "
+        "default: parameter FS_SIM_TMO_S)",
+    )
     p.add_argument("--mode", choices=[m.name for m in Mode], default=None, help="mode to enter on start")
     p.add_argument("--arm-on-start", action="store_true", help="arm on the first state frame")
-    p.add_argument("--target", nargs="+", metavar="N E D [YAW_DEG]", default=None,
-                   help="GUIDED hover target in world NED [m] and heading [deg]")
-    p.add_argument("--log", type=Path, default=None,
-                   help="directory for steps.csv (one row per control step) and gcs.tlog (the GCS link's traffic)")
+    p.add_argument(
+        "--target",
+        nargs="+",
+        metavar="N E D [YAW_DEG]",
+        default=None,
+        help="GUIDED hover target in world NED [m] and heading [deg]",
+    )
+    p.add_argument(
+        "--log",
+        type=Path,
+        default=None,
+        help="directory for steps.csv (one row per control step) and gcs.tlog (the GCS link's traffic)",
+    )
     gcs_options.add_arguments(p)
     add_zenoh_arguments(p)
     return p.parse_args(argv)
@@ -132,8 +160,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tidehold-autopilot: {warning}", file=sys.stderr)
     link_timeout_s = gcs.params.value("FS_SIM_TMO_S") if args.link_timeout is None else args.link_timeout
     hil = HilLink(
-        core, (args.sim_host, sim_port), app.after_control_step, ("127.0.0.1", args.hil_port), sysid,
-        link_timeout_s, startup_requests(core, mode, args.arm_on_start, target),
+        core,
+        (args.sim_host, sim_port),
+        app.after_control_step,
+        ("127.0.0.1", args.hil_port),
+        sysid,
+        link_timeout_s,
+        startup_requests(core, mode, args.arm_on_start, target),
     )
     gcs.param_hooks["FS_SIM_TMO_S"] = lambda timeout_s: setattr(hil, "link_timeout_s", timeout_s)
     if args.log is not None:
@@ -151,10 +184,15 @@ def main(argv: list[str] | None = None) -> int:
         app.add(bus)
     if args.log is not None:
         app.add(StepRecorder(core, args.log / "steps.csv"))
-    for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
+    # Stop cleanly on either, even when started with SIGINT ignored (a background job).
+    for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
-    print(f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; HIL udp port {hil.address[1]} "
-          f"→ sim {args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}", file=sys.stderr, flush=True)
+    print(
+        f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; "
+        f"HIL udp port {hil.address[1]} → sim {args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         app.run()
     except KeyboardInterrupt:
@@ -162,8 +200,12 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         app.close()
-        print(f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, {hil.resent_answers} answers resent; "
-              f"{hil.timing.summary()}", file=sys.stderr, flush=True)
+        print(
+            f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "
+            f"{hil.resent_answers} answers resent; {hil.timing.summary()}",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 

@@ -44,7 +44,8 @@ class Component:
 class App:
     """The loop: dispatches datagrams to the component owning the socket, and runs the timers.
 
-    A component that raises is logged and the loop carries on: one part's bug must not take the autopilot down.
+    A component that raises is logged and the loop carries on: one part's bug must not take the autopilot
+    down.
     """
 
     def __init__(self, components: list[Component] = ()):

@@ -1,15 +1,16 @@
 """The autopilot's side of the HIL link: one control step per state frame from the sim, answered at once.
 
-Each new `ODOMETRY` (world NED position, attitude quaternion body FRD → NED, body FRD velocities, `time_usec` =
-sim time) becomes the 12-state of one `AutopilotCore.control_step`; the thruster commands go back as
-`HIL_ACTUATOR_CONTROLS` stamped with the same time (controls = thrust_n / rating_n, mode = CUSTOM_MODE_ENABLED |
-SAFETY_ARMED when armed, flags = lockstep). A frame the sim resent (same time) gets the same answer again without
-stepping the controller, so lost datagrams change nothing; a time that goes backwards means the sim restarted
-(`plant_reset`). While no state arrives the link says hello (`HEARTBEAT`) so a restarted sim learns where to
-send, and after `link_timeout_s` of silence it raises the core's sim-link failsafe. See docs/sitl.md.
+Each new `ODOMETRY` (world NED position, attitude quaternion body FRD → NED, body FRD velocities, `time_usec`
+= sim time) becomes the 12-state of one `AutopilotCore.control_step`; the thruster commands go back as
+`HIL_ACTUATOR_CONTROLS` stamped with the same time (controls = thrust_n / rating_n, mode = CUSTOM_MODE_ENABLED
+| SAFETY_ARMED when armed, flags = lockstep). A frame the sim resent (same time) gets the same answer again
+without stepping the controller, so lost datagrams change nothing; a time that goes backwards means the sim
+restarted (`plant_reset`). While no state arrives the link says hello (`HEARTBEAT`) so a restarted sim learns
+where to send, and after `link_timeout_s` of silence it raises the core's sim-link failsafe. See docs/sitl.md.
 """
 
 import collections
+import contextlib
 import logging
 import math
 import socket
@@ -36,7 +37,11 @@ def x12_from_odometry(m) -> np.ndarray:
     """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of an ODOMETRY (nan if not valid)."""
     w, x, y, z = m.q
     norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD or not norm > 0:
+    if (
+        m.frame_id != mavlink.MAV_FRAME_LOCAL_NED
+        or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD
+        or not norm > 0
+    ):
         return np.full(12, np.nan)
     euler = euler_from_quat((w / norm, x / norm, y / norm, z / norm))
     return np.array([m.x, m.y, m.z, *euler.tolist(), m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed])
@@ -64,8 +69,11 @@ class ControlTiming:
             return text
         p = np.array(self.periods_s)
         jitter = np.abs(p - p.mean())
-        return (f"control period mean {1e3 * p.mean():.3f} ms, jitter p50 {1e3 * np.percentile(jitter, 50):.3f} ms "
-                f"p99 {1e3 * np.percentile(jitter, 99):.3f} ms over {len(p)} steps; " + text)
+        return (
+            f"control period mean {1e3 * p.mean():.3f} ms, "
+            f"jitter p50 {1e3 * np.percentile(jitter, 50):.3f} ms "
+            f"p99 {1e3 * np.percentile(jitter, 99):.3f} ms over {len(p)} steps; " + text
+        )
 
 
 class HilLink(Component):
@@ -187,7 +195,6 @@ class HilLink(Component):
         self._on_control_step(now_s)
 
     def _send(self, data: bytes) -> None:
-        try:
+        # The sim may not be there (yet): the hellos and its resends will find us.
+        with contextlib.suppress(OSError):
             self._sock.sendto(data, self.sim_address)
-        except OSError:  # the sim is not there (yet): the hellos and its resends will find us
-            pass

@@ -16,7 +16,7 @@ V2_SIGNED = 0x01  # incompat_flags bit
 
 
 def packets(datagram: bytes) -> list[bytes]:
-    """The MAVLink 1 and 2 packets of a datagram, cut by their framing; bytes that do not frame are skipped."""
+    """The MAVLink 1 and 2 packets of a datagram, cut by their framing (bytes that do not frame: skipped)."""
     found, i = [], 0
     while i + 3 <= len(datagram):
         magic, payload_len = datagram[i], datagram[i + 1]
@@ -38,7 +38,7 @@ class Tlog:
     """A .tlog file, written packet by packet."""
 
     def __init__(self, path: str | Path):
-        self._file = Path(path).open("wb")
+        self._file = Path(path).open("wb")  # noqa: SIM115 (open as long as the link; `close` closes it)
 
     def write(self, datagram: bytes) -> None:
         stamp = struct.pack(">Q", time.time_ns() // 1000)

@@ -1,37 +1,38 @@
-"""Benchmark of the SITL: lockstep closed-loop steps per second across the two processes, and real-time jitter.
+"""Benchmark of the SITL: lockstep closed-loop steps per second across two processes, real-time jitter.
 
     python benchmarks/bench_sitl.py [--realtime-s 60] [--repeats 3]   (with the project installed)
 
 Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
 (HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed every time), the practical floor
-of any lockstep over this link. The closed loops are the real `tidehold-sim` and `tidehold-autopilot` processes
-(COC, armed in GUIDED), timed by the sim from its first answered step, each beside the same work done in one
-process without sockets (the most the two processes could reach if the link cost nothing). The real-time run paces bluerov2-heavy at
-50 Hz; the autopilot reports its control-period jitter (|period − mean period|) and its CPU share.
-Targets: closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time jitter p99 < 2 ms.
+of any lockstep over this link. The closed loops are the real `tidehold-sim` and `tidehold-autopilot`
+processes (COC, armed in GUIDED), timed by the sim from its first answered step, each beside the same work
+done in one process without sockets (the most the two processes could reach if the link cost nothing). The
+real-time run paces bluerov2-heavy at 50 Hz; the autopilot reports its control-period jitter (|period − mean
+period|) and its CPU share. Targets: closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time
+jitter p99 < 2 ms.
 """
 
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
-import argparse  # noqa: E402
-import platform  # noqa: E402
-import re  # noqa: E402
-import socket  # noqa: E402
-import statistics  # noqa: E402
-import subprocess  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import platform
+import re
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
 
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import AutopilotCore, Mode, Target  # noqa: E402
-from autopilot.hil import x12_from_odometry  # noqa: E402
-from sim.__main__ import choose_scenario  # noqa: E402
-from sim.hil import StateFrameEncoder, pack, parse_datagram  # noqa: E402
-from sim.plant import Plant  # noqa: E402
+from autopilot.core import AutopilotCore, Mode, Target
+from autopilot.hil import x12_from_odometry
+from sim.__main__ import choose_scenario
+from sim.hil import StateFrameEncoder, pack, parse_datagram
+from sim.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000
@@ -64,18 +65,36 @@ def pong(port: int, peer_port: int) -> None:
 
 
 def ping_pong(trips: int) -> float:
-    """Round trips per second of the sim's half: pack ODOMETRY + HIL_SENSOR, send, wait and parse the answer."""
+    """Round trips per second of the sim's half: pack ODOMETRY + HIL_SENSOR, send, wait, parse the answer."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     port = free_udp_port()
-    child = subprocess.Popen([sys.executable, __file__, "--pong", str(port), str(sock.getsockname()[1])], cwd=ROOT)
+    child = subprocess.Popen(
+        [sys.executable, __file__, "--pong", str(port), str(sock.getsockname()[1])], cwd=ROOT
+    )
     sock.recvfrom(64)  # the pong side is up
     mav = mavlink.MAVLink(None, 1, 200)
     mav.robust_parsing = True
-    odometry = mavlink.MAVLink_odometry_message(0, 1, 12, 1.0, 2.0, 3.0, [1.0, 0, 0, 0], 0.1, 0.2, 0.3, 0.01, 0.02,
-                                                0.03, [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20)
-    sensor = mavlink.MAVLink_hil_sensor_message(0, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0, 0, 0, 1100.0, 0, -10.0,
-                                                15.0, 0x1A3F)
+    odometry = mavlink.MAVLink_odometry_message(
+        0,
+        1,
+        12,
+        1.0,
+        2.0,
+        3.0,
+        [1.0, 0, 0, 0],
+        0.1,
+        0.2,
+        0.3,
+        0.01,
+        0.02,
+        0.03,
+        [float("nan")] + [0.0] * 20,
+        [float("nan")] + [0.0] * 20,
+    )
+    sensor = mavlink.MAVLink_hil_sensor_message(
+        0, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0, 0, 0, 1100.0, 0, -10.0, 15.0, 0x1A3F
+    )
     start = time.perf_counter()
     for k in range(trips):
         odometry.time_usec = sensor.time_usec = k
@@ -120,13 +139,47 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
     """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr."""
     sim_port = free_udp_port()
     target = ["50", "50", "100"] if vehicle == "paper-auv" else ["0", "0", "10"]
-    sim = subprocess.Popen([sys.executable, "-m", "sim", "--vehicle", vehicle, "--port", str(sim_port),
-                            "--speedup", speedup, "--duration", str(duration_s)],
-                           cwd=ROOT, stderr=subprocess.PIPE, text=True)
-    autopilot = subprocess.Popen([sys.executable, "-m", "autopilot", "--vehicle", vehicle, "--sim-port",
-                                  str(sim_port), "--gcs-port", str(free_udp_port()), "--api-port",
-                                  str(free_udp_port()), "--arm-on-start", "--mode", "GUIDED", "--target", *target],
-                                 cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    sim = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "sim",
+            "--vehicle",
+            vehicle,
+            "--port",
+            str(sim_port),
+            "--speedup",
+            speedup,
+            "--duration",
+            str(duration_s),
+        ],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    autopilot = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "autopilot",
+            "--vehicle",
+            vehicle,
+            "--sim-port",
+            str(sim_port),
+            "--gcs-port",
+            str(free_udp_port()),
+            "--api-port",
+            str(free_udp_port()),
+            "--arm-on-start",
+            "--mode",
+            "GUIDED",
+            "--target",
+            *target,
+        ],
+        cwd=ROOT,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _, sim_err = sim.communicate(timeout=duration_s * 10 + 300)
     autopilot.send_signal(subprocess.signal.SIGINT)
     _, autopilot_err = autopilot.communicate(timeout=30)
@@ -142,29 +195,39 @@ def number(pattern: str, text: str) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--realtime-s", type=float, default=60.0, help="sim seconds of the real-time run (default 60)")
+    p.add_argument(
+        "--realtime-s", type=float, default=60.0, help="sim seconds of the real-time run (default 60)"
+    )
     p.add_argument("--repeats", type=int, default=3, help="repetitions of each throughput measurement")
     p.add_argument("--pong", nargs=2, type=int, help=argparse.SUPPRESS)
     args = p.parse_args()
     if args.pong:
         pong(*args.pong)
         return
-    print(f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
-          f"{os.cpu_count()} CPUs, medians of {args.repeats})\n")
+    print(
+        f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
+        f"{os.cpu_count()} CPUs, medians of {args.repeats})\n"
+    )
     floor = statistics.median(ping_pong(PING_PONG_TRIPS) for _ in range(args.repeats))
     print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
     print("|---|---:|---:|---|")
     print(f"| pymavlink ping-pong (baseline) | {floor:,.0f} | 1.00 | |")
     for vehicle, duration_s in CLOSED_LOOPS:
-        rates = [number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0]) for _ in range(args.repeats)]
+        rates = [
+            number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0]) for _ in range(args.repeats)
+        ]
         rate = statistics.median(rates)
         ok = rate >= max(floor / 2, TARGET_STEPS_PER_S)
-        print(f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {rate / floor:.2f} | "
-              f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |")
+        print(
+            f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {rate / floor:.2f} | "
+            f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |"
+        )
         steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
         local = statistics.median(one_process(vehicle, steps) for _ in range(args.repeats))
-        print(f"| same work in one process, no link ({vehicle}) | {local:,.0f} | {local / floor:.2f} | "
-              "the ceiling |")
+        print(
+            f"| same work in one process, no link ({vehicle}) | {local:,.0f} | {local / floor:.2f} | "
+            "the ceiling |"
+        )
     _, autopilot_err = run_sitl("bluerov2-heavy", args.realtime_s, "1")
     p50 = number(r"jitter p50 ([\d.]+) ms", autopilot_err)
     p99 = number(r"p99 ([\d.]+) ms", autopilot_err)
@@ -174,8 +237,10 @@ def main() -> None:
     print("|---|---:|---|")
     print(f"| control period mean | {period:.3f} ms | 20 ms |")
     print(f"| jitter p50 | {p50:.3f} ms | |")
-    print(f"| jitter p99 | {p99:.3f} ms | < {TARGET_JITTER_P99_MS:g} ms: "
-          f"{'met' if p99 < TARGET_JITTER_P99_MS else 'missed'} |")
+    print(
+        f"| jitter p99 | {p99:.3f} ms | < {TARGET_JITTER_P99_MS:g} ms: "
+        f"{'met' if p99 < TARGET_JITTER_P99_MS else 'missed'} |"
+    )
     print(f"| autopilot CPU share | {cpu:.1f} % | |")
 
 

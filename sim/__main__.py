@@ -1,35 +1,53 @@
-"""`tidehold-sim`: the plant process. One vehicle, one scenario, lockstep with the autopilot over the HIL link.
+"""`tidehold-sim`: the plant process. One vehicle, one scenario, in lockstep with the autopilot (HIL link).
 
-Every step k the sim sends the state at t_k = k·dt (`sim.hil`), waits for the autopilot's actuator frame stamped
-t_k, and integrates the plant over dt under those thruster commands (zero when the frame says disarmed) and the
-scenario's environment of iteration n = k + 1, exactly as `sim.experiment.run` does in one process. `--speedup`
-paces the steps to a multiple of real time; in every mode the sim waits for each answer, so a slow or silent
-autopilot slows or pauses simulated time rather than skipping control steps. See docs/sitl.md.
+Every step k the sim sends the state at t_k = k·dt (`sim.hil`), waits for the autopilot's actuator frame
+stamped t_k, and integrates the plant over dt under those thruster commands (zero when the frame says
+disarmed) and the scenario's environment of iteration n = k + 1, exactly as `sim.experiment.run` does in one
+process. `--speedup` paces the steps to a multiple of real time; in every mode the sim waits for each answer,
+so a slow or silent autopilot slows or pauses simulated time rather than skipping control steps. See
+docs/sitl.md.
 """
 
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
-import argparse  # noqa: E402
-import signal  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import signal
+import sys
+import time
+from pathlib import Path
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args  # noqa: E402
-from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder  # noqa: E402
-from sim.plant import INTEGRATORS, Plant, PlantState  # noqa: E402
-from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario  # noqa: E402
-from sim.steplog import StepLog  # noqa: E402
-from sim.truth import TruthPublisher  # noqa: E402
+from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
+from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.plant import INTEGRATORS, Plant, PlantState
+from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
+from sim.steplog import StepLog
+from sim.truth import TruthPublisher
 
 HIL_PORT = 4560  # + 10 · instance
 TRUTH_COLUMNS = [
-    "step", "t", "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
-    *(f"F{i}" for i in range(1, 9)), "c_n", "c_e", "c_d", "armed",
+    "step",
+    "t",
+    "x",
+    "y",
+    "z",
+    "phi",
+    "theta",
+    "psi",
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    *(f"F{i}" for i in range(1, 9)),
+    "c_n",
+    "c_e",
+    "c_d",
+    "armed",
 ]
 
 
@@ -98,7 +116,9 @@ class TruthLog:
         self._log = StepLog(path, TRUTH_COLUMNS)
         self._step = 0
 
-    def __call__(self, plant: Plant, env, start: PlantState, thrust_command_n: np.ndarray, armed: bool) -> None:
+    def __call__(
+        self, plant: Plant, env, start: PlantState, thrust_command_n: np.ndarray, armed: bool
+    ) -> None:
         self._step += 1
         self._log.write([self._step, start.t_s, *start.x12, *thrust_command_n, *env.current_ned_m_s, armed])
 
@@ -149,20 +169,35 @@ def simulate(
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-sim", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
-    p.add_argument("--scenario", default=None,
-                   help=f"one of {', '.join(PAPER_KINDS + HOVER_KINDS)} (default: current on paper-auv, "
-                        "hover-current on other vehicles)")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help=f"one of {', '.join(PAPER_KINDS + HOVER_KINDS)} (default: current on paper-auv, "
+        "hover-current on other vehicles)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the disturbances and sensor noise")
-    p.add_argument("--integrator", choices=INTEGRATORS, default=None,
-                   help="default: paper for paper scenarios, nonlinear otherwise")
+    p.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default=None,
+        help="default: paper for paper scenarios, nonlinear otherwise",
+    )
     p.add_argument("--speedup", type=speedup, default=1.0, help="multiple of real time, or 'max' (default 1)")
-    p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0 (default: forever)")
+    p.add_argument(
+        "--duration", type=positive, default=None, help="sim seconds to run, then exit 0 (default: forever)"
+    )
     p.add_argument("--instance", type=int, default=0, help="offsets the default port by 10·N")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on for the autopilot")
     p.add_argument("--port", type=int, default=None, help="HIL UDP port (default 4560 + 10·instance; 0: any)")
-    p.add_argument("--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]")
-    p.add_argument("--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR")
-    p.add_argument("--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step")
+    p.add_argument(
+        "--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]"
+    )
+    p.add_argument(
+        "--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR"
+    )
+    p.add_argument(
+        "--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step"
+    )
     add_zenoh_arguments(p)
     return p.parse_args(argv)
 
@@ -176,9 +211,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
-    noise = SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed}) if args.sensor_noise else SensorNoise()
+    noise = (
+        SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed})
+        if args.sensor_noise
+        else SensorNoise()
+    )
     try:
-        truth = TruthPublisher(endpoints_from_args(args, "sim", args.instance), args.instance + 1, scenario.vehicle)
+        truth = TruthPublisher(
+            endpoints_from_args(args, "sim", args.instance), args.instance + 1, scenario.vehicle
+        )
     except BusError as error:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
@@ -191,12 +232,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
         observers.append(TruthLog(args.log / "plant.csv"))
-    for signum in (signal.SIGINT, signal.SIGTERM):  # stop cleanly on either, even if started with SIGINT ignored
+    # Stop cleanly on either, even when started with SIGINT ignored (a background job).
+    for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
     host, bound_port = link.address
     pace = "max" if args.speedup is None else f"{args.speedup:g}×"
-    print(f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), HIL on udp {host}:{bound_port}, "
-          f"speed-up {pace}", file=sys.stderr, flush=True)
+    print(
+        f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), "
+        f"HIL on udp {host}:{bound_port}, speed-up {pace}",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
     except KeyboardInterrupt:
@@ -210,9 +256,13 @@ def main(argv: list[str] | None = None) -> int:
         rate = ""
         if c.answered > 1:
             rate = f" ({(c.answered - 1) / (time.monotonic() - c.first_answer_s):.0f} steps/s)"
-        print(f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; {c.resent} "
-              f"states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid answers dropped", file=sys.stderr,
-              flush=True)
+        print(
+            f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; "
+            f"{c.resent} states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid "
+            "answers dropped",
+            file=sys.stderr,
+            flush=True,
+        )
     return 0
 
 

@@ -3,12 +3,13 @@
 Each step the sim sends a state frame of two datagrams, `ODOMETRY` (ground truth: world NED position, attitude
 quaternion body FRD → NED, body FRD velocities) and then `HIL_SENSOR` (accelerometer, gyro, pressure), both
 stamped with the sim time `time_usec`, to the address the autopilot last sent from. It then waits for the
-`HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes within
-the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are dropped and
-counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer once the old
-one has gone silent, and gets the state frame at once. See docs/sitl.md.
+`HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes
+within the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are
+dropped and counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer
+once the old one has gone silent, and gets the state frame at once. See docs/sitl.md.
 """
 
+import contextlib
 import math
 import socket
 import time
@@ -23,9 +24,14 @@ SEA_LEVEL_PRESSURE_HPA = 1013.25
 WATER_DENSITY_KG_M3 = 1025.0  # sea water
 WATER_TEMPERATURE_C = 15.0
 SENSOR_FIELDS = (
-    mavlink.HIL_SENSOR_UPDATED_XACC | mavlink.HIL_SENSOR_UPDATED_YACC | mavlink.HIL_SENSOR_UPDATED_ZACC
-    | mavlink.HIL_SENSOR_UPDATED_XGYRO | mavlink.HIL_SENSOR_UPDATED_YGYRO | mavlink.HIL_SENSOR_UPDATED_ZGYRO
-    | mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
+    mavlink.HIL_SENSOR_UPDATED_XACC
+    | mavlink.HIL_SENSOR_UPDATED_YACC
+    | mavlink.HIL_SENSOR_UPDATED_ZACC
+    | mavlink.HIL_SENSOR_UPDATED_XGYRO
+    | mavlink.HIL_SENSOR_UPDATED_YGYRO
+    | mavlink.HIL_SENSOR_UPDATED_ZGYRO
+    | mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
+    | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
     | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
@@ -34,17 +40,18 @@ PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing 
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list:
-    """The valid MAVLink messages of one whole datagram (bad bytes and CRC failures skipped).
+    """The valid MAVLink messages of one whole datagram (bad bytes, CRC failures and unknown ids skipped).
 
     The parser's buffer is emptied first: a datagram holds whole packets, so what a bad one leaves behind
-    must not corrupt the next.
+    must not corrupt the next. Unknown ids go because pymavlink cannot check their CRC, and its
+    `MAVLink_unknown.id` is 0, HEARTBEAT's.
     """
     mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
     try:
         messages = mav.parse_buffer(data) or []
     except mavlink.MAVError:
         return []
-    return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data)]
+    return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown)]
 
 
 def pack(mav: mavlink.MAVLink, message) -> bytes:
@@ -69,11 +76,13 @@ class SensorNoise:
     seed: int = 0
 
 
-TYPICAL_SENSOR_NOISE = SensorNoise(accel_m_s2=0.02, gyro_rad_s=0.002, pressure_hpa=0.02)  # MEMS IMU, Bar30-class
+TYPICAL_SENSOR_NOISE = SensorNoise(
+    accel_m_s2=0.02, gyro_rad_s=0.002, pressure_hpa=0.02
+)  # MEMS IMU, Bar30-class
 
 
 class StateFrameEncoder:
-    """Packs the state frame of one step: ODOMETRY + HIL_SENSOR in one datagram, from preallocated messages."""
+    """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, from preallocated messages."""
 
     def __init__(self, system_id: int, gravity_m_s2: float, noise: SensorNoise = SensorNoise()):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT_ID)
@@ -83,9 +92,23 @@ class StateFrameEncoder:
         self._rng = np.random.default_rng(noise.seed)
         unknown_covariance = [math.nan] + [0.0] * 20  # "NaN in the first element: unknown"
         self._odometry = mavlink.MAVLink_odometry_message(
-            0, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, unknown_covariance, unknown_covariance,
-            estimator_type=mavlink.MAV_ESTIMATOR_TYPE_NAIVE, quality=100,
+            0,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            mavlink.MAV_FRAME_BODY_FRD,
+            0.0,
+            0.0,
+            0.0,
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            unknown_covariance,
+            unknown_covariance,
+            estimator_type=mavlink.MAV_ESTIMATOR_TYPE_NAIVE,
+            quality=100,
         )
         self._sensor = mavlink.MAVLink_hil_sensor_message(
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, WATER_TEMPERATURE_C, SENSOR_FIELDS
@@ -101,8 +124,8 @@ class StateFrameEncoder:
         return pack(self._mav, o)
 
     def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
-        """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates [rad/s],
-        pressure of the depth [hPa], with the configured noise."""
+        """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates
+        [rad/s], pressure of the depth [hPa], with the configured noise."""
         s = self._sensor
         accel, gyro = specific_force_body, state.nu_body[3:]
         depth_m = float(state.pos_ned_m[2])
@@ -142,7 +165,7 @@ class LinkCounters:
 
 
 class SimLink:
-    """The sim's UDP endpoint of the HIL link (it listens; the autopilot's address is learnt from its datagrams).
+    """The sim's UDP endpoint of the HIL link: it listens, and learns the autopilot's address from its hello.
 
     Parameters
     ----------
@@ -223,17 +246,16 @@ class SimLink:
     def _send(self, datagram: bytes) -> None:
         if self.peer is None:
             return
-        try:
+        # A full buffer or a vanished autopilot loses this datagram only: the resend timer tries again.
+        with contextlib.suppress(OSError):
             self._sock.sendto(datagram, self.peer)
-        except OSError:  # a full buffer or a vanished autopilot: the resend timer tries again
-            pass
 
     def _receive(self, data: bytes, addr) -> ActuatorFrame | None:
         """The peer's actuator frame in `data`, if any; actuator frames from anyone else are dropped.
 
-        A hello (HEARTBEAT) from a new address makes it the peer, and gets the state frame at once, when there is
-        no peer or the peer has been silent for PEER_TIMEOUT_S: a restarted autopilot takes over, a second one
-        started by mistake does not.
+        A hello (HEARTBEAT) from a new address makes it the peer, and gets the state frame at once, when there
+        is no peer or the peer has been silent for PEER_TIMEOUT_S: a restarted autopilot takes over, a second
+        one started by mistake does not.
         """
         frame = None
         now_s = time.monotonic()
@@ -249,5 +271,7 @@ class SimLink:
                 if addr != self.peer or not np.all(np.isfinite(controls)):
                     self.counters.invalid += 1
                 else:
-                    frame = ActuatorFrame(m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED))
+                    frame = ActuatorFrame(
+                        m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+                    )
         return frame

@@ -20,7 +20,7 @@ from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
 WEB_PORT = 8080
-WEB_MAVLINK_PORT = 14551  # the web GCS's MAVLink port (ArduPilot's second output), clear of 14540/14550 + 10·N
+WEB_MAVLINK_PORT = 14551  # the web GCS's (ArduPilot's second output): clear of 14540/14550 + 10·N
 PAPER_SPEEDUP = 11.0  # 1999 steps of 1 s in about three minutes
 STOP_TIMEOUT_S = 10.0  # a child still running this long after SIGINT is killed
 
@@ -37,21 +37,37 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--scenario", default=None, help="see tidehold-sim --help (default: the vehicle's)")
     p.add_argument("--controller", default="coc-paper", help="lqr, smc or coc-paper (default)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--speedup", type=speedup_text, default=None,
-                   help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)")
+    p.add_argument(
+        "--speedup",
+        type=speedup_text,
+        default=None,
+        help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)",
+    )
     p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0")
     p.add_argument("--instance", type=int, default=0, help="offsets every port by 10·N; MAVLink sysid N+1")
     p.add_argument("--headless", action="store_true", help="no web ground station")
-    p.add_argument("--log", type=Path, default=None,
-                   help="directory for plant.csv (sim), steps.csv and gcs.tlog (autopilot)")
+    p.add_argument(
+        "--log",
+        type=Path,
+        default=None,
+        help="directory for plant.csv (sim), steps.csv and gcs.tlog (autopilot)",
+    )
     p.add_argument("--sim-port", type=int, default=None, help=f"HIL port (default {HIL_PORT} + 10·N)")
     p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS_PORT} + 10·N)")
     p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API_PORT} + 10·N)")
     p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
-    p.add_argument("--web-mavlink-port", type=int, default=None,
-                   help=f"UDP port the autopilot streams to for the web GCS (default {WEB_MAVLINK_PORT} + 10·N)")
-    p.add_argument("--zenoh-port", type=int, default=None,
-                   help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)")
+    p.add_argument(
+        "--web-mavlink-port",
+        type=int,
+        default=None,
+        help=f"UDP port the autopilot streams to for the web GCS (default {WEB_MAVLINK_PORT} + 10·N)",
+    )
+    p.add_argument(
+        "--zenoh-port",
+        type=int,
+        default=None,
+        help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)",
+    )
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
     add_vehicle_arguments(p.add_argument_group("ground stations (MAVLink)"))
     return p.parse_args(argv)
@@ -64,25 +80,54 @@ def port(value: int | None, default: int, instance: int) -> int:
 def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
     """The command line of each child process, by name."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
-    pace = repr(PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0) if args.speedup is None else args.speedup
+    default_pace = PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0
+    pace = repr(default_pace) if args.speedup is None else args.speedup
     sim_port = port(args.sim_port, HIL_PORT, args.instance)
     zenoh = f"tcp/127.0.0.1:{port(args.zenoh_port, ZENOH_PORT, args.instance)}"
     python = [sys.executable, "-m"]
     common = ["--vehicle", args.vehicle, "--instance", str(args.instance)]
     logs = [] if args.log is None else ["--log", str(args.log)]
-    sim = [*python, "sim", *common, "--seed", str(args.seed), "--port", str(sim_port),
-           "--speedup", pace, "--zenoh-connect", zenoh, *logs]
+    sim = [
+        *python,
+        "sim",
+        *common,
+        "--seed",
+        str(args.seed),
+        "--port",
+        str(sim_port),
+        "--speedup",
+        pace,
+        "--zenoh-connect",
+        zenoh,
+        *logs,
+    ]
     if args.scenario is not None:
         sim += ["--scenario", args.scenario]
     if args.duration is not None:
         sim += ["--duration", repr(args.duration)]
     n, e, d, _, _, yaw = scenario.target_pose
-    autopilot = [*python, "autopilot", *common, "--controller", args.controller, "--sim-port", str(sim_port),
-                 "--gcs-port", str(port(args.gcs_port, GCS_PORT, args.instance)),
-                 "--api-port", str(port(args.api_port, API_PORT, args.instance)),
-                 "--arm-on-start", "--mode", "GUIDED",
-                 "--target", *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))),
-                 "--zenoh-listen", zenoh, *logs, *vehicle_argv(args)]
+    autopilot = [
+        *python,
+        "autopilot",
+        *common,
+        "--controller",
+        args.controller,
+        "--sim-port",
+        str(sim_port),
+        "--gcs-port",
+        str(port(args.gcs_port, GCS_PORT, args.instance)),
+        "--api-port",
+        str(port(args.api_port, API_PORT, args.instance)),
+        "--arm-on-start",
+        "--mode",
+        "GUIDED",
+        "--target",
+        *(repr(float(v)) for v in (n, e, d, math.degrees(yaw))),
+        "--zenoh-listen",
+        zenoh,
+        *logs,
+        *vehicle_argv(args),
+    ]
     if args.sysid is not None:
         autopilot += ["--sysid", str(args.sysid)]
     commands = {"sim": sim, "autopilot": autopilot}
@@ -94,10 +139,20 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
 
 def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     """The web ground station's command line (`python -m gcs web`)."""
-    return [sys.executable, "-m", "gcs", "--instance", str(args.instance), "web",
-            "--port", str(port(args.web_port, WEB_PORT, args.instance)),
-            "--mavlink-port", str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance)),
-            "--zenoh-connect", zenoh]
+    return [
+        sys.executable,
+        "-m",
+        "gcs",
+        "--instance",
+        str(args.instance),
+        "web",
+        "--port",
+        str(port(args.web_port, WEB_PORT, args.instance)),
+        "--mavlink-port",
+        str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance)),
+        "--zenoh-connect",
+        zenoh,
+    ]
 
 
 def where_to_connect(args: argparse.Namespace) -> str:
@@ -108,7 +163,9 @@ def where_to_connect(args: argparse.Namespace) -> str:
         f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (System().connect('udpin://127.0.0.1:{api}'))",
     ]
     if not args.headless:
-        lines.append(f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}")
+        lines.append(
+            f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}"
+        )
     return "\n".join(lines)
 
 

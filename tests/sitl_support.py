@@ -11,12 +11,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+from gcs_support import ROOT, free_udp_port, spawn, stop
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs_support import ROOT, free_udp_port, spawn, stop
-
 __all__ = [
-    "ROOT", "Junk", "LossyRelay", "free_tcp_port", "free_udp_port", "read_csv", "spawn", "start", "stop", "wait_until",
+    "ROOT",
+    "Junk",
+    "LossyRelay",
+    "free_tcp_port",
+    "free_udp_port",
+    "read_csv",
+    "spawn",
+    "start",
+    "stop",
+    "wait_until",
 ]
 
 
@@ -32,16 +40,40 @@ def free_tcp_port() -> int:
 
 def sim_args(port: int, log: Path, zenoh_port: int, *extra: str) -> list[str]:
     """A sim at full speed on HIL `port`, logging to `log`, on the bus of the autopilot at `zenoh_port`."""
-    return ["--port", str(port), "--speedup", "max", "--log", str(log),
-            "--zenoh-connect", f"tcp/127.0.0.1:{zenoh_port}", *extra]
+    return [
+        "--port",
+        str(port),
+        "--speedup",
+        "max",
+        "--log",
+        str(log),
+        "--zenoh-connect",
+        f"tcp/127.0.0.1:{zenoh_port}",
+        *extra,
+    ]
 
 
 def autopilot_args(sim_port: int, log: Path, target, zenoh_port: int, *extra: str) -> list[str]:
     """An autopilot armed in GUIDED at `target` (N, E, D) from the first state frame, streaming to free ports,
     its Zenoh router on `zenoh_port`."""
-    return ["--sim-port", str(sim_port), "--gcs-port", str(free_udp_port()), "--api-port", str(free_udp_port()),
-            "--zenoh-listen", f"tcp/127.0.0.1:{zenoh_port}", "--arm-on-start", "--mode", "GUIDED",
-            "--target", *(str(float(v)) for v in target), "--log", str(log), *extra]
+    return [
+        "--sim-port",
+        str(sim_port),
+        "--gcs-port",
+        str(free_udp_port()),
+        "--api-port",
+        str(free_udp_port()),
+        "--zenoh-listen",
+        f"tcp/127.0.0.1:{zenoh_port}",
+        "--arm-on-start",
+        "--mode",
+        "GUIDED",
+        "--target",
+        *(str(float(v)) for v in target),
+        "--log",
+        str(log),
+        *extra,
+    ]
 
 
 def name(process: subprocess.Popen) -> str:
@@ -50,8 +82,8 @@ def name(process: subprocess.Popen) -> str:
 
 
 def wait_until(condition, timeout_s: float, what: str, processes: tuple[subprocess.Popen, ...] = ()):
-    """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`, with
-    what `processes` wrote). Fails at once when one of `processes` has exited."""
+    """Poll `condition()` until it is truthy (returned) or timeout_s passes (AssertionError naming `what`,
+    with what `processes` wrote). Fails at once when one of `processes` has exited."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         value = condition()
@@ -83,10 +115,10 @@ def csv_rows(path: Path) -> int:
 
 
 class LossyRelay:
-    """A UDP relay between the autopilot and the sim that drops each datagram with probability `loss` (seeded).
+    """A seeded UDP relay between the autopilot and the sim, dropping each datagram with probability `loss`.
 
-    The autopilot sends to `port`; the relay forwards to the sim from its own socket and the sim's answers back
-    to the autopilot. Runs in a thread until `close()`.
+    The autopilot sends to `port`; the relay forwards to the sim from its own socket and the sim's answers
+    back to the autopilot. Runs in a thread until `close()`.
     """
 
     def __init__(self, sim_port: int, loss: float, seed: int = 0):
@@ -133,8 +165,9 @@ class LossyRelay:
 
 
 class Junk:
-    """Sends bad input to UDP ports from a thread until `close()`: random bytes, truncated and corrupted MAVLink,
-    and well-formed HIL_ACTUATOR_CONTROLS (for every recent time, some with nan) from a stranger's address."""
+    """Sends bad input to UDP ports from a thread until `close()`: random bytes, truncated and corrupted
+    MAVLink, and well-formed HIL_ACTUATOR_CONTROLS (for every recent time, some with nan) from a stranger's
+    address."""
 
     def __init__(self, ports: list[int], seed: int = 0):
         self.ports = ports
@@ -148,7 +181,8 @@ class Junk:
 
     def _datagram(self, k: int) -> bytes:
         frame = mavlink.MAVLink_hil_actuator_controls_message(
-            (k // 4) * 1_000_000, [float("nan") if k % 8 == 0 else 1.0] * 16, 129, 1).pack(self._mav)
+            (k // 4) * 1_000_000, [float("nan") if k % 8 == 7 else 1.0] * 16, 129, 1
+        ).pack(self._mav)
         kind = k % 4
         if kind == 0:
             return self._rng.randbytes(self._rng.randrange(1, 300))

@@ -4,7 +4,6 @@ import subprocess
 import sys
 
 import pytest
-
 from sitl_support import ROOT
 
 BAD = [
@@ -20,8 +19,9 @@ BAD = [
 
 @pytest.mark.parametrize(("module", "args", "message"), BAD)
 def test_bad_arguments_are_refused_with_a_message(module, args, message):
-    done = subprocess.run([sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=60)
+    done = subprocess.run(
+        [sys.executable, "-m", module, *args], cwd=ROOT, capture_output=True, text=True, timeout=60
+    )
     assert done.returncode == 2
     assert message in done.stderr
     assert "Traceback" not in done.stderr

@@ -1,5 +1,5 @@
-"""`tidehold-sitl` starts the whole SITL with one command, stops every child cleanly, and two instances run side
-by side without noticing each other."""
+"""`tidehold-sitl` starts the whole SITL with one command and stops every child cleanly; two instances run
+side by side without noticing each other."""
 
 import os
 import signal
@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as mavlink
-
 from gcs_support import mavutil
-from sim.hil import parse_datagram
+from pymavlink.dialects.v20 import common as mavlink
 from sitl_support import free_tcp_port, free_udp_port, read_csv, spawn, stop, wait_until
+
+from sim.hil import parse_datagram
 
 pytestmark = pytest.mark.slow
 
@@ -24,8 +24,16 @@ TIDEHOLD_SITL = Path(sys.executable).with_name("tidehold-sitl")  # the console s
 
 def launch(*args: str, headless: bool = True) -> subprocess.Popen:
     """`tidehold-sitl` on free ports, with `args`."""
-    ports = ["--sim-port", str(free_udp_port()), "--gcs-port", str(free_udp_port()),
-             "--api-port", str(free_udp_port()), "--zenoh-port", str(free_tcp_port())]
+    ports = [
+        "--sim-port",
+        str(free_udp_port()),
+        "--gcs-port",
+        str(free_udp_port()),
+        "--api-port",
+        str(free_udp_port()),
+        "--zenoh-port",
+        str(free_tcp_port()),
+    ]
     if headless:
         ports.append("--headless")
     else:
@@ -98,8 +106,11 @@ def test_ctrl_c_stops_every_child(tmp_path):
     launcher = launch(headless=False)
     try:
         assert heartbeat_sysids(gcs_port(launcher), TIMEOUT_S) == {1}  # the autopilot is up
-        kids = wait_until(lambda: len(children(launcher.pid)) == 3 and children(launcher.pid), TIMEOUT_S,
-                          "the sim, the autopilot and the web GCS")
+        kids = wait_until(
+            lambda: len(children(launcher.pid)) == 3 and children(launcher.pid),
+            TIMEOUT_S,
+            "the sim, the autopilot and the web GCS",
+        )
         launcher.send_signal(signal.SIGINT)
         assert launcher.wait(TIMEOUT_S) == 0
     finally:

@@ -3,10 +3,21 @@ HIL link changes nothing but the wall time."""
 
 import numpy as np
 import pytest
+from sitl_support import (
+    Junk,
+    LossyRelay,
+    autopilot_args,
+    free_tcp_port,
+    free_udp_port,
+    read_csv,
+    sim_args,
+    start,
+    stop,
+    wait_until,
+)
 
 from sim.experiment.run import COLUMNS, run
 from sim.scenario import HOVER_TARGET, PAPER_TARGET, hover_scenario, paper_scenario
-from sitl_support import Junk, LossyRelay, autopilot_args, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -20,14 +31,26 @@ def run_paper_sitl(log, relay_loss: float | None = None, junk: bool = False) -> 
     sim_port, autopilot_port, zenoh_port = free_udp_port(), free_udp_port(), free_tcp_port()
     relay = None if relay_loss is None else LossyRelay(sim_port, relay_loss, seed=1)
     sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(PAPER_STEPS)))
-    autopilot = start("autopilot", *autopilot_args(sim_port if relay is None else relay.port, log,
-                                                   PAPER_TARGET[:3], zenoh_port, "--controller", "lqr",
-                                                   "--hil-port", str(autopilot_port)))
+    autopilot = start(
+        "autopilot",
+        *autopilot_args(
+            sim_port if relay is None else relay.port,
+            log,
+            PAPER_TARGET[:3],
+            zenoh_port,
+            "--controller",
+            "lqr",
+            "--hil-port",
+            str(autopilot_port),
+        ),
+    )
     junk_sender = Junk([sim_port, autopilot_port]) if junk else None
     try:
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (sim, autopilot))
         if relay is not None:
-            assert relay.dropped > 0.02 * relay.forwarded, "the relay should have lost about 5 % of the datagrams"
+            assert relay.dropped > 0.02 * relay.forwarded, (
+                "the relay should have lost about 5 % of the datagrams"
+            )
     finally:
         if junk_sender is not None:
             junk_sender.close()
@@ -69,7 +92,7 @@ def test_paper_lqr_matches_the_in_process_run(paper_run, in_process):
 def test_the_sims_ground_truth_is_the_in_process_trajectory(paper_run, in_process):
     header, truth = read_csv(paper_run / "plant.csv")
     x_ref = paper_scenario("current").x_ref
-    position = truth[:, header.index("x"):header.index("z") + 1]
+    position = truth[:, header.index("x") : header.index("z") + 1]
     position_ref = in_process.table[:PAPER_STEPS, 2:5] + x_ref[:3]
     assert np.abs(position - position_ref).max() <= 1e-4
     assert np.all(truth[:, header.index("armed")] == 1)
@@ -88,10 +111,33 @@ def test_bluerov2_at_50_hz_matches_the_in_process_run(tmp_path):
     sim_port = free_udp_port()
     duration_s = scenario.steps * scenario.dt_s
     zenoh_port = free_tcp_port()
-    sim = start("sim", *sim_args(sim_port, tmp_path, zenoh_port, "--vehicle", "bluerov2-heavy",
-                                 "--scenario", "hover-current", "--duration", str(duration_s)))
-    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path, HOVER_TARGET[:3], zenoh_port,
-                                                   "--controller", "lqr", "--vehicle", "bluerov2-heavy"))
+    sim = start(
+        "sim",
+        *sim_args(
+            sim_port,
+            tmp_path,
+            zenoh_port,
+            "--vehicle",
+            "bluerov2-heavy",
+            "--scenario",
+            "hover-current",
+            "--duration",
+            str(duration_s),
+        ),
+    )
+    autopilot = start(
+        "autopilot",
+        *autopilot_args(
+            sim_port,
+            tmp_path,
+            HOVER_TARGET[:3],
+            zenoh_port,
+            "--controller",
+            "lqr",
+            "--vehicle",
+            "bluerov2-heavy",
+        ),
+    )
     try:
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
         assert sim.returncode == 0

@@ -7,9 +7,19 @@ import signal
 
 import numpy as np
 import pytest
+from sitl_support import (
+    autopilot_args,
+    csv_rows,
+    free_tcp_port,
+    free_udp_port,
+    read_csv,
+    sim_args,
+    start,
+    stop,
+    wait_until,
+)
 
 from sim.scenario import PAPER_TARGET
-from sitl_support import autopilot_args, csv_rows, free_tcp_port, free_udp_port, read_csv, sim_args, start, stop, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -23,12 +33,18 @@ def sitl(log, controller: str, sim_extra=(), kill_autopilot_after: int | None = 
     logged `kill_autopilot_after` steps. Returns the autopilot's stderr."""
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(STEPS), *sim_extra))
-    ap_args = autopilot_args(sim_port, log / "autopilot", PAPER_TARGET[:3], zenoh_port, "--controller", controller)
+    ap_args = autopilot_args(
+        sim_port, log / "autopilot", PAPER_TARGET[:3], zenoh_port, "--controller", controller
+    )
     autopilot = start("autopilot", *ap_args)
     try:
         if kill_autopilot_after is not None:
-            wait_until(lambda: csv_rows(log / "plant.csv") >= kill_autopilot_after, RUN_TIMEOUT_S,
-                       "the sim's progress", (sim, autopilot))
+            wait_until(
+                lambda: csv_rows(log / "plant.csv") >= kill_autopilot_after,
+                RUN_TIMEOUT_S,
+                "the sim's progress",
+                (sim, autopilot),
+            )
             autopilot.send_signal(signal.SIGKILL)
             autopilot.wait()
             autopilot = start("autopilot", *ap_args)
@@ -45,7 +61,7 @@ def test_a_restarted_autopilot_picks_up_where_the_old_one_stopped(tmp_path):
     _, reference = read_csv(tmp_path / "reference" / "plant.csv")
     header, restarted = read_csv(tmp_path / "restarted" / "plant.csv")
     # LQR has no memory: the new autopilot (armed in GUIDED at the same target on its first frame) commands
-    # exactly what the old one would have, so the trajectory and every thrust are those of the uninterrupted run.
+    # exactly what the old one would have: the trajectory and every thrust are those of the uninterrupted run.
     np.testing.assert_array_equal(restarted, reference)
     assert np.all(restarted[:, header.index("armed")] == 1)
 
@@ -55,10 +71,16 @@ def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_pat
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     first, second = tmp_path / "first", tmp_path / "second"
     sim = start("sim", *sim_args(sim_port, first, zenoh_port, "--duration", str(STEPS), *PACED))
-    autopilot = start("autopilot", *autopilot_args(sim_port, tmp_path / "autopilot", PAPER_TARGET[:3], zenoh_port))
+    autopilot = start(
+        "autopilot", *autopilot_args(sim_port, tmp_path / "autopilot", PAPER_TARGET[:3], zenoh_port)
+    )
     try:
-        wait_until(lambda: csv_rows(first / "plant.csv") >= STEPS // 2, RUN_TIMEOUT_S, "the first sim's progress",
-                   (sim, autopilot))
+        wait_until(
+            lambda: csv_rows(first / "plant.csv") >= STEPS // 2,
+            RUN_TIMEOUT_S,
+            "the first sim's progress",
+            (sim, autopilot),
+        )
         sim.send_signal(signal.SIGKILL)
         sim.wait()
         sim = start("sim", *sim_args(sim_port, second, zenoh_port, "--duration", str(STEPS)))
@@ -79,15 +101,25 @@ def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path):
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     log = tmp_path / "intruded"
     sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(STEPS), *PACED))
-    first = start("autopilot", *autopilot_args(sim_port, log / "first", PAPER_TARGET[:3], zenoh_port,
-                                               "--controller", "lqr"))
+    first = start(
+        "autopilot",
+        *autopilot_args(sim_port, log / "first", PAPER_TARGET[:3], zenoh_port, "--controller", "lqr"),
+    )
     second = None
     try:
-        wait_until(lambda: csv_rows(log / "plant.csv") >= STEPS // 4, RUN_TIMEOUT_S, "the sim's progress",
-                   (sim, first))
+        wait_until(
+            lambda: csv_rows(log / "plant.csv") >= STEPS // 4,
+            RUN_TIMEOUT_S,
+            "the sim's progress",
+            (sim, first),
+        )
         # Another autopilot, another target, its own bus: it says hello to the same sim.
-        second = start("autopilot", *autopilot_args(sim_port, log / "second", [0.0, 0.0, 0.0], free_tcp_port(),
-                                                    "--controller", "lqr"))
+        second = start(
+            "autopilot",
+            *autopilot_args(
+                sim_port, log / "second", [0.0, 0.0, 0.0], free_tcp_port(), "--controller", "lqr"
+            ),
+        )
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (sim, first, second))
     finally:
         sim_err, _ = stop(sim), stop(first)
