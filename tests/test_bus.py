@@ -6,15 +6,15 @@ payloads are refused with a message.
 """
 
 import json
-import socket
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import msgspec
 import numpy as np
 import pytest
-from sitl_support import ROOT, free_udp_port, stop
+from sitl_support import ROOT, free_tcp_port, free_udp_port, start, stop
 
 from autopilot.telemetry import ControlSample
 from gcs.bus_tools import RECORDING_HEADER, decode_sample, read_recording
@@ -24,10 +24,6 @@ from sim.truth import TruthSample
 TIMEOUT_S = 60.0
 
 
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def control(seq: int) -> ControlSample:
@@ -104,8 +100,12 @@ def test_a_config_file_sets_the_mode_and_the_flags_override_its_endpoints(tmp_pa
 
 
 def gcs(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "gcs", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    """`tidehold-gcs args` with its stdout piped to this test (stderr as `sitl_support.start` keeps it)."""
+    log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (lives as long as the child; `stop` closes it)
+    process = subprocess.Popen([sys.executable, "-m", "gcs", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=log, text=True)
+    process.log = log
+    return process
 
 
 def json_lines(process: subprocess.Popen, count: int) -> list[dict]:
@@ -170,14 +170,11 @@ def test_a_subscriber_process_gets_every_control_step_in_lockstep(tmp_path: Path
     sim_port, endpoint = free_udp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
     echo = gcs("echo", "tidehold/1/autopilot/control", "tidehold/1/sim/truth", "--count", "600",
                "--zenoh-connect", endpoint)
-    autopilot = subprocess.Popen(
-        [sys.executable, "-m", "autopilot", "--vehicle", "bluerov2-heavy", "--sim-port", str(sim_port),
-         "--gcs-port", str(free_udp_port()), "--api-port", str(free_udp_port()), "--arm-on-start",
-         "--zenoh-listen", endpoint], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "sim", "--vehicle", "bluerov2-heavy", "--port", str(sim_port),
-         "--speedup", "2", "--zenoh-connect", endpoint],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    autopilot = start("autopilot", "--vehicle", "bluerov2-heavy", "--sim-port", str(sim_port), "--gcs-port",
+                      str(free_udp_port()), "--api-port", str(free_udp_port()), "--arm-on-start",
+                      "--zenoh-listen", endpoint)
+    sim = start("sim", "--vehicle", "bluerov2-heavy", "--port", str(sim_port), "--speedup", "2",
+                "--zenoh-connect", endpoint)
     try:
         lines = json_lines(echo, 600)
     finally:

@@ -10,7 +10,6 @@ Set TIDEHOLD_WEB_SCREENSHOT=docs/web-gcs.png to save the page for the README.
 
 import os
 import shutil
-import socket
 import urllib.request
 from pathlib import Path
 from types import SimpleNamespace
@@ -19,7 +18,7 @@ import matplotlib.image
 import numpy as np
 import pytest
 from gcs_support import Client, mavlink
-from sitl_support import ROOT, free_udp_port, start, stop, wait_until
+from sitl_support import ROOT, free_tcp_port, free_udp_port, start, stop, wait_until
 
 playwright = pytest.importorskip("playwright.sync_api")
 pytestmark = [
@@ -41,10 +40,6 @@ TIMEOUT_S = TIMEOUT_MS / 1000
 POSHOLD, GUIDED = 16, 4  # ArduSub custom modes
 
 
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
