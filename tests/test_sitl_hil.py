@@ -1,7 +1,5 @@
 """The HIL link's pure parts, in one process: whole-datagram parsing, the state frame, tlog packets."""
 
-import math
-
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -55,43 +53,22 @@ def test_the_state_frame_carries_the_state_in_its_frames_and_units(mav):
     assert sensor.fields_updated & mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
 
 
-def test_an_odometry_in_other_frames_or_with_a_zero_quaternion_is_no_state(mav):
-    wrong_frame = mavlink.MAVLink_odometry_message(
-        0,
-        mavlink.MAV_FRAME_BODY_FRD,
-        mavlink.MAV_FRAME_BODY_FRD,
-        0,
-        0,
-        0,
-        [1, 0, 0, 0],
-        0,
-        0,
-        0,
-        0,
-        0,
-        0,
-        [0] * 21,
-        [0] * 21,
+def odometry_at_rest(frame_id: int, q: list[float]):
+    """An ODOMETRY at the origin, at rest, in `frame_id` (child BODY_FRD), with attitude quaternion q."""
+    zeros = [0.0] * 21
+    return mavlink.MAVLink_odometry_message(
+        0, frame_id, mavlink.MAV_FRAME_BODY_FRD, 0, 0, 0, q, 0, 0, 0, 0, 0, 0, zeros, zeros
     )
-    zero_q = mavlink.MAVLink_odometry_message(
-        0,
-        mavlink.MAV_FRAME_LOCAL_NED,
-        mavlink.MAV_FRAME_BODY_FRD,
-        0,
-        0,
-        0,
-        [0, 0, 0, 0],
-        0,
-        0,
-        0,
-        0,
-        0,
-        0,
-        [0] * 21,
-        [0] * 21,
-    )
+
+
+def test_an_odometry_in_other_frames_or_with_a_zero_quaternion_is_no_state():
+    wrong_frame = odometry_at_rest(mavlink.MAV_FRAME_BODY_FRD, [1.0, 0.0, 0.0, 0.0])
+    zero_q = odometry_at_rest(mavlink.MAV_FRAME_LOCAL_NED, [0.0, 0.0, 0.0, 0.0])
+    assert not np.isnan(
+        x12_from_odometry(odometry_at_rest(mavlink.MAV_FRAME_LOCAL_NED, [1.0, 0, 0, 0]))
+    ).any()
     for m in (wrong_frame, zero_q):
-        assert all(math.isnan(v) for v in x12_from_odometry(m))
+        assert np.isnan(x12_from_odometry(m)).all()
 
 
 def test_tlog_packets_are_cut_by_their_framing(mav):
