@@ -190,6 +190,17 @@ def test_disarm_and_arm_on_the_page_reach_the_vehicle(web, sitl):
     wait_for_text(page, "Arm: ACCEPTED")
 
 
+def test_the_controller_selector_sets_the_parameter(web, sitl):
+    page = web.page
+    choose(page, "Controller", "lqr")
+    click(page, "Set controller")
+    wait_for_text(page, "Controller lqr: accepted")
+    client = sitl.client
+    client.mav.param_request_read_send(client.sysid, 1, b"CTRL_TYPE", -1)
+    m = client.wait("PARAM_VALUE", lambda m: m.param_id == "CTRL_TYPE", TIMEOUT_S)
+    assert m.param_value == 0.0  # CONTROLLERS.index("lqr"), as ArduSub encodes integers (a cast)
+
+
 def test_go_moves_the_vehicle_where_the_page_draws_it(web, sitl):
     page = web.page
     choose(page, "Mode", "GUIDED")
