@@ -55,14 +55,20 @@ def sitl(log, controller: str, sim_extra=(), kill_autopilot_after: int | None = 
     return autopilot_err
 
 
-def test_a_restarted_autopilot_picks_up_where_the_old_one_stopped(tmp_path):
-    sitl(tmp_path / "reference", "lqr")
+@pytest.fixture(scope="module")
+def lqr_reference(tmp_path_factory) -> np.ndarray:
+    """plant.csv of an uninterrupted LQR run."""
+    log = tmp_path_factory.mktemp("reference")
+    sitl(log, "lqr")
+    return read_csv(log / "plant.csv")[1]
+
+
+def test_a_restarted_autopilot_picks_up_where_the_old_one_stopped(tmp_path, lqr_reference):
     sitl(tmp_path / "restarted", "lqr", PACED, kill_autopilot_after=STEPS // 2)
-    _, reference = read_csv(tmp_path / "reference" / "plant.csv")
     header, restarted = read_csv(tmp_path / "restarted" / "plant.csv")
     # LQR has no memory: the new autopilot (armed in GUIDED at the same target on its first frame) commands
     # exactly what the old one would have: the trajectory and every thrust are those of the uninterrupted run.
-    np.testing.assert_array_equal(restarted, reference)
+    np.testing.assert_array_equal(restarted, lqr_reference)
     assert np.all(restarted[:, header.index("armed")] == 1)
 
 
@@ -96,8 +102,7 @@ def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_pat
     np.testing.assert_array_equal(second_run, fresh)
 
 
-def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path):
-    sitl(tmp_path / "reference", "lqr")
+def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path, lqr_reference):
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     log = tmp_path / "intruded"
     sim = start("sim", *sim_args(sim_port, log, zenoh_port, "--duration", str(STEPS), *PACED))
@@ -126,6 +131,5 @@ def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path):
         if second is not None:
             stop(second)
     assert sim.returncode == 0, sim_err
-    _, reference = read_csv(tmp_path / "reference" / "plant.csv")
     _, intruded = read_csv(log / "plant.csv")
-    np.testing.assert_array_equal(intruded, reference)  # the first autopilot flew every step
+    np.testing.assert_array_equal(intruded, lqr_reference)  # the first autopilot flew every step
