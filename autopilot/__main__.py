@@ -9,6 +9,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
+import gc
 import signal
 import sys
 from pathlib import Path
@@ -193,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
         flush=True,
     )
+    gc.collect()
+    gc.freeze()  # what start-up made (dialects, numpy, zenoh) stays: collector pauses stay short
     try:
         app.run()
     except KeyboardInterrupt:

@@ -13,6 +13,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
+import gc
 import signal
 import sys
 import time
@@ -243,6 +244,8 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
         flush=True,
     )
+    gc.collect()
+    gc.freeze()  # what start-up made (dialects, numpy, zenoh) stays: collector pauses stay short
     try:
         simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
     except KeyboardInterrupt:
