@@ -25,31 +25,12 @@ from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
-from sim.steplog import StepLog
+from sim.steplog import THRUST_COLUMNS, StepLog
 from sim.truth import TruthPublisher
 
 HIL_PORT = 4560  # + 10 · instance
-TRUTH_COLUMNS = [
-    "step",
-    "t",
-    "x",
-    "y",
-    "z",
-    "phi",
-    "theta",
-    "psi",
-    "u",
-    "v",
-    "w",
-    "p",
-    "q",
-    "r",
-    *(f"F{i}" for i in range(1, 9)),
-    "c_n",
-    "c_e",
-    "c_d",
-    "armed",
-]
+STATE_COLUMNS = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]  # the true x12
+TRUTH_COLUMNS = ["step", "t", *STATE_COLUMNS, *THRUST_COLUMNS, "c_n", "c_e", "c_d", "armed"]
 
 
 def choose_scenario(vehicle: str, name: str | None, seed: int) -> tuple[Scenario, str]:
