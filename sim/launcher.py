@@ -2,7 +2,7 @@
 as child processes, says where to connect, forwards Ctrl-C and stops every child.
 
 With no arguments it runs the paper's vehicle and scenario with COC (coc-paper) at 11× real time (the
-2000-step experiment in about three minutes), armed in GUIDED at the scenario's target, and then keeps
+paper's 1999-step experiment in about three minutes), armed in GUIDED at the scenario's target, and then keeps
 hovering and accepting setpoints. Exits 0 after --duration sim seconds or on Ctrl-C, and non-zero with a
 message when a child dies. See docs/sitl.md.
 """
