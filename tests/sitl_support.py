@@ -76,6 +76,20 @@ def autopilot_args(sim_port: int, log: Path, target, zenoh_port: int, *extra: st
     ]
 
 
+def stop_all(*processes: subprocess.Popen | None) -> list[str]:
+    """`stop` every process (None: never started), even when stopping one of them fails; their stderr."""
+    outputs = []
+    try:
+        for p in processes:
+            outputs.append("" if p is None else stop(p))
+    finally:
+        for p in processes:
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    return outputs
+
+
 def name(process: subprocess.Popen) -> str:
     """What a child is, for messages: `sim`, `autopilot`, `tidehold-sitl`."""
     return process.args[2] if process.args[1] == "-m" else Path(process.args[0]).name

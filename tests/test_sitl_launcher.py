@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from gcs_support import mavutil
 from pymavlink.dialects.v20 import common as mavlink
-from sitl_support import free_tcp_port, free_udp_port, read_csv, spawn, stop, wait_until
+from sitl_support import free_tcp_port, free_udp_port, read_csv, spawn, stop, stop_all, wait_until
 
 from sim.hil import parse_datagram
 
@@ -143,7 +143,7 @@ def test_two_instances_side_by_side(tmp_path):
         assert first.wait(TIMEOUT_S) == 0
         assert second.wait(TIMEOUT_S) == 0
     finally:
-        stop(first), stop(second)
+        stop_all(first, second)
     _, a = read_csv(tmp_path / "0" / "plant.csv")
     _, b = read_csv(tmp_path / "1" / "plant.csv")
     assert a.shape[0] == 300

@@ -12,7 +12,7 @@ from sitl_support import (
     read_csv,
     sim_args,
     start,
-    stop,
+    stop_all,
     wait_until,
 )
 
@@ -56,7 +56,7 @@ def run_paper_sitl(log, relay_loss: float | None = None, junk: bool = False) -> 
             junk_sender.close()
         if relay is not None:
             relay.close()
-        sim_err, autopilot_err = stop(sim), stop(autopilot)
+        sim_err, autopilot_err = stop_all(sim, autopilot)
     assert sim.returncode == 0, sim_err
     assert autopilot.returncode == 0, autopilot_err  # it was still running: stopped by the test
     return sim_err, autopilot_err
@@ -142,7 +142,7 @@ def test_bluerov2_at_50_hz_matches_the_in_process_run(tmp_path):
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
         assert sim.returncode == 0
     finally:
-        stop(sim), stop(autopilot)
+        stop_all(sim, autopilot)
     reference = run(scenario, "lqr", integrator="nonlinear").table
     _, steps = read_csv(tmp_path / "steps.csv")
     assert steps.shape == reference.shape == (3000, len(COLUMNS))

@@ -15,7 +15,7 @@ from sitl_support import (
     read_csv,
     sim_args,
     start,
-    stop,
+    stop_all,
     wait_until,
 )
 
@@ -50,7 +50,7 @@ def sitl(log, controller: str, sim_extra=(), kill_autopilot_after: int | None = 
             autopilot = start("autopilot", *ap_args)
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (autopilot,))
     finally:
-        sim_err, autopilot_err = stop(sim), stop(autopilot)
+        sim_err, autopilot_err = stop_all(sim, autopilot)
     assert sim.returncode == 0, sim_err
     return autopilot_err
 
@@ -92,7 +92,7 @@ def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_pat
         sim = start("sim", *sim_args(sim_port, second, zenoh_port, "--duration", str(STEPS)))
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the second sim's end", (autopilot,))
     finally:
-        sim_err, autopilot_err = stop(sim), stop(autopilot)
+        sim_err, autopilot_err = stop_all(sim, autopilot)
     assert sim.returncode == 0, sim_err
     assert "1 plant resets" in autopilot_err
     _, fresh = read_csv(tmp_path / "fresh" / "plant.csv")
@@ -127,9 +127,7 @@ def test_a_second_autopilot_does_not_take_over_a_live_one(tmp_path, lqr_referenc
         )
         wait_until(lambda: sim.poll() is not None, RUN_TIMEOUT_S, "the sim's end", (sim, first, second))
     finally:
-        sim_err, _ = stop(sim), stop(first)
-        if second is not None:
-            stop(second)
+        sim_err, _, _ = stop_all(sim, first, second)
     assert sim.returncode == 0, sim_err
     _, intruded = read_csv(log / "plant.csv")
     np.testing.assert_array_equal(intruded, lqr_reference)  # the first autopilot flew every step
