@@ -196,8 +196,16 @@ def test_the_controller_selector_sets_the_parameter(web, sitl):
     click(page, "Set controller")
     wait_for_text(page, "Controller lqr: accepted")
     client = sitl.client
-    client.mav.param_request_read_send(client.sysid, 1, b"CTRL_TYPE", -1)
-    m = client.wait("PARAM_VALUE", lambda m: m.param_id == "CTRL_TYPE", TIMEOUT_S)
+    client.drain()  # the streams that queued while the browser worked (a full socket buffer drops datagrams)
+
+    def read_ctrl_type():
+        client.mav.param_request_read_send(client.sysid, 1, b"CTRL_TYPE", -1)
+        try:
+            return client.wait("PARAM_VALUE", lambda m: m.param_id == "CTRL_TYPE", 5.0)
+        except AssertionError:
+            return None  # asked again: a UDP request may be lost
+
+    m = wait_until(read_ctrl_type, TIMEOUT_S, "PARAM_VALUE CTRL_TYPE")
     assert m.param_value == 0.0  # CONTROLLERS.index("lqr"), as ArduSub encodes integers (a cast)
 
 

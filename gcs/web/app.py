@@ -42,7 +42,7 @@ NO_VEHICLE = "(none yet)"
 
 
 def _series(labels, colors=PLOT_COLORS, dashed=()) -> tuple:
-    x = viser.uplot.Series(label="t [s]")
+    x = viser.uplot.Series(label="t − now [s]")
     return (
         x,
         *(
@@ -66,6 +66,7 @@ class WebGcs:
         self.selected: int | None = None
         self._target_edited = False  # the user moved the target: show theirs, not the vehicle's
         self._frame = 0
+        self.frame_rate_hz = 0.0
         self._stop = threading.Event()
         server.gui.configure_theme(control_width="large", dark_mode=True, show_share_button=False)
         server.scene.set_up_direction("+z")
@@ -255,18 +256,23 @@ class WebGcs:
     # ---- refresh ------------------------------------------------------------------------------------------
 
     def run_forever(self) -> None:
+        """Refresh at FRAME_RATE_HZ until `stop`; `frame_rate_hz` is what it achieved over the last second."""
         period = 1.0 / FRAME_RATE_HZ
-        next_s = time.monotonic()
+        next_s = rate_start_s = time.monotonic()
+        rate_start_frame = self._frame
         while not self._stop.is_set():
             try:
                 self.refresh()
             except Exception:  # one bad frame must not take the page down
                 log.exception("refresh failed")
+            now = time.monotonic()
+            if now - rate_start_s >= 1.0:
+                self.frame_rate_hz = (self._frame - rate_start_frame) / (now - rate_start_s)
+                rate_start_s, rate_start_frame = now, self._frame
             next_s += period
-            delay = next_s - time.monotonic()
-            if delay < -period:  # fell behind (a loaded machine): skip frames rather than rush them
-                next_s = time.monotonic()
-            self._stop.wait(max(delay, 0.0))
+            if next_s - now < -period:  # fell behind (a loaded machine): skip frames rather than rush them
+                next_s = now
+            self._stop.wait(max(next_s - now, 0.0))
 
     def stop(self) -> None:
         self._stop.set()
@@ -339,7 +345,8 @@ class WebGcs:
             x = c.x12
             lines.append(
                 f"t = {c.time_usec * 1e-6:.2f} s · NED {x[0]:.2f} {x[1]:.2f} {x[2]:.2f} m · "
-                f"ψ {math.degrees(x[5]):.1f}° · step {c.loop_us:.0f} µs · lost {feed.lost}"
+                f"ψ {math.degrees(x[5]):.1f}° · step {c.loop_us:.0f} µs · lost {feed.lost} · "
+                f"scene {self.frame_rate_hz:.0f} Hz"
             )
         return "  \n".join(lines)
 
@@ -347,7 +354,8 @@ class WebGcs:
         history = list(feed.history)[-PLOT_WINDOW:]
         if len(history) < 2:
             return
-        t = np.array([c.time_usec for c in history]) * 1e-6
+        # Seconds before the latest step: the x axis ends at 0, so viser keeps the whole window in view.
+        t = (np.array([c.time_usec for c in history]) - history[-1].time_usec) * 1e-6
         error = np.array([c.error[:6] for c in history])
         thrust = np.array([c.thrust_n for c in history])
         axis = POSE_AXES.index(self.split_axis.value)
