@@ -99,3 +99,14 @@ def test_a_sample_that_does_not_decode_is_counted_and_changes_nothing(web):
     app.refresh()
     assert app.feed.bad_payloads > 0
     assert app.feed.vehicles == {} and app.scenes == {}
+
+
+def test_dragging_the_gizmo_sets_the_target_numbers_in_ned(web):
+    """The gizmo lives in the viewer frame (ENU); what Go sends is NED and a heading."""
+    _, app = web
+    app._gizmo.position = (3.0, 2.0, -12.0)  # east 3, north 2, 12 m down
+    app._gizmo.wxyz = (np.cos(np.pi / 8), 0.0, 0.0, np.sin(np.pi / 8))  # x axis turned 45° from east to north
+    app._on_gizmo(None)
+    assert (app.north.value, app.east.value, app.down.value) == (2.0, 3.0, 12.0)
+    assert app.yaw.value == pytest.approx(45.0)  # heading north-east
+    assert app._target_edited  # the page now shows the user's target, not the vehicle's
