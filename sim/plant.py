@@ -220,5 +220,6 @@ class Plant:
         s, dyn = self.state, self._dynamics
         R = rotation_from_quat(s.quat)
         nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env, self._current_ned_m_s)
-        gravity_body = R[2, :] * self.vehicle.gravity_m_s2
-        return nu_dot[:3] + np.cross(s.nu_body[3:], s.nu_body[:3]) - gravity_body
+        u, v, w, p, q, r = s.nu_body.tolist()
+        omega_cross_v = np.array([q * w - r * v, r * u - p * w, p * v - q * u])  # floats: np.cross costs 40 µs
+        return nu_dot[:3] + omega_cross_v - R[2, :] * self.vehicle.gravity_m_s2
