@@ -43,11 +43,11 @@ def ensure_venv(extras: str) -> None:
 
 
 def ensure_chromium() -> None:
-    """Install Debian's chromium for the headless-browser tests (Playwright drives it, never downloads one)."""
+    """Install Debian's chromium for the browser tests (Playwright drives it and never downloads one)."""
     if CHROMIUM.exists():
         return
     if shutil.which("apt-get") is None or os.geteuid() != 0:
-        sys.exit("dev.py: the browser tests need /usr/bin/chromium: install Debian's 'chromium' package as root")
+        sys.exit("dev.py: the browser tests need /usr/bin/chromium: install Debian's 'chromium' as root")
     print("dev.py: installing chromium (apt-get)", flush=True)
     env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
     subprocess.run(["apt-get", "update", "-qq"], check=True, env=env)
@@ -59,12 +59,14 @@ def main(argv: list[str]) -> int:
         print(__doc__)
         return 2
     command, args = argv[0], argv[1:]
+    # exec, not a child: Ctrl-C and SIGTERM then reach the SITL launcher (or pytest) directly.
     if command == "run":
         ensure_venv("report")
-        return subprocess.call([str(BIN / "tidehold-sitl"), *args])
+        os.execv(BIN / "tidehold-sitl", [str(BIN / "tidehold-sitl"), *args])
     ensure_venv("test")
     ensure_chromium()
-    return subprocess.call([str(BIN / "python"), "-m", "pytest", *args], cwd=ROOT)
+    os.chdir(ROOT)
+    os.execv(BIN / "python", [str(BIN / "python"), "-m", "pytest", *args])
 
 
 if __name__ == "__main__":

@@ -160,7 +160,7 @@ def where_to_connect(args: argparse.Namespace) -> str:
     lines = [
         f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
         f"  QGroundControl, MAVProxy: udp 127.0.0.1:{gcs}   (mavproxy.py --master udpin:127.0.0.1:{gcs})",
-        f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (System().connect('udpin://127.0.0.1:{api}'))",
+        f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (MAVSDK: add_any_connection('udpin://127.0.0.1:{api}'))",
     ]
     if not args.headless:
         lines.append(

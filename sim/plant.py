@@ -221,5 +221,5 @@ class Plant:
         R = rotation_from_quat(s.quat)
         nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env, self._current_ned_m_s)
         u, v, w, p, q, r = s.nu_body.tolist()
-        omega_cross_v = np.array([q * w - r * v, r * u - p * w, p * v - q * u])  # floats: np.cross costs 40 µs
+        omega_cross_v = np.array([q * w - r * v, r * u - p * w, p * v - q * u])  # np.cross costs 40 µs
         return nu_dot[:3] + omega_cross_v - R[2, :] * self.vehicle.gravity_m_s2

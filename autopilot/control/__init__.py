@@ -55,7 +55,7 @@ class ControlSettings:
 
     @staticmethod
     def for_vehicle(vehicle: Vehicle, **overrides) -> "ControlSettings":
-        """The preset's `[control]` table, then `overrides`; dt_s defaults to 1 / the preset's control rate."""
+        """The preset's `[control]` table, then `overrides`; dt_s defaults to 1 / its control rate."""
         path = PRESET_DIR / f"{vehicle.name}.toml"
         table = {}
         if path.exists():
@@ -94,7 +94,9 @@ def solve_gains(dyn: VehicleDynamics, settings: ControlSettings) -> Gains:
     return Gains(A, B, K, P, Q)
 
 
-def make_controller(name: str, vehicle: Vehicle, settings: ControlSettings | None = None, gains: Gains | None = None):
+def make_controller(
+    name: str, vehicle: Vehicle, settings: ControlSettings | None = None, gains: Gains | None = None
+):
     """Build controller `name` (one of CONTROLLERS) for the nominal model of `vehicle`."""
     settings = settings or ControlSettings.for_vehicle(vehicle)
     dyn = VehicleDynamics(vehicle)

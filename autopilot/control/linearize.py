@@ -39,15 +39,15 @@ def linearize(
     paper_power_quirk: bool = False,
     step: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time Jacobians A = ∂f/∂x (12×12), B = ∂f/∂τ (12×6) at (x_ref, τ = 0), by central differences."""
+    """Continuous-time Jacobians A = ∂f/∂x (12×12), B = ∂f/∂τ (12×6) at (x_ref, τ = 0), central differences."""
     args = (design_current_ned_m_s, paper_power_quirk)
     tau0 = np.zeros(6)
     A = np.zeros((12, 12))
     for j in range(12):
         dx = np.zeros(12)
         dx[j] = step
-        A[:, j] = (nominal_derivative(dyn, x_ref + dx, tau0, *args) - nominal_derivative(dyn, x_ref - dx, tau0, *args)) / (
-            2 * step
-        )
+        forward = nominal_derivative(dyn, x_ref + dx, tau0, *args)
+        backward = nominal_derivative(dyn, x_ref - dx, tau0, *args)
+        A[:, j] = (forward - backward) / (2 * step)
     B = np.vstack([np.zeros((6, 6)), dyn.M_inv])  # f is affine in τ
     return A, B

@@ -13,7 +13,7 @@ def _read_only_zeros(n: int) -> np.ndarray:
     return z
 
 
-# The parts a controller does not have (LQR's x_δ, SMC's x_ε, …): shared and read-only, not allocated per step.
+# The parts a controller does not have (LQR's x_δ, SMC's x_ε, …): shared, read-only, not allocated per step.
 ZEROS_6, ZEROS_12 = _read_only_zeros(6), _read_only_zeros(12)
 
 
