@@ -1,6 +1,6 @@
 """What every controller step returns: the generalised force and the internals behind it."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -38,7 +38,6 @@ class ControlStep:
     j_k: float = 0.0
     det: float = 0.0
     active: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
