@@ -13,7 +13,7 @@ from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.mission import waypoint
 from autopilot.gcs_link.mission_items import Item
-from autopilot.gcs_link.streams import pwm_us
+from sim.thrusters import thrust_to_pwm as pwm_us
 from sim.vehicle import load_vehicle
 
 ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]

@@ -15,13 +15,12 @@ from pymavlink.dialects.v20 import development
 from autopilot.core import Mode
 from autopilot.gcs_link.identity import STANDARD_MODES
 from sim.kinematics import quat_from_euler, rotation_from_euler
-from sim.thrusters import NEUTRAL_PWM_US, thrust_to_pwm
+from sim.thrusters import thrust_to_pwm
 
 __all__ = ["BUILDERS", "DEFAULT_RATES_HZ", "autopilot_version", "available_modes", "heartbeat"]
 
 SW_VERSION = (0, 1, 0)
 FLIGHT_SW_RELEASE = 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
-PWM_HALF_RANGE_US = 400.0  # ArduSub: 1100-1900 µs around 1500
 SEA_LEVEL_HPA = 1013.25
 WATER_DENSITY_KG_M3 = 1025.0  # sea water
 GRAVITY_M_S2 = 9.80665
@@ -220,16 +219,9 @@ def scaled_pressure(ctx):
     return mavlink.MAVLink_scaled_pressure_message(_boot_ms(ctx), press_hpa, 0.0, WATER_TEMPERATURE_CDEG, 0)
 
 
-def pwm_us(thrusters, thrust_n: np.ndarray) -> np.ndarray:
-    """ESC PWM [µs] of each thruster command: the ESC table where the preset has one, else linear over the
-    rating (±rating ↔ 1500 ± 400 µs)."""
-    if thrusters.pwm_us.size:
-        return thrust_to_pwm(thrusters, thrust_n)
-    return NEUTRAL_PWM_US + PWM_HALF_RANGE_US * np.clip(thrust_n / thrusters.rating_n, -1.0, 1.0)
-
-
 def _pwm(ctx) -> np.ndarray:
-    return pwm_us(ctx.core.vehicle.thrusters, ctx.core.thrust_n)
+    """ESC PWM [µs] of each thruster command (the ESC table, or ArduSub's linear map over the rating)."""
+    return thrust_to_pwm(ctx.core.vehicle.thrusters, ctx.core.thrust_n)
 
 
 def servo_output_raw(ctx):

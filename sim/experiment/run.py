@@ -46,7 +46,8 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
     core.control_step(0, plant.state.x12)  # the first state frame, disarmed: the pre-arm checks need one
     for request in (core.set_mode(Mode.GUIDED), core.arm(),
                     core.set_target(Target(scenario.target_pose[:3], scenario.target_pose[5]))):
-        assert request.ok, request.reason
+        if not request.ok:
+            raise RuntimeError(f"the autopilot refused to start the run: {request.reason}")
     Q = np.diag(settings.q_diag) * scenario.cost_q_factor
     table = np.zeros((scenario.steps, len(COLUMNS)))
     for n in range(1, scenario.steps + 1):
