@@ -51,12 +51,22 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
     return np.array(_euler_rate_rows(phi, theta))
 
 
-def kinematics_matrix(eta: np.ndarray) -> np.ndarray:
+def kinematics_matrix(eta) -> np.ndarray:
     """J(η) = blkdiag(R(Θ), T(Θ)) of η̇ = J(η) ν, for η = [x, y, z, φ, θ, ψ] (Fossen eq. 2.53)."""
-    J = np.zeros((6, 6))
-    J[:3, :3] = rotation_from_euler(eta[3], eta[4], eta[5])
-    J[3:, 3:] = euler_rate_matrix(eta[3], eta[4])
-    return J
+    _, _, _, phi, theta, psi = eta
+    (r11, r12, r13), (r21, r22, r23), (r31, r32, r33) = _rotation_rows(float(phi), float(theta), float(psi))
+    (t11, t12, t13), (t21, t22, t23), (t31, t32, t33) = _euler_rate_rows(float(phi), float(theta))
+    # one flat list: numpy reads it in half the time of nested rows
+    return np.array(
+        [
+            *(r11, r12, r13, 0.0, 0.0, 0.0),
+            *(r21, r22, r23, 0.0, 0.0, 0.0),
+            *(r31, r32, r33, 0.0, 0.0, 0.0),
+            *(0.0, 0.0, 0.0, t11, t12, t13),
+            *(0.0, 0.0, 0.0, t21, t22, t23),
+            *(0.0, 0.0, 0.0, t31, t32, t33),
+        ]
+    ).reshape(6, 6)
 
 
 def eta_dot(eta, nu) -> list[float]:
@@ -78,7 +88,7 @@ def eta_dot(eta, nu) -> list[float]:
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     """Body → NED rotation R(q) of a unit quaternion (Fossen eq. 2.72)."""
-    w, x, y, z = q
+    w, x, y, z = np.asarray(q, float).tolist()  # float arithmetic is several times numpy scalars'
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -86,6 +96,12 @@ def rotation_from_quat(q: np.ndarray) -> np.ndarray:
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+def down_axis_from_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """The NED down axis in body axes, Rᵀ [0, 0, 1]: the last row of R(q) (Fossen eq. 2.72) from a unit
+    quaternion's 4 floats, as floats."""
+    return 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -103,13 +119,17 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
     )
 
 
-def euler_from_quat(q: np.ndarray) -> np.ndarray:
-    """zyx Euler angles [φ, θ, ψ] (rad) of a unit quaternion (Fossen eq. 2.91-2.93)."""
-    w, x, y, z = q
+def euler_floats_from_quat(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """zyx Euler angles (φ, θ, ψ) [rad] of a unit quaternion's 4 floats (Fossen eq. 2.91-2.93)."""
     phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z))))
     psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([phi, theta, psi])
+    return phi, theta, psi
+
+
+def euler_from_quat(q: np.ndarray) -> np.ndarray:
+    """zyx Euler angles [φ, θ, ψ] (rad) of a unit quaternion (Fossen eq. 2.91-2.93)."""
+    return np.array(euler_floats_from_quat(*np.asarray(q, float).tolist()))
 
 
 def quat_rate(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:

@@ -22,6 +22,8 @@ from scipy.linalg import expm
 
 from sim.dynamics import VehicleDynamics
 from sim.kinematics import (
+    down_axis_from_quat,
+    euler_floats_from_quat,
     euler_from_quat,
     kinematics_matrix,
     quat_from_euler,
@@ -45,8 +47,10 @@ class PlantState:
     @staticmethod
     def from_eta(eta: np.ndarray, nu_body: np.ndarray, t_s: float = 0.0) -> "PlantState":
         """State from η = [x, y, z, φ, θ, ψ] (m, rad) and ν."""
-        eta = np.asarray(eta, float)
-        return PlantState(t_s, eta[:3].copy(), quat_from_euler(*eta[3:]), np.asarray(nu_body, float).copy())
+        x, y, z, phi, theta, psi = np.asarray(eta, float).tolist()
+        return PlantState(
+            t_s, np.array([x, y, z]), quat_from_euler(phi, theta, psi), np.array(nu_body, float)
+        )
 
     @property
     def euler_rad(self) -> np.ndarray:
@@ -55,12 +59,13 @@ class PlantState:
     @property
     def eta(self) -> np.ndarray:
         """[x, y, z, φ, θ, ψ]: NED position (m) and zyx Euler angles (rad)."""
-        return np.concatenate([self.pos_ned_m, self.euler_rad])
+        return np.array([*self.pos_ned_m.tolist(), *euler_floats_from_quat(*self.quat.tolist())])
 
     @property
     def x12(self) -> np.ndarray:
         """The controllers' 12-state [η; ν]."""
-        return np.concatenate([self.eta, self.nu_body])
+        euler = euler_floats_from_quat(*self.quat.tolist())
+        return np.array([*self.pos_ned_m.tolist(), *euler, *self.nu_body.tolist()])
 
     def copy(self) -> "PlantState":
         return PlantState(self.t_s, self.pos_ned_m.copy(), self.quat.copy(), self.nu_body.copy())
@@ -91,18 +96,19 @@ PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4
 def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
     """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z
     body)."""
-    c_body = R_body_to_ned.T @ current_ned_m_s
-    return np.concatenate([-PAPER_DRAG_N_PER_M2_S2 * c_body**2, np.zeros(3)])
+    c1, c2, c3 = (R_body_to_ned.T @ current_ned_m_s).tolist()
+    k1, k2, k3 = PAPER_DRAG_N_PER_M2_S2.tolist()
+    return np.array([-k1 * (c1 * c1), -k2 * (c2 * c2), -k3 * (c3 * c3), 0.0, 0.0, 0.0])
 
 
 RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (RK4 is stable to 2.78)
 
 
-def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[float]:
-    """ẋ of x = [p_ned (3), q (4), ν (6)] in float arithmetic: ṗ = R(q) v (Fossen eq. 2.72),
-    q̇ = ½ q ⊗ [0, ω] (eq. 2.86), ν̇ from `VehicleDynamics.nu_dot` (eq. 10.1) with the current in body axes."""
-    qw, qx, qy, qz = x[3:7]
-    u, v, w, p, q, r = nu = x[7:]
+def _derivative(dyn: VehicleDynamics, q_nu, tau, current_ned) -> list[float]:
+    """ẋ of x = [p_ned (3), q (4), ν (6)] from its q and ν (10 floats: ẋ does not depend on p_ned) in float
+    arithmetic: ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86), ν̇ from `VehicleDynamics.nu_dot`
+    (eq. 10.1) with the current in body axes."""
+    qw, qx, qy, qz, u, v, w, p, q, r = q_nu
     # R(q) body → NED, row by row
     r11, r12, r13 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
     r21, r22, r23 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
@@ -121,17 +127,25 @@ def _derivative(dyn: VehicleDynamics, x: list[float], tau, current_ned) -> list[
         0.5 * (qw * p - qz * q + qy * r),
         0.5 * (qz * p + qw * q - qx * r),
         0.5 * (-qy * p + qx * q + qw * r),
-        *dyn.nu_dot(nu, (r31, r32, r33), current_body, tau),
+        *dyn.nu_dot((u, v, w, p, q, r), (r31, r32, r33), current_body, tau),
     ]
+
+
+def _stage(x: list[float], k: list[float], a: float) -> tuple[float, ...]:
+    """q and ν of the RK4 stage x + a k (its position is never needed)."""
+    _, _, _, qw, qx, qy, qz, u, v, w, p, q, r = x
+    _, _, _, kqw, kqx, kqy, kqz, ku, kv, kw, kp, kq, kr = k
+    return (qw + a * kqw, qx + a * kqx, qy + a * kqy, qz + a * kqz,
+            u + a * ku, v + a * kv, w + a * kw, p + a * kp, q + a * kq, r + a * kr)  # fmt: skip
 
 
 def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) -> list[float]:
     """One classical RK4 step of `_derivative` over h [s], the quaternion renormalised after it."""
     half = 0.5 * h
-    k1 = _derivative(dyn, x, tau, current_ned)
-    k2 = _derivative(dyn, [xi + half * ki for xi, ki in zip(x, k1, strict=True)], tau, current_ned)
-    k3 = _derivative(dyn, [xi + half * ki for xi, ki in zip(x, k2, strict=True)], tau, current_ned)
-    k4 = _derivative(dyn, [xi + h * ki for xi, ki in zip(x, k3, strict=True)], tau, current_ned)
+    k1 = _derivative(dyn, x[3:], tau, current_ned)
+    k2 = _derivative(dyn, _stage(x, k1, half), tau, current_ned)
+    k3 = _derivative(dyn, _stage(x, k2, half), tau, current_ned)
+    k4 = _derivative(dyn, _stage(x, k3, h), tau, current_ned)
     w = h / 6.0
     x = [xi + w * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
     n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
@@ -202,24 +216,33 @@ class Plant:
 
     def _step_paper(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
-        eta, nu = s.eta, s.nu_body
-        R = rotation_from_quat(s.quat)
+        nu, quat = s.nu_body, s.quat.tolist()
+        eta = [*s.pos_ned_m.tolist(), *euler_floats_from_quat(*quat)]
         # A current acting through ν_r is frozen too: its effect at the step start, as a held wrench.
         if current is not None:
+            R = rotation_from_quat(s.quat)
             tau = tau + dyn.M @ (dyn.acceleration(nu, R, tau, current) - dyn.acceleration(nu, R, tau))
         Z = np.zeros((13, 13))
         Z[:6, 6:12] = kinematics_matrix(eta)
-        Z[6:12, 6:12] = -dyn.M_inv @ (dyn.coriolis(nu) + dyn.damping(nu))
-        Z[6:12, 12] = dyn.M_inv @ (tau - dyn.restoring(R))
-        x = expm(Z * dt_s) @ np.concatenate([eta, nu, [1.0]])
-        return PlantState.from_eta(x[:6], x[6:12], s.t_s + dt_s)
+        Z[6:12, 6:12] = -dyn.M_inv @ dyn.coriolis_plus_damping(nu)
+        Z[6:12, 12] = dyn.M_inv @ (tau - np.array(dyn.restoring_force(down_axis_from_quat(*quat))))
+        x = expm(Z * dt_s) @ np.array([*eta, *nu.tolist(), 1.0])
+        # x is new: its views need no copies, and the Euler angles go back to a quaternion in floats
+        return PlantState(s.t_s + dt_s, x[:3], quat_from_euler(*x[3:6].tolist()), x[6:12])
 
     def specific_force_body(self) -> np.ndarray:
         """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last
         step's wrench and current."""
-        s, dyn = self.state, self._dynamics
-        R = rotation_from_quat(s.quat)
-        nu_dot = dyn.acceleration(s.nu_body, R, self.tau_thrust + self.tau_env, self._current_ned_m_s)
-        u, v, w, p, q, r = s.nu_body.tolist()
-        omega_cross_v = np.array([q * w - r * v, r * u - p * w, p * v - q * u])  # np.cross costs 40 µs
-        return nu_dot[:3] + omega_cross_v - R[2, :] * self.vehicle.gravity_m_s2
+        s, dyn, current = self.state, self._dynamics, self._current_ned_m_s
+        quat = s.quat.tolist()
+        d1, d2, d3 = down = down_axis_from_quat(*quat)
+        # Rᵀ c as `acceleration` takes it (numpy's 3×3 product rounds unlike a float sum)
+        current_body = (0.0, 0.0, 0.0) if current is None else (rotation_from_quat(quat).T @ current).tolist()
+        tau = (self.tau_thrust + self.tau_env).tolist()
+        u, v, w, p, q, r = nu = s.nu_body.tolist()
+        a1, a2, a3, _, _, _ = dyn.nu_dot(nu, down, current_body, tau)
+        g = self.vehicle.gravity_m_s2
+        # ν̇₁ + ω × v - g Rᵀ [0, 0, 1]
+        return np.array(
+            [a1 + (q * w - r * v) - d1 * g, a2 + (r * u - p * w) - d2 * g, a3 + (p * v - q * u) - d3 * g]
+        )

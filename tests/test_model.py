@@ -6,9 +6,17 @@ import numpy as np
 import pytest
 
 from autopilot.control.allocation import Allocator
-from sim.dynamics import VehicleDynamics, coriolis_from_mass
+from sim.dynamics import FloatMatrix, VehicleDynamics, coriolis_from_mass
 from sim.experiment.run import run
-from sim.kinematics import euler_from_quat, quat_rate, rotation_from_euler, rotation_from_quat, wrap_angle
+from sim.kinematics import (
+    euler_from_quat,
+    euler_rate_matrix,
+    kinematics_matrix,
+    quat_rate,
+    rotation_from_euler,
+    rotation_from_quat,
+    wrap_angle,
+)
 from sim.plant import Environment, Plant, PlantState, _derivative
 from sim.scenario import paper_scenario
 from sim.vehicle import load_vehicle
@@ -89,13 +97,60 @@ def test_fast_acceleration_equals_the_matrix_model(preset):
         np.testing.assert_allclose(nu_dot, dyn.M_inv @ rhs, rtol=1e-12, atol=1e-12)
 
 
+def with_offset_gravity(vehicle):
+    """The vehicle with r_g off the origin: M_RB gets off-diagonal m S(r_g) blocks (Fossen eq. 3.44)."""
+    return dataclasses.replace(vehicle, r_g_m=np.array([0.01, -0.02, 0.05]))
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_float_builders_equal_the_matrix_forms(preset):
+    """C(ν), C(ν) + D(ν) and J(η) built from floats are the matrix kernels' to the bit on the presets (their
+    Coriolis sources are diagonal: no sum whose order could differ), and to rounding with an offset r_g."""
+    rng = np.random.default_rng(5)
+    for vehicle, rtol in ((load_vehicle(preset), 0.0), (with_offset_gravity(load_vehicle(preset)), 1e-14)):
+        dyn = VehicleDynamics(vehicle)
+        for nu, nu_r in zip(random_nu(rng, 10), random_nu(rng, 10), strict=True):
+            C = coriolis_from_mass(dyn._C_rb_source, nu) + coriolis_from_mass(dyn._C_a_source, nu_r)
+            np.testing.assert_allclose(dyn.coriolis(nu, nu_r), C, rtol=rtol, atol=rtol * np.abs(C).max())
+            CD = dyn.coriolis(nu) + dyn.damping(nu)
+            assert np.array_equal(dyn.coriolis_plus_damping(nu), CD)
+    eta = rng.normal(size=6)
+    J = np.zeros((6, 6))
+    J[:3, :3], J[3:, 3:] = rotation_from_euler(*eta[3:]), euler_rate_matrix(*eta[3:5])
+    assert np.array_equal(kinematics_matrix(eta), J)
+
+
+def test_compiled_products_equal_the_float_matrix():
+    """`FloatMatrix.source`, compiled, gives `@`'s floats to the bit (the same operations in the same order),
+    for a sparse matrix with negative, tiny and zero entries."""
+    rng = np.random.default_rng(6)
+    matrix = rng.normal(size=(6, 6)) * (rng.random((6, 6)) < 0.4) + np.diag([1.5, -2.0, 0.0, 1e-7, 3.0, 4.0])
+    fm = FloatMatrix(matrix)
+    product = eval(f"lambda x0, x1, x2, x3, x4, x5: [{fm.source('x0 x1 x2 x3 x4 x5')}]")
+    for x in rng.normal(size=(50, 6)).tolist():
+        assert product(*x) == fm @ x
+
+
+def test_compiled_coriolis_force_equals_the_matrix_form():
+    """C_RB(ν)ν + C_A(ν_r)ν_r of the compiled float path, with an offset r_g (off-diagonal M_RB)."""
+    dyn = VehicleDynamics(with_offset_gravity(load_vehicle("bluerov2-heavy")))
+    rng = np.random.default_rng(7)
+    for nu, current in zip(random_nu(rng, 10), rng.normal(size=(10, 3)), strict=True):
+        nu_r = nu - np.concatenate([current, np.zeros(3)])
+        expected = (
+            coriolis_from_mass(dyn._C_rb_source, nu) @ nu + coriolis_from_mass(dyn._C_a_source, nu_r) @ nu_r
+        )
+        actual = dyn.coriolis_force(nu.tolist(), current.tolist())
+        np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-12)
+
+
 def test_float_kinematics_equal_the_kinematics_module():
     rng = np.random.default_rng(3)
     dyn = VehicleDynamics(load_vehicle("bluerov2-heavy"))
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     nu = rng.normal(size=6)
-    x_dot = _derivative(dyn, [0.0, 0.0, 0.0, *q, *nu], [0.0] * 6, [0.0, 0.0, 0.0])
+    x_dot = _derivative(dyn, [*q, *nu], [0.0] * 6, [0.0, 0.0, 0.0])
     np.testing.assert_allclose(x_dot[:3], rotation_from_quat(q) @ nu[:3], atol=1e-14)
     np.testing.assert_allclose(x_dot[3:7], quat_rate(q, nu[3:]), atol=1e-14)
 
