@@ -16,6 +16,7 @@ import numpy as np
 from autopilot.bumpless import BumplessController, controllers_for
 from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
 from autopilot.control.allocation import Allocator
+from autopilot.control.step import ZEROS_6
 from autopilot.modes import (
     FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
 )
@@ -135,6 +136,7 @@ class AutopilotCore:
         self.failsafe: str | None = None
         self.time_usec = 0
         self.x12 = np.full(12, np.nan)
+        self._finite = False  # whether x12 is all finite (control_step, which alone sets x12, keeps it)
         self.last_step: ControlStep | None = None
         self.thrust_n = np.zeros(vehicle.thrusters.count)
         self.mission: list[Waypoint] = []
@@ -146,6 +148,8 @@ class AutopilotCore:
         self._frames = 0
         self._reached_usec: int | None = None  # when the current waypoint was reached
         self._mission_done = False
+        self._hold_target: Target | None = None  # the target of the hold modes' setpoint `_hold`
+        self._hold: Setpoint | None = None
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -156,11 +160,12 @@ class AutopilotCore:
         state.
         """
         dt_s = max(time_usec - self.time_usec, 0) * 1e-6 if self._frames else 0.0
-        was_finite = np.isfinite(self.x12).all()
+        was_finite = self._finite
         self.time_usec, self.x12 = int(time_usec), np.array(x12, float).reshape(12)
         self._frames += 1
         self.last_step = None
-        finite = np.isfinite(self.x12).all()
+        # in floats: np.isfinite and its reduction cost several times more on 12 values
+        self._finite = finite = all(map(math.isfinite, self.x12.tolist()))
         if self.armed and was_finite and not finite:
             self._event(CRITICAL, "State not finite: thrusters stopped")
         if not self.armed or self.failsafe is not None or not finite:
@@ -170,8 +175,11 @@ class AutopilotCore:
         if setpoint is None:  # MANUAL: the pilot's wrench alone
             tau = self._pilot_wrench()
         else:
-            self.last_step = self._control.step(self.time_usec, *heading_frame(self.x12, setpoint, self.settings.position_leash_m))
-            tau = self.last_step.tau + setpoint.wrench_ff
+            x_h, ref_h = heading_frame(self.x12, setpoint, self.settings.position_leash_m)
+            self.last_step = self._control.step(self.time_usec, x_h, ref_h)
+            tau = self.last_step.tau
+            if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
+                tau = tau + setpoint.wrench_ff
         self.thrust_n = self._allocator.allocate(tau)
         return self.thrust_n
 
@@ -332,7 +340,10 @@ class AutopilotCore:
         if self.mode is Mode.AUTO:
             self._advance_mission()
         if self.mode not in (Mode.STABILIZE, Mode.DEPTH_HOLD):
-            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, HOLD_ALL, np.zeros(6))
+            if self._hold_target is not self.target:  # built once per target, not every step
+                self._hold_target = self.target
+                self._hold = Setpoint(self.target.pos_ned_m, self.target.yaw_rad, HOLD_ALL, ZEROS_6)
+            return self._hold
         # Attitude held; the heading follows the state while the pilot yaws, and is held where they let go.
         yawing = self.manual_input[3] != 0.0
         yaw = float(self.x12[5]) if yawing else self.target.yaw_rad

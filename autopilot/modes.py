@@ -80,19 +80,29 @@ def heading_frame(
     ψ - ψ_ref is left unwrapped because the controllers wrap the error themselves (`tracking_error`) and
     use ψ only in periodic functions, so wrapping here would only change the last bits of their numbers.
     """
-    c, s = math.cos(setpoint.yaw_rad), math.sin(setpoint.yaw_rad)
+    yaw = setpoint.yaw_rad
+    c, s = math.cos(yaw), math.sin(yaw)
     x_h = np.array(x12, float)
-    x, y = x_h[0], x_h[1]
-    x_h[0], x_h[1] = c * x + s * y, c * y - s * x  # Rz(ψ_ref)ᵀ, in scalars: this runs every control step
-    x_h[5] -= setpoint.yaw_rad
+    xs = x_h.tolist()  # floats: numpy's per-call cost would dominate on these few scalars
+    x, y, z = xs[0], xs[1], xs[2]
+    px, py, pz = setpoint.pos_ned_m.tolist()
+    hx, hy = c * x + s * y, c * y - s * x  # Rz(ψ_ref)ᵀ
+    x_h[0], x_h[1], x_h[5] = hx, hy, xs[5] - yaw
+    rx, ry, rz = c * px + s * py, c * py - s * px, pz
     ref_h = np.zeros(12)
-    x, y = setpoint.pos_ned_m[0], setpoint.pos_ned_m[1]
-    ref_h[:3] = c * x + s * y, c * y - s * x, setpoint.pos_ned_m[2]
-    ref_h[setpoint.free] = x_h[setpoint.free]
-    offset = ref_h[:3] - x_h[:3]
-    distance = math.sqrt(offset @ offset)
-    if distance > leash_m:
-        ref_h[:3] = x_h[:3] + offset * (leash_m / distance)
+    ref_h[0], ref_h[1], ref_h[2] = rx, ry, rz
+    if setpoint.free is not HOLD_ALL:  # HOLD_ALL frees nothing: no masked copy
+        ref_h[setpoint.free] = x_h[setpoint.free]
+        rx, ry, rz = ref_h[:3].tolist()
+    ox, oy, oz = rx - hx, ry - hy, rz - z
+    # Well inside the leash (or none) the float sum decides; near or beyond it numpy's dot gives the distance,
+    # as it always did: its rounding differs from the float sum's in the last bit, and the leashed reference
+    # inherits those bits. The margin is far above the two sums' difference (a few ulp).
+    if not ox * ox + oy * oy + oz * oz < leash_m * leash_m * (1.0 - 1e-9):
+        offset = ref_h[:3] - x_h[:3]
+        distance = math.sqrt(offset @ offset)
+        if distance > leash_m:
+            ref_h[:3] = x_h[:3] + offset * (leash_m / distance)
     return x_h, ref_h
 
 

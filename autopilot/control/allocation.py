@@ -8,6 +8,8 @@ forces: when not everything fits, attitude goes first, as in ArduSub's mixer, be
 attitude can still make up the position later, while one that rolls over cannot.
 """
 
+import operator
+
 import numpy as np
 from scipy.optimize import lsq_linear
 
@@ -21,6 +23,7 @@ class Allocator:
         self.B = thrusters.allocation
         self.B_pinv = np.linalg.pinv(self.B)
         self.lo, self.hi = thrusters.min_thrust_n, thrusters.max_thrust_n
+        self._lo_floats, self._hi_floats = self.lo.tolist(), self.hi.tolist()  # for the box check
         self.limited = thrusters.limited
         axis_authority = np.abs(self.B).sum(axis=1)  # wrench of all thrusters at 1 N, per axis
         priority = np.array([1.0, 1.0, 1.0, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY, ATTITUDE_PRIORITY])
@@ -29,7 +32,11 @@ class Allocator:
 
     def allocate(self, tau: np.ndarray) -> np.ndarray:
         """Thruster forces [N] for the body wrench tau (6,) [N, N·m]."""
-        f = self.B_pinv @ tau
-        if not self.limited or (np.all(f >= self.lo) and np.all(f <= self.hi)):
+        f = self.B_pinv.dot(tau)  # ndarray.dot: the bits of @ at a lower call cost
+        if not self.limited:
+            return f
+        # The box check in floats: numpy's comparisons and reductions cost several times more on 8 values.
+        f_n = f.tolist()
+        if all(map(operator.le, self._lo_floats, f_n)) and all(map(operator.le, f_n, self._hi_floats)):
             return f
         return lsq_linear(self._WB, self._W * tau, bounds=(self.lo, self.hi), method="bvls").x

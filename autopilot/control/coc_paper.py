@@ -16,7 +16,23 @@ In practice the clip makes x_δ ∈ {0, e}: COC switches between pure SMC and pu
 import numpy as np
 
 from autopilot.control.smc import SMC
-from autopilot.control.step import ControlStep, tracking_error
+from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
+
+PINV_RCOND = 1e-15  # np.linalg.pinv's default: singular values below rcond·σ_max count as zero
+
+
+def pinv_times(L: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """np.linalg.pinv(L) @ J bit for bit, at a lower cost, for L finite (m×n) and J (m,).
+
+    numpy's own steps (the SVD, the cutoff, V Σ⁺ Uᵀ by the same products on the same layouts), without its
+    wrapper's argument handling, and Σ⁺ in floats: on 12 values numpy's reduction and masked writes cost more
+    than the divisions.
+    """
+    u, s, vt = np.linalg.svd(L, full_matrices=False)
+    s_floats = s.tolist()
+    cutoff = PINV_RCOND * max(s_floats)
+    s_inv = np.array([1.0 / si if si > cutoff else 0.0 for si in s_floats])
+    return np.matmul(vt.T, np.multiply(s_inv[:, None], u.T)) @ J
 
 
 class COCPaper:
@@ -36,58 +52,64 @@ class COCPaper:
     ):
         if warmup not in ("lqr", "zero"):
             raise ValueError("warmup must be 'lqr' or 'zero'")
+        q_diag = np.diag(Q)
+        if not np.array_equal(Q, np.diag(q_diag)):
+            raise ValueError("Q must be diagonal (the LQR weights q_diag)")
         self.K, self.P, self.Q, self.r = K, P, Q, float(r_weight)
+        self._q_diag = q_diag.copy()  # e @ Q is exactly q ∘ e: eᵀQe as (q ∘ e)·e has the bits of e @ Q @ e
         self._minus_K = -K  # once, not per step
         self.smc = smc
         self.window, self.det_threshold, self.warmup = int(window), float(det_threshold), warmup
         BtP = B.T @ P
         G = self.r + BtP @ B  # scalar broadcast, as coded
         self._BtP = BtP
-        self._H = np.linalg.solve(G, BtP)  # G⁻¹ BᵀP (6×12)
+        # -2 G⁻¹ BᵀP (6×12): scaling by -2 is exact, so folding it in leaves L_k's bits as they were
+        self._minus_2H = -2.0 * np.linalg.solve(G, BtP)
         self.reset()
 
     def reset(self) -> None:
         self._tau_prev = np.zeros(6)
         self._e_prev = np.zeros(12)
-        # The windows, oldest row first (the row order sets det's sign); `_stored` rows are filled.
-        self._J_win = np.zeros(self.window)
-        self._L_win = np.zeros((self.window, 12))
-        self._stored = 0
+        # The windows as mirrored ring buffers: entry k is stored at row k mod w and again w rows below, so
+        # the last w entries, oldest first (the row order sets det's sign), are always the contiguous rows
+        # [k mod w, k mod w + w) of the buffer, and appending shifts no row.
+        self._J_buf = np.zeros(2 * self.window)
+        self._L_buf = np.zeros((2 * self.window, 12))
+        self._stored = 0  # entries appended since the reset
 
     def _remember(self, j_k: float, l_k: np.ndarray) -> None:
-        """Append J_k and L_k to the windows, dropping the oldest entry once they are full."""
-        if self._stored < self.window:
-            i = self._stored
-            self._stored += 1
-        else:
-            self._J_win[:-1] = self._J_win[1:]
-            self._L_win[:-1] = self._L_win[1:]
-            i = self.window - 1
-        self._J_win[i] = j_k
-        self._L_win[i] = l_k
+        """Append J_k and L_k to the windows."""
+        i = self._stored % self.window
+        self._J_buf[i] = self._J_buf[i + self.window] = j_k
+        self._L_buf[i] = self._L_buf[i + self.window] = l_k
+        self._stored += 1
 
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
         tau_prev, e_prev = self._tau_prev, self._e_prev
-        j_k = float(e_prev @ self.Q @ e_prev + self.r * (tau_prev @ tau_prev) + e @ self.P @ e)
-        l_k = -2.0 * (self.r * tau_prev + self._BtP @ e) @ self._H
+        # ndarray.dot throughout: the bits of @ at a lower call cost
+        j_k = float(
+            (self._q_diag * e_prev).dot(e_prev) + self.r * tau_prev.dot(tau_prev) + e.dot(self.P).dot(e)
+        )
+        l_k = (self.r * tau_prev + self._BtP.dot(e)).dot(self._minus_2H)
         warming_up = self._stored < self.window
         self._remember(j_k, l_k)
-        det, active = 0.0, False
-        x_delta = np.zeros(12)
         if warming_up:
-            tau = self._minus_K @ e if self.warmup == "lqr" else np.zeros(6)
-            out = ControlStep(tau, x_delta, e, np.zeros(6), tau, j_k, det, active)
+            tau = self._minus_K.dot(e) if self.warmup == "lqr" else ZEROS_6
+            out = ControlStep(tau, ZEROS_12, e, ZEROS_6, tau, j_k)
         else:
-            det = float(np.linalg.det(self._L_win))
+            oldest = self._stored % self.window
+            L_win = self._L_buf[oldest : oldest + self.window]
+            det = float(np.linalg.det(L_win))
             if det >= self.det_threshold:
-                active = True
-                x_delta = np.linalg.pinv(self._L_win) @ self._J_win
-                clip = np.abs(x_delta) > np.abs(e)
-                x_delta[clip] = e[clip]
-            x_eps = e - x_delta
-            tau_delta = self.smc.force(x12, x_delta) if active else np.zeros(6)
-            tau_eps = self._minus_K @ x_eps
-            out = ControlStep(tau_delta + tau_eps, x_delta, x_eps, tau_delta, tau_eps, j_k, det, active)
+                x_delta = pinv_times(L_win, self._J_buf[oldest : oldest + self.window])
+                x_delta = np.where(np.abs(x_delta) > np.abs(e), e, x_delta)  # the clip |x_δ,j| ≤ |e_j|
+                x_eps = e - x_delta
+                tau_delta = self.smc.force(x12, x_delta)
+                tau_eps = self._minus_K.dot(x_eps)
+                out = ControlStep(tau_delta + tau_eps, x_delta, x_eps, tau_delta, tau_eps, j_k, det, True)
+            else:  # x_δ = 0: all of e is LQR's
+                tau = self._minus_K.dot(e)
+                out = ControlStep(tau, ZEROS_12, e, ZEROS_6, tau, j_k, det)
         self._tau_prev, self._e_prev = out.tau, e
         return out

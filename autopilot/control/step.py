@@ -1,10 +1,9 @@
 """What every controller step returns: the generalised force and the internals behind it."""
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.kinematics import wrap_angle
 
 
 def _read_only_zeros(n: int) -> np.ndarray:
@@ -41,8 +40,11 @@ class ControlStep:
 
 
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
-    """e = x - x_ref on the 12-state, with the three angle errors wrapped to [-π, π)."""
-    e = np.asarray(x12, float) - x_ref
-    phi, theta, psi = e[3:6].tolist()  # wrapped as floats: numpy's call cost would dominate on 3 angles
-    e[3], e[4], e[5] = wrap_angle(phi), wrap_angle(theta), wrap_angle(psi)
+    """e = x - x_ref on the 12-state (float arrays (12,)), with the three angle errors wrapped to [-π, π)."""
+    e = x12 - x_ref
+    # wrapped as sim.kinematics.wrap_angle wraps a float (the same bits), inline: on 3 angles numpy's calls,
+    # or three function calls, would cost more than the arithmetic
+    pi, two_pi = math.pi, 2 * math.pi
+    phi, theta, psi = e.item(3), e.item(4), e.item(5)
+    e[3], e[4], e[5] = (phi + pi) % two_pi - pi, (theta + pi) % two_pi - pi, (psi + pi) % two_pi - pi
     return e
