@@ -7,12 +7,18 @@ lockstep step is a few hundred µs and every µs of loop overhead counts.
 """
 
 import logging
+import math
 import selectors
 import socket
 import time
 
 TIMER_PERIOD_S = 0.01  # on_timer runs at least this often [s of wall time]
 MAX_DATAGRAM_BYTES = 65535
+# After a control step in a fast lockstep (steps closer than FAST_STEPS_S), poll for the next state frame for
+# up to SPIN_S before sleeping: waking a sleeping process costs 40-60 µs a side on a virtual machine, as much
+# as a plant step. Real-time runs (20 ms between steps) always sleep.
+SPIN_S = 0.002
+FAST_STEPS_S = 0.005
 
 log = logging.getLogger(__name__)
 
@@ -51,6 +57,8 @@ class App:
     def __init__(self, components: list[Component] = ()):
         self._selector = selectors.DefaultSelector()
         self.components: list[Component] = []
+        self._last_step_s = -math.inf
+        self._spin_until_s = -math.inf
         for component in components:
             self.add(component)
 
@@ -64,12 +72,17 @@ class App:
         """Tell every component that a control step just happened (the HIL link calls this)."""
         for component in self.components:
             self._call(component.after_control_step, now_s)
+        if now_s - self._last_step_s < FAST_STEPS_S:
+            self._spin_until_s = time.monotonic() + SPIN_S
+        self._last_step_s = now_s
 
     def run(self, until=None) -> None:
         """Serve until KeyboardInterrupt, or until `until()` is true (checked with the timers)."""
         next_timer_s = time.monotonic()
         while True:
-            for key, _ in self._selector.select(max(next_timer_s - time.monotonic(), 0.0)):
+            now_s = time.monotonic()
+            timeout_s = 0.0 if now_s < self._spin_until_s else max(next_timer_s - now_s, 0.0)
+            for key, _ in self._selector.select(timeout_s):
                 try:
                     data, addr = key.fileobj.recvfrom(MAX_DATAGRAM_BYTES)
                 except OSError:  # nothing after all, or an ICMP error surfacing on a UDP socket

@@ -23,6 +23,16 @@ from autopilot.app import Component
 from autopilot.core import AutopilotCore
 from sim.hil import pack, parse_datagram
 from sim.kinematics import euler_from_quat
+from sim.wire import (
+    ACTUATOR_CONTROLS,
+    ACTUATOR_MODE,
+    ACTUATOR_TIME,
+    HIL_ACTUATOR_CONTROLS,
+    ODOMETRY,
+    ODOMETRY_FRAMES,
+    ODOMETRY_POSE,
+    ODOMETRY_TIME,
+)
 
 HELLO_PERIOD_S = 0.1  # wall time between hellos while the sim is silent
 LINK_TIMEOUT_FRAME_PERIODS = 3.0  # a slow-paced sim (1 Hz in real time) is not a lost one
@@ -33,18 +43,16 @@ HIL_SENSOR_ID = mavlink.MAVLINK_MSG_ID_HIL_SENSOR.to_bytes(3, "little")  # bytes
 log = logging.getLogger(__name__)
 
 
-def x12_from_odometry(m) -> np.ndarray:
-    """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of an ODOMETRY (nan if not valid)."""
-    w, x, y, z = m.q
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if (
-        m.frame_id != mavlink.MAV_FRAME_LOCAL_NED
-        or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD
-        or not norm > 0
-    ):
+def x12_from_odometry(values) -> np.ndarray:
+    """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of ODOMETRY's wire values (`sim.wire`;
+    nan if not a state in world NED / body FRD)."""
+    x, y, z, qw, qx, qy, qz, *nu = values[ODOMETRY_POSE]
+    norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    frames = values[ODOMETRY_FRAMES[0]], values[ODOMETRY_FRAMES[1]]
+    if frames != (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD) or not norm > 0:
         return np.full(12, np.nan)
-    euler = euler_from_quat((w / norm, x / norm, y / norm, z / norm))
-    return np.array([m.x, m.y, m.z, *euler.tolist(), m.vx, m.vy, m.vz, m.rollspeed, m.pitchspeed, m.yawspeed])
+    euler = euler_from_quat((qw / norm, qx / norm, qy / norm, qz / norm))
+    return np.array([x, y, z, *euler.tolist(), *nu])
 
 
 class ControlTiming:
@@ -113,9 +121,13 @@ class HilLink(Component):
         self._mav.robust_parsing = True
         self._rating_n = core.vehicle.thrusters.rating_n
         self._no_thrust = np.zeros(core.vehicle.thrusters.count)
-        self._controls = [0.0] * ACTUATOR_CHANNELS
-        self._actuators = mavlink.MAVLink_hil_actuator_controls_message(
-            0, self._controls, 0, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+        self._actuators = HIL_ACTUATOR_CONTROLS.values_of(
+            mavlink.MAVLink_hil_actuator_controls_message(
+                0, [0.0] * ACTUATOR_CHANNELS, 0, mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+            )
+        )
+        self._thruster_controls = slice(
+            ACTUATOR_CONTROLS.start, ACTUATOR_CONTROLS.start + len(self._rating_n)
         )
         self._hello = mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
@@ -140,9 +152,13 @@ class HilLink(Component):
     def on_datagram(self, sock, data: bytes, addr, now_s: float) -> None:
         if addr != self.sim_address or data[7:10] == HIL_SENSOR_ID:  # the core flies ODOMETRY's ground truth
             return
+        values = ODOMETRY.unpack(data)  # the state frame: the hot path
+        if values is not None:
+            self._on_state(values, now_s)
+            return
         for m in parse_datagram(self._mav, data):
             if m.id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
-                self._on_state(m, now_s)
+                self._on_state(ODOMETRY.values_of(m), now_s)
 
     def on_timer(self, now_s: float) -> None:
         silent_s = math.inf if self._last_frame_s is None else now_s - self._last_frame_s
@@ -158,7 +174,8 @@ class HilLink(Component):
         self._sock.close()
 
     def _on_state(self, odometry, now_s: float) -> None:
-        time_usec = odometry.time_usec
+        """One state frame, ODOMETRY's wire values: step and answer, or answer again if it was resent."""
+        time_usec = odometry[ODOMETRY_TIME]
         if self._last_frame_s is not None:
             self._frame_period_s = now_s - self._last_frame_s
         self._last_frame_s = now_s
@@ -182,13 +199,13 @@ class HilLink(Component):
         except Exception:  # a bug must not stop the sim's clock: this step gets zero thrust, and a traceback
             log.exception("control step at %d µs failed; answering zero thrust", time_usec)
             thrust_n = self._no_thrust
-        self._controls[: len(thrust_n)] = (thrust_n / self._rating_n).tolist()
         a = self._actuators
-        a.time_usec = time_usec
-        a.mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+        a[ACTUATOR_TIME] = time_usec
+        a[self._thruster_controls] = (thrust_n / self._rating_n).tolist()
+        a[ACTUATOR_MODE] = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
             mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.core.armed else 0
         )
-        self._answer = pack(self._mav, a)
+        self._answer = HIL_ACTUATOR_CONTROLS.pack(self._mav, a)
         self._send(self._answer)
         self._last_time_usec = time_usec
         self.timing.step(now_s)

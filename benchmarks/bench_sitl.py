@@ -31,8 +31,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import AutopilotCore, Mode, Target
 from autopilot.hil import x12_from_odometry
 from sim.__main__ import choose_scenario
-from sim.hil import StateFrameEncoder, pack, parse_datagram
+from sim.hil import StateFrameEncoder, parse_datagram
 from sim.plant import Plant
+from sim.wire import ACTUATOR_CONTROLS, HIL_ACTUATOR_CONTROLS, ODOMETRY
 
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000
@@ -114,24 +115,27 @@ def one_process(vehicle: str, steps: int) -> float:
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     core = AutopilotCore(scenario.vehicle, "coc-paper")
     encoder = StateFrameEncoder(1, scenario.vehicle.gravity_m_s2)
-    sim_mav, autopilot_mav = mavlink.MAVLink(None, 1, 200), mavlink.MAVLink(None, 1, 1)
-    answer = mavlink.MAVLink_hil_actuator_controls_message(0, [0.0] * 16, 0, 1)
+    autopilot_mav = mavlink.MAVLink(None, 1, 1)
+    answer = HIL_ACTUATOR_CONTROLS.values_of(
+        mavlink.MAVLink_hil_actuator_controls_message(0, [0.0] * 16, 0, 1)
+    )
     dt_usec = round(scenario.dt_s * 1e6)
     rating_n = scenario.vehicle.thrusters.rating_n
+    thrusters = slice(ACTUATOR_CONTROLS.start, ACTUATOR_CONTROLS.start + len(rating_n))
     start = time.perf_counter()
     for k in range(steps):
         state = plant.state
-        odometry = parse_datagram(autopilot_mav, encoder.odometry(k * dt_usec, state))[0]
+        x12 = x12_from_odometry(ODOMETRY.unpack(encoder.odometry(k * dt_usec, state)))
         encoder.sensor(k * dt_usec, state, plant.specific_force_body())
-        thrust_n = core.control_step(k * dt_usec, x12_from_odometry(odometry))
+        thrust_n = core.control_step(k * dt_usec, x12)
         if k == 0:
             core.set_mode(Mode.GUIDED)
             core.arm()
             core.set_target(Target(scenario.target_pose[:3], 0.0))
-            thrust_n = core.control_step(0, x12_from_odometry(odometry))
-        answer.controls[:8] = (thrust_n / rating_n).tolist()
-        frame = parse_datagram(sim_mav, pack(autopilot_mav, answer))[0]
-        plant.step(rating_n * frame.controls[:8], scenario.dt_s, scenario.environment(k + 1, state.t_s))
+            thrust_n = core.control_step(0, x12)
+        answer[thrusters] = (thrust_n / rating_n).tolist()
+        frame = HIL_ACTUATOR_CONTROLS.unpack(HIL_ACTUATOR_CONTROLS.pack(autopilot_mav, answer))
+        plant.step(rating_n * frame[thrusters], scenario.dt_s, scenario.environment(k + 1, state.t_s))
     return steps / (time.perf_counter() - start)
 
 
@@ -186,6 +190,19 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
     return sim_err, autopilot_err
 
 
+def closed_loop(vehicle: str, duration_s: float) -> float:
+    """Lockstep steps per second of the two processes, as the sim counts them from its first answer."""
+    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0])
+
+
+def paired(measure, repeats: int, floors: list[float]) -> tuple[float, float]:
+    """Median rate of `measure()` and median of its ratios to a ping-pong run just before each, whose rates
+    are added to `floors`. Pairs see the same load: on this shared machine it changes minute by minute."""
+    pairs = [(ping_pong(PING_PONG_TRIPS), measure()) for _ in range(repeats)]
+    floors += [floor for floor, _ in pairs]
+    return statistics.median(r for _, r in pairs), statistics.median(r / floor for floor, r in pairs)
+
+
 def number(pattern: str, text: str) -> float:
     match = re.search(pattern, text)
     if match is None:
@@ -208,26 +225,23 @@ def main() -> None:
         f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
         f"{os.cpu_count()} CPUs, medians of {args.repeats})\n"
     )
-    floor = statistics.median(ping_pong(PING_PONG_TRIPS) for _ in range(args.repeats))
-    print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
-    print("|---|---:|---:|---|")
-    print(f"| pymavlink ping-pong (baseline) | {floor:,.0f} | 1.00 | |")
+    rows, floors = [], []
     for vehicle, duration_s in CLOSED_LOOPS:
-        rates = [
-            number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0]) for _ in range(args.repeats)
-        ]
-        rate = statistics.median(rates)
-        ok = rate >= max(floor / 2, TARGET_STEPS_PER_S)
-        print(
-            f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {rate / floor:.2f} | "
+        rate, ratio = paired(lambda: closed_loop(vehicle, duration_s), args.repeats, floors)  # noqa: B023
+        ok = ratio >= 0.5 and rate >= TARGET_STEPS_PER_S
+        rows.append(
+            f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {ratio:.2f} | "
             f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |"
         )
         steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
-        local = statistics.median(one_process(vehicle, steps) for _ in range(args.repeats))
-        print(
-            f"| same work in one process, no link ({vehicle}) | {local:,.0f} | {local / floor:.2f} | "
-            "the ceiling |"
+        rate, ratio = paired(lambda: one_process(vehicle, steps), args.repeats, floors)  # noqa: B023
+        rows.append(
+            f"| same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | the ceiling |"
         )
+    print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
+    print("|---|---:|---:|---|")
+    print(f"| pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |")
+    print("\n".join(rows))
     _, autopilot_err = run_sitl("bluerov2-heavy", args.realtime_s, "1")
     p50 = number(r"jitter p50 ([\d.]+) ms", autopilot_err)
     p99 = number(r"p99 ([\d.]+) ms", autopilot_err)

@@ -19,6 +19,20 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from sim.plant import PlantState
+from sim.wire import (
+    ACTUATOR_CONTROLS,
+    ACTUATOR_MODE,
+    ACTUATOR_TIME,
+    HIL_ACTUATOR_CONTROLS,
+    HIL_SENSOR,
+    ODOMETRY,
+    ODOMETRY_POSE,
+    ODOMETRY_TIME,
+    SENSOR_IMU,
+    SENSOR_PRESSURE,
+    SENSOR_PRESSURE_ALT,
+    SENSOR_TIME,
+)
 
 SEA_LEVEL_PRESSURE_HPA = 1013.25
 WATER_DENSITY_KG_M3 = 1025.0  # sea water
@@ -37,6 +51,7 @@ SENSOR_FIELDS = (
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 MAX_DATAGRAM_BYTES = 2048
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
+SPIN_S = 0.002  # how long to poll for an answer before sleeping [s of wall time]
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list:
@@ -82,7 +97,7 @@ TYPICAL_SENSOR_NOISE = SensorNoise(
 
 
 class StateFrameEncoder:
-    """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, from preallocated messages."""
+    """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, into preallocated wire values."""
 
     def __init__(self, system_id: int, gravity_m_s2: float, noise: SensorNoise = SensorNoise()):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT_ID)
@@ -91,37 +106,30 @@ class StateFrameEncoder:
         self._noisy = max(noise.accel_m_s2, noise.gyro_rad_s, noise.pressure_hpa) > 0
         self._rng = np.random.default_rng(noise.seed)
         unknown_covariance = [math.nan] + [0.0] * 20  # "NaN in the first element: unknown"
-        self._odometry = mavlink.MAVLink_odometry_message(
-            0,
-            mavlink.MAV_FRAME_LOCAL_NED,
-            mavlink.MAV_FRAME_BODY_FRD,
-            0.0,
-            0.0,
-            0.0,
-            [1.0, 0.0, 0.0, 0.0],
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            unknown_covariance,
-            unknown_covariance,
-            estimator_type=mavlink.MAV_ESTIMATOR_TYPE_NAIVE,
-            quality=100,
+        self._odometry = ODOMETRY.values_of(
+            mavlink.MAVLink_odometry_message(
+                0,
+                mavlink.MAV_FRAME_LOCAL_NED,
+                mavlink.MAV_FRAME_BODY_FRD,
+                *(0.0, 0.0, 0.0),  # x y z
+                [1.0, 0.0, 0.0, 0.0],
+                *[0.0] * 6,  # ν
+                unknown_covariance,
+                unknown_covariance,
+                estimator_type=mavlink.MAV_ESTIMATOR_TYPE_NAIVE,
+                quality=100,
+            )
         )
-        self._sensor = mavlink.MAVLink_hil_sensor_message(
-            0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, WATER_TEMPERATURE_C, SENSOR_FIELDS
+        self._sensor = HIL_SENSOR.values_of(
+            mavlink.MAVLink_hil_sensor_message(0, *[0.0] * 12, WATER_TEMPERATURE_C, SENSOR_FIELDS)
         )
 
     def odometry(self, time_usec: int, state: PlantState) -> bytes:
         """The ODOMETRY datagram of `state` at sim time time_usec [µs]: the lockstep frame."""
         o = self._odometry
-        o.time_usec = time_usec
-        o.x, o.y, o.z = state.pos_ned_m.tolist()
-        o.q = state.quat.tolist()
-        o.vx, o.vy, o.vz, o.rollspeed, o.pitchspeed, o.yawspeed = state.nu_body.tolist()
-        return pack(self._mav, o)
+        o[ODOMETRY_TIME] = time_usec
+        o[ODOMETRY_POSE] = [*state.pos_ned_m.tolist(), *state.quat.tolist(), *state.nu_body.tolist()]
+        return ODOMETRY.pack(self._mav, o)
 
     def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
         """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates
@@ -135,11 +143,10 @@ class StateFrameEncoder:
             accel = accel + self.noise.accel_m_s2 * n[:3]
             gyro = gyro + self.noise.gyro_rad_s * n[3:6]
             pressure += self.noise.pressure_hpa * n[6]
-        s.time_usec = time_usec
-        s.xacc, s.yacc, s.zacc = accel.tolist()
-        s.xgyro, s.ygyro, s.zgyro = gyro.tolist()
-        s.abs_pressure, s.pressure_alt = pressure, -depth_m
-        return pack(self._mav, s)
+        s[SENSOR_TIME] = time_usec
+        s[SENSOR_IMU] = [*accel.tolist(), *gyro.tolist()]
+        s[SENSOR_PRESSURE], s[SENSOR_PRESSURE_ALT] = pressure, -depth_m
+        return HIL_SENSOR.pack(self._mav, s)
 
 
 @dataclass(frozen=True)
@@ -229,7 +236,16 @@ class SimLink:
                 self.counters.stale += 1
 
     def _receive_until(self, deadline_s: float) -> tuple[bytes, tuple] | None:
-        """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s)."""
+        """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s).
+
+        It polls for up to SPIN_S before sleeping: an answer usually comes within a few hundred µs, and
+        waking a sleeping process costs 40-60 µs a side on a virtual machine, as much as a plant step.
+        """
+        spin_until_s = min(time.monotonic() + SPIN_S, deadline_s)
+        self._sock.setblocking(False)
+        while time.monotonic() < spin_until_s:
+            with contextlib.suppress(BlockingIOError):
+                return self._sock.recvfrom(MAX_DATAGRAM_BYTES)
         left_s = deadline_s - time.monotonic()
         if left_s <= 0:  # a zero socket timeout would mean non-blocking, not "time is up"
             return None
@@ -257,21 +273,30 @@ class SimLink:
         is no peer or the peer has been silent for PEER_TIMEOUT_S: a restarted autopilot takes over, a second
         one started by mistake does not.
         """
-        frame = None
         now_s = time.monotonic()
+        values = HIL_ACTUATOR_CONTROLS.unpack(data)  # the answer: the hot path
+        if values is not None:
+            return self._actuator_frame(values, addr, now_s)
+        frame = None
         for m in parse_datagram(self._mav, data):
+            if m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
+                frame = self._actuator_frame(HIL_ACTUATOR_CONTROLS.values_of(m), addr, now_s) or frame
+                continue
             if addr == self.peer:
                 self._peer_heard_s = now_s
-            if m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer:
-                if self.peer is None or now_s - self._peer_heard_s > PEER_TIMEOUT_S:
-                    self.peer, self._peer_heard_s = addr, now_s
-                    self._send_frame()
-            elif m.id == mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS:
-                controls = np.array(m.controls[: self.thruster_count], float)
-                if addr != self.peer or not np.all(np.isfinite(controls)):
-                    self.counters.invalid += 1
-                else:
-                    frame = ActuatorFrame(
-                        m.time_usec, controls, bool(m.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-                    )
+            peer_gone = self.peer is None or now_s - self._peer_heard_s > PEER_TIMEOUT_S
+            if m.id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and addr != self.peer and peer_gone:
+                self.peer, self._peer_heard_s = addr, now_s
+                self._send_frame()
         return frame
+
+    def _actuator_frame(self, values, addr, now_s: float) -> ActuatorFrame | None:
+        """The ActuatorFrame of HIL_ACTUATOR_CONTROLS wire values, if from the peer and finite."""
+        if addr == self.peer:
+            self._peer_heard_s = now_s
+        controls = values[ACTUATOR_CONTROLS][: self.thruster_count]
+        if addr != self.peer or not all(map(math.isfinite, controls)):
+            self.counters.invalid += 1
+            return None
+        armed = bool(values[ACTUATOR_MODE] & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        return ActuatorFrame(values[ACTUATOR_TIME], np.array(controls), armed)

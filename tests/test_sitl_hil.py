@@ -8,6 +8,7 @@ from autopilot.hil import x12_from_odometry
 from autopilot.tlog import packets
 from sim.hil import StateFrameEncoder, pack, parse_datagram, pressure_hpa
 from sim.plant import PlantState
+from sim.wire import ODOMETRY
 
 
 @pytest.fixture
@@ -46,7 +47,9 @@ def test_the_state_frame_carries_the_state_in_its_frames_and_units(mav):
         mavlink.MAV_FRAME_LOCAL_NED,
         mavlink.MAV_FRAME_BODY_FRD,
     )
-    np.testing.assert_allclose(x12_from_odometry(odometry), state.x12, atol=1e-6)  # float32 on the wire
+    np.testing.assert_allclose(
+        x12_from_odometry(ODOMETRY.values_of(odometry)), state.x12, atol=1e-6
+    )  # float32 on the wire
     assert sensor.abs_pressure == pytest.approx(1013.25 + 1025 * 9.81 * 10.0 / 100, rel=1e-6)
     assert sensor.abs_pressure == pytest.approx(pressure_hpa(10.0, 9.81), rel=1e-6)
     assert sensor.zacc == pytest.approx(-9.81) and sensor.zgyro == pytest.approx(0.05)
@@ -65,10 +68,10 @@ def test_an_odometry_in_other_frames_or_with_a_zero_quaternion_is_no_state():
     wrong_frame = odometry_at_rest(mavlink.MAV_FRAME_BODY_FRD, [1.0, 0.0, 0.0, 0.0])
     zero_q = odometry_at_rest(mavlink.MAV_FRAME_LOCAL_NED, [0.0, 0.0, 0.0, 0.0])
     assert not np.isnan(
-        x12_from_odometry(odometry_at_rest(mavlink.MAV_FRAME_LOCAL_NED, [1.0, 0, 0, 0]))
+        x12_from_odometry(ODOMETRY.values_of(odometry_at_rest(mavlink.MAV_FRAME_LOCAL_NED, [1.0, 0, 0, 0])))
     ).any()
     for m in (wrong_frame, zero_q):
-        assert np.isnan(x12_from_odometry(m)).all()
+        assert np.isnan(x12_from_odometry(ODOMETRY.values_of(m))).all()
 
 
 def test_tlog_packets_are_cut_by_their_framing(mav):
