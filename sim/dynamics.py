@@ -7,12 +7,9 @@ gravity and buoyancy (eq. 4.6). ν = [u, v, w, p, q, r] is the body FRD velocity
 relative to the water. `VehicleDynamics` caches the constant matrices of one vehicle: as arrays for the
 matrix forms (C(ν), D(ν), g(η) as matrices and vectors) and as floats for the vector forms C(ν)ν, D(ν)ν,
 g(η) and `nu_dot`, the hot paths of the plant and the controllers, where numpy's per-call cost on 3- and
-6-vectors would dominate. `coriolis_force` and `nu_dot` are compiled once per vehicle with its constants
-written in, in the same operations and order as `FloatMatrix` products, so they give the same floats.
+6-vectors would dominate.
 """
 
-import functools
-import math
 import operator
 
 import numpy as np
@@ -83,61 +80,6 @@ class FloatMatrix:
         for i, j, m in self._off:
             y[i] += m * x[j]
         return y
-
-    def source(self, names: str) -> str:
-        """The 6 entries of the product with the 6 space-separated `names` as Python expressions, comma
-        separated, in `@`'s order of operations (so compiled, they give its floats to the bit)."""
-        x = names.split()
-        rows = [[f"{d!r} * {xi}"] for d, xi in zip(self._diag, x, strict=True)]
-        for i, j, m in self._off:
-            rows[i].append(f"{m!r} * {x[j]}")
-        return ", ".join(" + ".join(row) for row in rows)
-
-
-# The float paths of `VehicleDynamics`, as source with the vehicle's constants as fields: compiled once per
-# vehicle, they run without a call or a tuple per matrix product (a third of `nu_dot`'s cost).
-_CORIOLIS_SOURCE = """\
-    u, v, w, p, q, r = nu
-    uc, vc, wc = current_body
-    ur, vr, wr = u - uc, v - vc, w - wc
-    a1, a2, a3, b1, b2, b3 = {Ms_rb_nu}
-    c1, c2, c3, e1, e2, e3 = {Ms_a_nu_r}
-    ac1, ac2, ac3, be1, be2, be3 = a1 + c1, a2 + c2, a3 + c3, b1 + e1, b2 + e2, b3 + e3
-    cv1 = q * ac3 - r * ac2
-    cv2 = r * ac1 - p * ac3
-    cv3 = p * ac2 - q * ac1
-    cv4 = v * a3 - w * a2 + vr * c3 - wr * c2 + q * be3 - r * be2
-    cv5 = w * a1 - u * a3 + wr * c1 - ur * c3 + r * be1 - p * be3
-    cv6 = u * a2 - v * a1 + ur * c2 - vr * c1 + p * be2 - q * be1
-"""
-
-# τ + M_A [v̇_c; 0] - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g(η), g(η) = -[(W - B) d; (W r_g - B r_b) × d]
-# with d = down_body; then M⁻¹ times it.
-_NU_DOT_SOURCE = (
-    _CORIOLIS_SOURCE
-    + """\
-    cr1, cr2, cr3 = vc * r - wc * q, wc * p - uc * r, uc * q - vc * p
-    ma1, ma2, ma3, ma4, ma5, ma6 = {M_a_current_rate}
-    dl1, dl2, dl3, dl4, dl5, dl6 = {D_lin_nu_r}
-    d1, d2, d3 = down_body
-    t1, t2, t3, t4, t5, t6 = tau
-    h1 = t1 + ma1 - cv1 - dl1 - {dq1} * abs(ur) * ur + {net_weight} * d1
-    h2 = t2 + ma2 - cv2 - dl2 - {dq2} * abs(vr) * vr + {net_weight} * d2
-    h3 = t3 + ma3 - cv3 - dl3 - {dq3} * abs(wr) * wr + {net_weight} * d3
-    h4 = t4 + ma4 - cv4 - dl4 - {dq4} * abs(p) * p + ({k2} * d3 - {k3} * d2)
-    h5 = t5 + ma5 - cv5 - dl5 - {dq5} * abs(q) * q + ({k3} * d1 - {k1} * d3)
-    h6 = t6 + ma6 - cv6 - dl6 - {dq6} * abs(r) * r + ({k1} * d2 - {k2} * d1)
-    return [{M_inv_rhs}]
-"""
-)
-
-
-def _compile(signature: str, body: str, fields: dict[str, str]):
-    """The function `def <signature>:` with `body` (its fields filled in), compiled."""
-    name = signature.partition("(")[0]
-    namespace = {"inf": math.inf, "nan": math.nan}  # what repr writes for non-finite constants
-    exec(compile(f"def {signature}:\n{body.format(**fields)}", f"<{name}, compiled>", "exec"), namespace)
-    return namespace[name]
 
 
 class VehicleDynamics:
@@ -214,10 +156,8 @@ class VehicleDynamics:
             *(y, -x, 0.0, m, -k, 0.0),
         ]
 
-    @functools.cached_property
-    def coriolis_force(self):
-        """C_RB(ν)ν + C_A(ν_r)ν_r [N, N·m] in float arithmetic, without building C(ν) (see `coriolis`):
-        ``coriolis_force(nu, current_body=(0.0, 0.0, 0.0)) -> list of 6 floats``.
+    def coriolis_force(self, nu, current_body=(0.0, 0.0, 0.0)) -> list[float]:
+        """C_RB(ν)ν + C_A(ν_r)ν_r [N, N·m] in float arithmetic, without building C(ν) (see `coriolis`).
 
         Parameters
         ----------
@@ -228,45 +168,22 @@ class VehicleDynamics:
         Notes
         -----
         C(ν)ν = [ω × a; v × a + ω × b] with [a; b] = M_s ν (M_s the symmetrised mass, Fossen eq. 6.43),
-        once with M_RB and ν, once with M_A and ν_r (same ω). Compiled for this vehicle (`_compile`).
+        once with M_RB and ν, once with M_A and ν_r (same ω).
         """
-        body = f"{_CORIOLIS_SOURCE}    return [cv1, cv2, cv3, cv4, cv5, cv6]\n"
-        return _compile("coriolis_force(nu, current_body=(0.0, 0.0, 0.0))", body, self._products())
-
-    @functools.cached_property
-    def nu_dot(self):
-        """ν̇ of M_RB ν̇ + M_A ν̇_r + C_RB(ν)ν + C_A(ν_r)ν_r + D(ν_r)ν_r + g = τ, in float arithmetic:
-        ``nu_dot(nu, down_body, current_body, tau) -> list of 6 floats``, ν̇ [m/s², rad/s²].
-
-        Parameters
-        ----------
-        nu : 6 floats, body FRD velocity [m/s, rad/s]
-        down_body : 3 floats, the NED down axis in body axes Rᵀ[0, 0, 1] (sets g(η))
-        current_body : 3 floats, water velocity in body axes Rᵀ v_c [m/s], v_c constant in NED (irrotational)
-        tau : 6 floats, total generalised force in body FRD [N, N·m]
-
-        Notes
-        -----
-        C_RB(ν)ν + C_A(ν_r)ν_r as in `coriolis_force` (Fossen eq. 6.43; the current is irrotational). A
-        current constant in NED changes in body axes as v̇_c = -ω × v_c = v_c × ω (Fossen eq. 10.5), so
-        M_A ν̇_r = M_A ν̇ - M_A [v̇_c; 0]. Compiled for this vehicle (`_compile`).
-        """
-        return _compile("nu_dot(nu, down_body, current_body, tau)", _NU_DOT_SOURCE, self._products())
-
-    def _products(self) -> dict[str, str]:
-        """The template fields of `_CORIOLIS_SOURCE` and `_NU_DOT_SOURCE`: each constant matrix's products and
-        each constant as source."""
-        fields = {
-            "Ms_rb_nu": self._Ms_rb.source("u v w p q r"),
-            "Ms_a_nu_r": self._Ms_a.source("ur vr wr p q r"),
-            "M_a_current_rate": self._M_a_linear.source("cr1 cr2 cr3 0.0 0.0 0.0"),
-            "D_lin_nu_r": self._D_lin.source("ur vr wr p q r"),
-            "M_inv_rhs": self._M_inv.source("h1 h2 h3 h4 h5 h6"),
-            "net_weight": repr(float(self._net_weight_n)),
-        }
-        fields.update({f"dq{i + 1}": repr(x) for i, x in enumerate(self._d_quad)})
-        fields.update({f"k{i + 1}": repr(x) for i, x in enumerate(self._restoring_arm)})
-        return fields
+        u, v, w, p, q, r = nu
+        uc, vc, wc = current_body
+        ur, vr, wr = u - uc, v - vc, w - wc
+        a1, a2, a3, b1, b2, b3 = self._Ms_rb @ nu
+        c1, c2, c3, e1, e2, e3 = self._Ms_a @ (ur, vr, wr, p, q, r)
+        ac1, ac2, ac3, be1, be2, be3 = a1 + c1, a2 + c2, a3 + c3, b1 + e1, b2 + e2, b3 + e3
+        return [
+            q * ac3 - r * ac2,
+            r * ac1 - p * ac3,
+            p * ac2 - q * ac1,
+            v * a3 - w * a2 + vr * c3 - wr * c2 + q * be3 - r * be2,
+            w * a1 - u * a3 + wr * c1 - ur * c3 + r * be1 - p * be3,
+            u * a2 - v * a1 + ur * c2 - vr * c1 + p * be2 - q * be1,
+        ]
 
     def damping(self, nu_r: np.ndarray) -> np.ndarray:
         """D(ν_r) = D_L + diag(d_q |ν_r|) [6×6]."""
@@ -301,6 +218,50 @@ class VehicleDynamics:
         radius plus the diagonal estimate max_i 2 d_q,i |ν_r,i| / M_ii of the quadratic part's Jacobian. An
         explicit integrator needs steps well below its inverse."""
         return self.linear_stiffness_1_s + max(map(operator.mul, self._quad_rate, map(abs, nu_r)))
+
+    def nu_dot(self, nu, down_body, current_body, tau) -> list[float]:
+        """ν̇ of M_RB ν̇ + M_A ν̇_r + C_RB(ν)ν + C_A(ν_r)ν_r + D(ν_r)ν_r + g = τ, in float arithmetic.
+
+        Parameters
+        ----------
+        nu : 6 floats, body FRD velocity [m/s, rad/s]
+        down_body : 3 floats, the NED down axis in body axes Rᵀ[0, 0, 1] (sets g(η))
+        current_body : 3 floats, water velocity in body axes Rᵀ v_c [m/s], v_c constant in NED (irrotational)
+        tau : 6 floats, total generalised force in body FRD [N, N·m]
+
+        Returns
+        -------
+        list of 6 floats, ν̇ [m/s², rad/s²].
+
+        Notes
+        -----
+        C_RB(ν)ν + C_A(ν_r)ν_r from `coriolis_force` (Fossen eq. 6.43; the current is irrotational). A current
+        constant in NED changes in body axes as v̇_c = -ω × v_c = v_c × ω (Fossen eq. 10.5), so
+        M_A ν̇_r = M_A ν̇ - M_A [v̇_c; 0].
+        """
+        u, v, w, p, q, r = nu
+        uc, vc, wc = current_body
+        ur, vr, wr = u - uc, v - vc, w - wc
+        nu_r = (ur, vr, wr, p, q, r)
+        cv1, cv2, cv3, cv4, cv5, cv6 = self.coriolis_force(nu, current_body)
+        current_rate = (vc * r - wc * q, wc * p - uc * r, uc * q - vc * p, 0.0, 0.0, 0.0)  # [v_c × ω; 0]
+        ma1, ma2, ma3, ma4, ma5, ma6 = self._M_a_linear @ current_rate
+        dl1, dl2, dl3, dl4, dl5, dl6 = self._D_lin @ nu_r
+        dq1, dq2, dq3, dq4, dq5, dq6 = self._d_quad
+        d1, d2, d3 = down_body
+        k1, k2, k3 = self._restoring_arm
+        f = self._net_weight_n  # g(η) = -[(W - B) d; (W r_g - B r_b) × d], d = down_body
+        t1, t2, t3, t4, t5, t6 = tau
+        # τ + M_A [v̇_c; 0] - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g(η)
+        rhs = (
+            t1 + ma1 - cv1 - dl1 - dq1 * abs(ur) * ur + f * d1,
+            t2 + ma2 - cv2 - dl2 - dq2 * abs(vr) * vr + f * d2,
+            t3 + ma3 - cv3 - dl3 - dq3 * abs(wr) * wr + f * d3,
+            t4 + ma4 - cv4 - dl4 - dq4 * abs(p) * p + (k2 * d3 - k3 * d2),
+            t5 + ma5 - cv5 - dl5 - dq5 * abs(q) * q + (k3 * d1 - k1 * d3),
+            t6 + ma6 - cv6 - dl6 - dq6 * abs(r) * r + (k1 * d2 - k2 * d1),
+        )
+        return self._M_inv @ rhs
 
     def acceleration(
         self,

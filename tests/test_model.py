@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.allocation import Allocator
-from sim.dynamics import FloatMatrix, VehicleDynamics, coriolis_from_mass
+from sim.dynamics import VehicleDynamics, coriolis_from_mass
 from sim.experiment.run import run
 from sim.kinematics import (
     euler_from_quat,
@@ -120,19 +120,8 @@ def test_float_builders_equal_the_matrix_forms(preset):
     assert np.array_equal(kinematics_matrix(eta), J)
 
 
-def test_compiled_products_equal_the_float_matrix():
-    """`FloatMatrix.source`, compiled, gives `@`'s floats to the bit (the same operations in the same order),
-    for a sparse matrix with negative, tiny and zero entries."""
-    rng = np.random.default_rng(6)
-    matrix = rng.normal(size=(6, 6)) * (rng.random((6, 6)) < 0.4) + np.diag([1.5, -2.0, 0.0, 1e-7, 3.0, 4.0])
-    fm = FloatMatrix(matrix)
-    product = eval(f"lambda x0, x1, x2, x3, x4, x5: [{fm.source('x0 x1 x2 x3 x4 x5')}]")
-    for x in rng.normal(size=(50, 6)).tolist():
-        assert product(*x) == fm @ x
-
-
-def test_compiled_coriolis_force_equals_the_matrix_form():
-    """C_RB(ν)ν + C_A(ν_r)ν_r of the compiled float path, with an offset r_g (off-diagonal M_RB)."""
+def test_float_coriolis_force_equals_the_matrix_form():
+    """C_RB(ν)ν + C_A(ν_r)ν_r of the float path, with an offset r_g (off-diagonal M_RB)."""
     dyn = VehicleDynamics(with_offset_gravity(load_vehicle("bluerov2-heavy")))
     rng = np.random.default_rng(7)
     for nu, current in zip(random_nu(rng, 10), rng.normal(size=(10, 3)), strict=True):
