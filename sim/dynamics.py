@@ -263,6 +263,29 @@ class VehicleDynamics:
         )
         return self._M_inv @ rhs
 
+    def current_wrench(self, nu, current_body) -> list[float]:
+        """What a current adds to the wrench on the vehicle through the relative velocity, body FRD [N, N·m]:
+        M (ν̇ - ν̇ in still water) at the same ν, attitude and τ, in float arithmetic. These are the terms of
+        `nu_dot` that hold v_c: M_A [v̇_c; 0] - C_A(ν_r)ν_r + C_A(ν)ν - D(ν_r)ν_r + D(ν)ν (C_RB(ν)ν cancels).
+
+        nu : 6 floats, body FRD velocity [m/s, rad/s]; current_body : 3 floats, Rᵀ v_c [m/s]
+        """
+        u, v, w, p, q, r = nu
+        uc, vc, wc = current_body
+        current_rate = (vc * r - wc * q, wc * p - uc * r, uc * q - vc * p, 0.0, 0.0, 0.0)  # [v_c × ω; 0]
+        terms = zip(
+            self._M_a_linear @ current_rate,
+            self.coriolis_force(nu, current_body),
+            self.coriolis_force(nu),
+            self.damping_force((u - uc, v - vc, w - wc, p, q, r)),
+            self.damping_force(nu),
+            strict=True,
+        )
+        return [
+            ma - c_current + c_still - d_current + d_still
+            for ma, c_current, c_still, d_current, d_still in terms
+        ]
+
     def acceleration(
         self,
         nu: np.ndarray,

@@ -55,8 +55,8 @@ def disturbance_wrench(dyn: VehicleDynamics, plant: Plant, env: Environment, sta
     """The environment's wrench on the vehicle over the step that began at `start`, body FRD [N, N·m]."""
     wrench = plant.tau_env.copy()
     if env.coupling == "relative-velocity" and np.any(env.current_ned_m_s):
-        R, nu, tau = rotation_from_quat(start.quat), start.nu_body, plant.tau_thrust
-        wrench += dyn.M @ (dyn.acceleration(nu, R, tau, env.current_ned_m_s) - dyn.acceleration(nu, R, tau))
+        current_body = rotation_from_quat(start.quat).T @ env.current_ned_m_s
+        wrench += dyn.current_wrench(start.nu_body.tolist(), current_body.tolist())
     return wrench
 
 

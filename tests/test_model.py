@@ -286,3 +286,16 @@ def test_specific_force_at_rest_in_still_water_and_in_a_current():
     plant.step(np.zeros(8), 0.0, Environment(current_ned_m_s=np.array([0.5, 0.0, 0.0])))
     drag_n = vehicle.linear_damping[0, 0] * 0.5 + vehicle.quadratic_damping[0] * 0.25
     assert plant.specific_force_body()[0] == pytest.approx(drag_n / M[0, 0], rel=1e-12)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_current_wrench_is_the_mass_times_the_change_of_acceleration(preset):
+    """The wrench a current adds through the relative velocity is M (ν̇ - ν̇ in still water)."""
+    dyn = VehicleDynamics(load_vehicle(preset))
+    rng = np.random.default_rng(8)
+    for nu, current in zip(random_nu(rng, 10), rng.normal(size=(10, 3)), strict=True):
+        R = rotation_from_euler(*rng.normal(size=3))
+        tau = rng.normal(size=6) * 50
+        expected = dyn.M @ (dyn.acceleration(nu, R, tau, current) - dyn.acceleration(nu, R, tau))
+        actual = dyn.current_wrench(nu.tolist(), (R.T @ current).tolist())
+        np.testing.assert_allclose(actual, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
