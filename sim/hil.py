@@ -54,18 +54,21 @@ PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing 
 SPIN_S = 0.002  # how long to poll for an answer before sleeping [s of wall time]
 
 
-def parse_datagram(mav: mavlink.MAVLink, data: bytes) -> list:
+def parse_datagram(mav: mavlink.MAVLink, data: bytes, rejected: list | None = None) -> list:
     """The valid MAVLink messages of one whole datagram (bad bytes, CRC failures and unknown ids skipped).
 
     The parser's buffer is emptied first: a datagram holds whole packets, so what a bad one leaves behind
     must not corrupt the next. Unknown ids go because pymavlink cannot check their CRC, and its
-    `MAVLink_unknown.id` is 0, HEARTBEAT's.
+    `MAVLink_unknown.id` is 0, HEARTBEAT's. The skipped BAD_DATA entries (their `reason` says why, e.g. a bad
+    signature) are appended to `rejected` if given.
     """
     mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
     try:
         messages = mav.parse_buffer(data) or []
     except mavlink.MAVError:
         return []
+    if rejected is not None:
+        rejected.extend(m for m in messages if isinstance(m, mavlink.MAVLink_bad_data))
     return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown)]
 
 

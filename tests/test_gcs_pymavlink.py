@@ -461,9 +461,11 @@ def test_timesync_ping_ftp_nak(gcs):
 
 def test_garbage_and_nonsense_never_hurt(sitl, gcs):
     autopilot = next(iter(gcs.conn.clients))  # where the autopilot writes from
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        for junk in (b"", b"\xfd" * 300, bytes(range(256)), b"\xfe\x09" + b"\x00" * 20):
-            s.sendto(junk, autopilot)
+    unknown_id = bytearray(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mavlink.MAVLink(None)))
+    unknown_id[7] = 194  # an id the dialect lacks: pymavlink cannot check its CRC, and calls it id 0
+    junk_sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for junk in (b"", b"\xfd" * 300, bytes(range(256)), b"\xfe\x09" + b"\x00" * 20, bytes(unknown_id)):
+        junk_sender.sendto(junk, autopilot)
     gcs.mav.command_long_send(
         gcs.sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, math.nan, math.inf, 0, 0, 0, 0, 0
     )
@@ -479,6 +481,13 @@ def test_garbage_and_nonsense_never_hurt(sitl, gcs):
     gcs.wait_text("unknown")
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
     assert sitl.autopilot.poll() is None
+    # Junk makes no ground station: two heartbeat rounds later, nothing has come back to its sender.
+    gcs.wait("HEARTBEAT")
+    gcs.wait("HEARTBEAT")
+    junk_sender.setblocking(False)
+    with pytest.raises(BlockingIOError):
+        junk_sender.recvfrom(2048)
+    junk_sender.close()
 
 
 def test_global_and_body_frame_setpoints(gcs):

@@ -25,6 +25,7 @@ from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.mission import MissionProtocol
 from autopilot.params import Params, apply_params
+from sim.hil import parse_datagram
 
 __all__ = ["COMPONENT_ID", "GcsLink", "LinkConfig"]
 
@@ -147,13 +148,13 @@ class GcsLink(Component):
         """Parse a datagram from `addr` with that peer's parser and act on each message."""
         known = addr in self._peers
         peer = self._peers[addr] if known else self._add_peer(addr, now_s, static=False)
+        rejected = []
         try:
-            messages = peer.mav.parse_buffer(data) or []
+            valid = parse_datagram(peer.mav, data, rejected)
         except Exception:  # the parser must never take the process down, whatever arrives
             log.debug("unparsable datagram from %s", addr, exc_info=True)
-            messages = []
-        valid = [m for m in messages if m.get_type() != "BAD_DATA"]
-        self.dropped += sum(1 for m in messages if m.get_type() == "BAD_DATA" and "signature" in m.reason)
+            valid = []
+        self.dropped += sum(1 for m in rejected if "signature" in m.reason)
         if not valid:
             if not known:  # garbage does not make a peer
                 del self._peers[addr]
