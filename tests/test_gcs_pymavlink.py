@@ -77,11 +77,18 @@ def test_default_streams_arrive_and_no_hil_traffic(gcs):
     servo = gcs.wait("SERVO_OUTPUT_RAW")
     pwm = [getattr(servo, f"servo{i}_raw") for i in range(1, 9)]
     assert all(1100 <= p <= 1900 for p in pwm)  # the 8 thrusters in ArduSub order, µs
-    p = gcs.wait("SCALED_PRESSURE")
-    z = position(gcs)[2]
-    assert p.press_abs == pytest.approx(
-        1013.25 + 1025 * 9.80665 * z / 100, abs=15
-    )  # the vehicle moves: ±15 cm
+    # The depth sensor against the position of the same instant (the sim may run many times real time)
+    depth_m, pressure_hpa = {}, {}
+    deadline = time.monotonic() + 10
+    while not depth_m.keys() & pressure_hpa.keys():
+        assert time.monotonic() < deadline, "no SCALED_PRESSURE and LOCAL_POSITION_NED of the same instant"
+        m = gcs.recv(0.2)
+        if m is not None and m.get_type() == "LOCAL_POSITION_NED":
+            depth_m[m.time_boot_ms] = m.z
+        elif m is not None and m.get_type() == "SCALED_PRESSURE":
+            pressure_hpa[m.time_boot_ms] = m.press_abs
+    t = min(depth_m.keys() & pressure_hpa.keys())
+    assert pressure_hpa[t] == pytest.approx(1013.25 + 1025 * 9.80665 * depth_m[t] / 100, abs=0.01)
 
 
 def test_arm_disarm_acknowledged_and_shown_in_the_heartbeat(gcs):
