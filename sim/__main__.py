@@ -121,7 +121,8 @@ def simulate(
 
     After each step every observer is called as `observer(plant, env, start, thrust_command_n, armed)`: the
     plant after the step, the environment held over it, the state at its start, the commands applied [N]. They
-    run once the next state is on its way, while the autopilot computes, so they cost the lockstep nothing.
+    run once the next state is on its way, while the autopilot computes, as do HIL_SENSOR and the part of the
+    plant step that needs no commands (`Plant.prepare`), so they cost the lockstep little.
     """
     dt_usec = round(scenario.dt_s * 1e6)
     rating_n = scenario.vehicle.thrusters.rating_n
@@ -137,10 +138,11 @@ def simulate(
             for observer in observers:
                 observer(plant, *last_step)
         link.add_to_frame(encoder.sensor(time_usec, start, plant.specific_force_body()))
+        env = scenario.environment(k + 1, start.t_s)
+        plant.prepare(scenario.dt_s, env)  # all the step can do without the commands
         frame = link.await_answer(time_usec)
         thrust_n = frame.controls * rating_n if frame.armed else no_thrust
-        env = scenario.environment(k + 1, start.t_s)
-        plant.step(thrust_n, scenario.dt_s, env)
+        plant.finish(thrust_n)
         last_step = (env, start, thrust_n, frame.armed)
         k += 1
     if last_step is not None:

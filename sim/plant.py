@@ -11,7 +11,8 @@ Two integrators share the same model (`sim.dynamics`):
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
-  exponential.
+  exponential. The thrusters' τ enters that solution linearly, so the exponential is taken before the
+  commands are known (`Plant.prepare`; the SITL's sim does it while the autopilot computes them).
 """
 
 import math
@@ -167,6 +168,7 @@ class Plant:
         self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
         self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
+        self._prepared = None  # what `prepare` made of the next step, for `finish`
 
     def dynamics_for(self, mass_kg: float | None) -> VehicleDynamics:
         if mass_kg is not None and mass_kg != self._dynamics.vehicle.mass_kg:
@@ -176,30 +178,49 @@ class Plant:
     def reset(self, state: PlantState) -> None:
         self.state = state.copy()
         self.thrusters.reset()
+        self._prepared = None
 
     def step(self, thrust_command_n: np.ndarray, dt_s: float, env: Environment | None = None) -> PlantState:
-        """Advance by dt_s with the thruster commands [N] held (zero-order hold)."""
+        """Advance by dt_s with the thruster commands [N] held (zero-order hold): `prepare`, then `finish`."""
+        self.prepare(dt_s, env)
+        return self.finish(thrust_command_n)
+
+    def prepare(self, dt_s: float, env: Environment | None = None) -> None:
+        """The part of the next step over dt_s under `env` that does not need the thruster commands: the
+        environment's wrench and, for the paper integrator, the whole flow of the frozen linear ODE. The SITL
+        does it while the autopilot computes the commands; `finish` completes the step."""
         env = env or STILL_WATER
         dyn = self.dynamics_for(env.mass_kg)
+        if env.coupling == "paper-drag":
+            tau_env = paper_drag_wrench(rotation_from_quat(self.state.quat), env.current_ned_m_s)
+            current = None
+        elif env.coupling == "relative-velocity":
+            current = np.asarray(env.current_ned_m_s, float)
+            current = current if any(current.tolist()) else None
+            tau_env = np.zeros(6)
+        else:
+            raise ValueError(f"unknown current coupling {env.coupling!r}")
+        flow = self._paper_flow(dyn, tau_env, current, dt_s) if self.integrator == "paper" else None
+        self._prepared = (dt_s, env, dyn, tau_env, current, flow)
+
+    def finish(self, thrust_command_n: np.ndarray) -> PlantState:
+        """Complete the prepared step with the thruster commands [N]; returns the new state."""
+        if self._prepared is None:
+            raise RuntimeError("Plant.finish without Plant.prepare")
+        dt_s, env, dyn, tau_env, current, flow = self._prepared
+        self._prepared = None
         thrust = self.thrusters.step(thrust_command_n, dt_s)
         if env.thrust_noise_n is not None:
             thrust = thrust + env.thrust_noise_n
         self.tau_thrust = self.vehicle.thrusters.allocation @ thrust
-        if env.coupling == "paper-drag":
-            R = rotation_from_quat(self.state.quat)
-            self.tau_env, current = paper_drag_wrench(R, env.current_ned_m_s), None
-            tau = self.tau_thrust + self.tau_env
-        elif env.coupling == "relative-velocity":
-            current = np.asarray(env.current_ned_m_s, float)
-            current = current if any(current.tolist()) else None
-            self.tau_env, tau = np.zeros(6), self.tau_thrust
+        self.tau_env, self._current_ned_m_s = tau_env, current
+        if flow is not None:
+            free, forced = flow
+            x = free + forced @ self.tau_thrust
+            # x is new: its views need no copies, and the Euler angles go back to a quaternion in floats
+            self.state = PlantState(self.state.t_s + dt_s, x[:3], quat_from_euler(*x[3:6].tolist()), x[6:12])
         else:
-            raise ValueError(f"unknown current coupling {env.coupling!r}")
-        self._current_ned_m_s = current
-        if self.integrator == "paper":
-            self.state = self._step_paper(dyn, tau, current, dt_s)
-        else:
-            self.state = self._step_rk4(dyn, tau, current, dt_s)
+            self.state = self._step_rk4(dyn, self.tau_thrust + tau_env, current, dt_s)
         return self.state
 
     def _step_rk4(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
@@ -214,21 +235,32 @@ class Plant:
         x = np.array(x)  # one array, three views: a third of the cost of three arrays
         return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 
-    def _step_paper(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
+    def _paper_flow(
+        self, dyn: VehicleDynamics, tau_env, current, dt_s: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(free (12,), forced (12×6)): the paper integrator's step x₊ = free + forced τ_thrust on x = [η; ν],
+        for the thrusters' wrench τ_thrust (6,) [N, N·m] held over dt_s.
+
+        J(η), C(ν) + D(ν), g(η), the environment's wrench and a current acting through ν_r (as the wrench it
+        makes at the step start) are frozen, so ẋ = Z x + E (τ_thrust + τ_env - g) with
+        Z = [[0, J], [0, -M⁻¹(C + D)]] and E = [0; M⁻¹] is linear, and one matrix exponential gives its exact
+        zero-order-hold solution: expm([[Z, E], [0, 0]] dt) = [[Φ, Γ], [0, I]], so
+        x₊ = Φ x + Γ (τ_thrust + τ_env - g).
+        """
         s = self.state
-        nu, quat = s.nu_body, s.quat.tolist()
+        nu, quat = s.nu_body.tolist(), s.quat.tolist()
         eta = [*s.pos_ned_m.tolist(), *euler_floats_from_quat(*quat)]
-        # A current acting through ν_r is frozen too: its effect at the step start, as a held wrench.
+        tau_held = tau_env - np.array(dyn.restoring_force(down_axis_from_quat(*quat)))
         if current is not None:
-            R = rotation_from_quat(s.quat)
-            tau = tau + dyn.M @ (dyn.acceleration(nu, R, tau, current) - dyn.acceleration(nu, R, tau))
-        Z = np.zeros((13, 13))
-        Z[:6, 6:12] = kinematics_matrix(eta)
-        Z[6:12, 6:12] = -dyn.M_inv @ dyn.coriolis_plus_damping(nu)
-        Z[6:12, 12] = dyn.M_inv @ (tau - np.array(dyn.restoring_force(down_axis_from_quat(*quat))))
-        x = expm(Z * dt_s) @ np.array([*eta, *nu.tolist(), 1.0])
-        # x is new: its views need no copies, and the Euler angles go back to a quaternion in floats
-        return PlantState(s.t_s + dt_s, x[:3], quat_from_euler(*x[3:6].tolist()), x[6:12])
+            current_body = (rotation_from_quat(s.quat).T @ current).tolist()
+            tau_held = tau_held + dyn.current_wrench(nu, current_body)
+        W = np.zeros((18, 18))
+        W[:6, 6:12] = kinematics_matrix(eta)
+        W[6:12, 6:12] = -dyn.M_inv @ dyn.coriolis_plus_damping(nu)
+        W[6:12, 12:] = dyn.M_inv
+        flow = expm(W * dt_s)
+        phi, gamma = flow[:12, :12], flow[:12, 12:]
+        return phi @ np.array([*eta, *nu]) + gamma @ tau_held, gamma
 
     def specific_force_body(self) -> np.ndarray:
         """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last

@@ -4,6 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from autopilot.control.allocation import Allocator
 from sim.dynamics import VehicleDynamics, coriolis_from_mass
@@ -299,3 +300,32 @@ def test_current_wrench_is_the_mass_times_the_change_of_acceleration(preset):
         expected = dyn.M @ (dyn.acceleration(nu, R, tau, current) - dyn.acceleration(nu, R, tau))
         actual = dyn.current_wrench(nu.tolist(), (R.T @ current).tolist())
         np.testing.assert_allclose(actual, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("coupling", ["paper-drag", "relative-velocity"])
+def test_the_paper_integrators_flow_is_the_reference_exponential(coupling):
+    """Plant.prepare's flow, finished with the commands, gives the reference's step: expm of the 13×13
+    [[0, J, 0], [0, -M⁻¹(C + D), M⁻¹(τ - g + τ_env)], [0, 0, 0]] (REFERENCE-IMPLEMENTATION S2)."""
+    vehicle = load_vehicle("paper-auv")
+    rng = np.random.default_rng(9)
+    for _ in range(5):
+        eta, nu = rng.normal(size=6) * [5, 5, 5, 0.3, 0.3, 1.0], rng.normal(size=6) * 0.3
+        plant = Plant(vehicle, PlantState.from_eta(eta, nu), "paper")
+        env = Environment(rng.normal(size=3) * 0.5, coupling)
+        command_n = rng.normal(size=8) * 200
+        plant.prepare(1.0, env)
+        new = plant.finish(command_n)
+        dyn, R = VehicleDynamics(vehicle), rotation_from_euler(*eta[3:])
+        tau = plant.tau_thrust + plant.tau_env
+        if coupling == "relative-velocity":
+            tau = tau + dyn.M @ (
+                dyn.acceleration(nu, R, tau, env.current_ned_m_s) - dyn.acceleration(nu, R, tau)
+            )
+        Z = np.zeros((13, 13))
+        Z[:6, 6:12] = kinematics_matrix(eta)
+        Z[6:12, 6:12] = -dyn.M_inv @ (dyn.coriolis(nu) + dyn.damping(nu))
+        Z[6:12, 12] = dyn.M_inv @ (tau - dyn.restoring(R))
+        expected = expm(Z) @ np.concatenate([eta, nu, [1.0]])
+        np.testing.assert_allclose(new.x12, expected[:12], rtol=1e-9, atol=1e-12)
+    with pytest.raises(RuntimeError, match=r"without Plant\.prepare"):
+        plant.finish(command_n)
