@@ -3,7 +3,8 @@
 A component owns non-blocking sockets and reacts to their datagrams, to a wall-clock timer and to each control
 step (docs/internals.md, "The autopilot process loop"). The HIL link drives the control steps and calls
 `App.after_control_step` after each; the GCS link and the bus publisher read the core there. No asyncio: a
-lockstep step is a few hundred µs and every µs of loop overhead counts.
+lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep (steps less than
+FAST_STEPS_S apart) the loop polls for up to SPIN_S after each step rather than sleep, as the sim does.
 """
 
 import logging
@@ -12,13 +13,10 @@ import selectors
 import socket
 import time
 
+from sim.hil import FAST_STEPS_S, SPIN_S
+
 TIMER_PERIOD_S = 0.01  # on_timer runs at least this often [s of wall time]
 MAX_DATAGRAM_BYTES = 65535
-# After a control step in a fast lockstep (steps closer than FAST_STEPS_S), poll for the next state frame for
-# up to SPIN_S before sleeping: waking a sleeping process costs 40-60 µs a side on a virtual machine, as much
-# as a plant step. Real-time runs (20 ms between steps) always sleep.
-SPIN_S = 0.002
-FAST_STEPS_S = 0.005
 
 log = logging.getLogger(__name__)
 

@@ -3,13 +3,16 @@
     python benchmarks/bench_sitl.py [--realtime-s 60] [--repeats 3]   (with the project installed)
 
 Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
-(HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed every time), the practical floor
-of any lockstep over this link. The closed loops are the real `tidehold-sim` and `tidehold-autopilot`
-processes (COC, armed in GUIDED), timed by the sim from its first answered step, each beside the same work
-done in one process without sockets (the most the two processes could reach if the link cost nothing). The
-real-time run paces bluerov2-heavy at 50 Hz; the autopilot reports its control-period jitter (|period − mean
-period|) and its CPU share. Targets: closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time
-jitter p99 < 2 ms.
+(HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed by pymavlink every time, both
+sides blocking), what a straightforward lockstep over this link costs. Every measurement is taken right
+after a ping-pong and its ratio to that one, so each ratio sees one load of this shared machine. The closed
+loops are the real `tidehold-sim` and `tidehold-autopilot` processes (COC, armed in GUIDED), timed by the sim
+from its first answered step, each beside the same work done in one process without sockets (the sim's and
+the autopilot's work in sequence: the two processes beat it by overlapping them). They go past the
+ping-pong because the per-step messages take `sim.wire`'s direct path and both sides poll instead of
+sleeping (docs/sitl.md, "Cost of a step"). The real-time runs pace bluerov2-heavy at 50 Hz; the autopilot
+reports its control-period jitter (|period − mean period|) and its CPU share; medians of the runs. Targets:
+closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time jitter p99 < 2 ms.
 """
 
 import os
@@ -242,11 +245,16 @@ def main() -> None:
     print("|---|---:|---:|---|")
     print(f"| pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |")
     print("\n".join(rows))
-    _, autopilot_err = run_sitl("bluerov2-heavy", args.realtime_s, "1")
-    p50 = number(r"jitter p50 ([\d.]+) ms", autopilot_err)
-    p99 = number(r"p99 ([\d.]+) ms", autopilot_err)
-    period = number(r"control period mean ([\d.]+) ms", autopilot_err)
-    cpu = number(r"\(([\d.]+) %\)", autopilot_err)
+    runs = [run_sitl("bluerov2-heavy", args.realtime_s, "1")[1] for _ in range(args.repeats)]
+    period, p50, p99, cpu = (
+        statistics.median(number(pattern, err) for err in runs)
+        for pattern in (
+            r"control period mean ([\d.]+) ms",
+            r"jitter p50 ([\d.]+) ms",
+            r"p99 ([\d.]+) ms",
+            r"\(([\d.]+) %\)",
+        )
+    )
     print(f"\n| real time, bluerov2-heavy 50 Hz, {args.realtime_s:g} s | value | target |")
     print("|---|---:|---|")
     print(f"| control period mean | {period:.3f} ms | 20 ms |")

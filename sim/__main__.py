@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
-from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
 from sim.steplog import THRUST_COLUMNS, StepLog
@@ -207,10 +207,13 @@ def main(argv: list[str] | None = None) -> int:
     except BusError as error:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
-    link = SimLink(args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000)
+    pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
+    fast = pacer.period_wall_s is None or pacer.period_wall_s < FAST_STEPS_S
+    link = SimLink(
+        args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000, SPIN_S if fast else 0.0
+    )
     encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2, noise)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
-    pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]
     if args.log is not None:

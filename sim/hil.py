@@ -50,8 +50,12 @@ SENSOR_FIELDS = (
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 MAX_DATAGRAM_BYTES = 2048
+# In a fast lockstep (steps less than FAST_STEPS_S of wall time apart) each side polls for the other's
+# datagram for up to SPIN_S before sleeping: waking a sleeping process costs 40-60 µs a side on a virtual
+# machine, as much as a plant step. Paced real-time runs sleep.
+SPIN_S = 0.002
+FAST_STEPS_S = 0.005
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
-SPIN_S = 0.002  # how long to poll for an answer before sleeping [s of wall time]
 
 
 def parse_datagram(mav: mavlink.MAVLink, data: bytes, rejected: list | None = None) -> list:
@@ -182,15 +186,19 @@ class SimLink:
     host, port : where to listen (port 0: any free port, see `address`)
     thruster_count : how many of HIL_ACTUATOR_CONTROLS.controls are thruster commands
     resend_timeout_s : wall time after which an unanswered state frame is sent again [s]
+    spin_s : wall time to poll for an answer before sleeping [s] (SPIN_S in a fast lockstep; 0: sleep)
     """
 
-    def __init__(self, host: str, port: int, thruster_count: int, resend_timeout_s: float = 0.02):
+    def __init__(
+        self, host: str, port: int, thruster_count: int, resend_timeout_s: float = 0.02, spin_s: float = 0.0
+    ):
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((host, port))
         self._mav = mavlink.MAVLink(None)
         self._mav.robust_parsing = True
         self.thruster_count = thruster_count
         self.resend_timeout_s = resend_timeout_s
+        self.spin_s = spin_s
         self.peer: tuple[str, int] | None = None
         self._peer_heard_s = 0.0  # monotonic time of the peer's last valid MAVLink
         self.counters = LinkCounters()
@@ -239,12 +247,9 @@ class SimLink:
                 self.counters.stale += 1
 
     def _receive_until(self, deadline_s: float) -> tuple[bytes, tuple] | None:
-        """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s).
-
-        It polls for up to SPIN_S before sleeping: an answer usually comes within a few hundred µs, and
-        waking a sleeping process costs 40-60 µs a side on a virtual machine, as much as a plant step.
-        """
-        spin_until_s = min(time.monotonic() + SPIN_S, deadline_s)
+        """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s);
+        polls for up to `spin_s` first."""
+        spin_until_s = min(time.monotonic() + self.spin_s, deadline_s)
         self._sock.setblocking(False)
         while time.monotonic() < spin_until_s:
             with contextlib.suppress(BlockingIOError):
