@@ -57,8 +57,9 @@ def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> tuple[np
     return np.array(times) / 1e3, np.array(active)
 
 
-def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> np.ndarray:
-    """µs per `Plant.step` from every `stride`-th state of a run, with that step's thrust and environment."""
+def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """µs per `Plant.step` from every `stride`-th state of a run, with that step's thrust and environment, and
+    µs of its `finish` alone (what the SITL's sim does after the autopilot's answer)."""
     x12s, thrusts = states(r, scenario)[::stride], r.columns(THRUST_COLUMNS)[::stride]
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = zip(r.column("step").astype(int)[::stride], r.column("t")[::stride], strict=True)
@@ -68,9 +69,12 @@ def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> 
         for x, f, env in zip(x12s, thrusts, envs, strict=True):
             plant.state = PlantState.from_eta(x[:6], x[6:])
             t0 = clock()
-            plant.step(f, scenario.dt_s, env)
-            times.append(clock() - t0)
-    return np.array(times) / 1e3
+            plant.prepare(scenario.dt_s, env)
+            t1 = clock()
+            plant.finish(f)
+            times.append((clock() - t0, clock() - t1))
+    step_ns, finish_ns = np.array(times).T
+    return step_ns / 1e3, finish_ns / 1e3
 
 
 def time_baseline(x12s: np.ndarray) -> np.ndarray:
@@ -136,31 +140,19 @@ def main() -> None:
     # COC's two regimes: LQR only, or SMC plus the window's pseudo-inverse
     rows.append(row("  of which branch off", us[~active], base_us, None))
     rows.append(row("  of which branch on", us[active], base_us, None))
-    rows.append(
-        row(
-            "plant step, paper (paper-auv, dt 1 s)", time_plant(scenario, runs["lqr"], "paper"), base_us, None
-        )
-    )
+    plants = [("plant step, paper (paper-auv, dt 1 s)", scenario, runs["lqr"], "paper", 1, None)]
     # RK4 sub-steps the 1 s step for the stiff 259 1/s yaw damping, so it is slow: time every 20th state only.
-    rows.append(
-        row(
-            "plant step, nonlinear (paper-auv, dt 1 s)",
-            time_plant(scenario, runs["lqr"], "nonlinear", 20),
-            base_us,
-            TARGET_US["nonlinear"],
-        )
+    plants.append(
+        ("plant step, nonlinear (paper-auv, dt 1 s)", scenario, runs["lqr"], "nonlinear", 20, "nonlinear")
     )
     if ROV in preset_names():
         rov = paper_scenario("constant", vehicle=ROV)
-        rov_run = run(rov, "lqr", "nonlinear")
-        rows.append(
-            row(
-                f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)",
-                time_plant(rov, rov_run, "nonlinear"),
-                base_us,
-                TARGET_US["nonlinear"],
-            )
-        )
+        name = f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)"
+        plants.append((name, rov, run(rov, "lqr", "nonlinear"), "nonlinear", 1, "nonlinear"))
+    for name, plant_scenario, plant_run, integrator, stride, target in plants:
+        step_us, finish_us = time_plant(plant_scenario, plant_run, integrator, stride)
+        rows.append(row(name, step_us, base_us, None if target is None else TARGET_US[target]))
+        rows.append(row("  of which after the commands (finish)", finish_us, base_us, None))
     print_table(rows)
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
     print(

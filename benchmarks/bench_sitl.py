@@ -113,7 +113,7 @@ def ping_pong(trips: int) -> float:
 
 def one_process(vehicle: str, steps: int) -> float:
     """Steps per second of the same work in one process without sockets: the sim's encode and plant step, the
-    autopilot's parse, core step and answer. The most the two processes could do if the link cost nothing."""
+    autopilot's parse, core step and answer, one after the other (the two processes overlap part of it)."""
     scenario, integrator = choose_scenario(vehicle, None, 0)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     core = AutopilotCore(scenario.vehicle, "coc-paper")
@@ -239,7 +239,7 @@ def main() -> None:
         steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
         rate, ratio = paired(lambda: one_process(vehicle, steps), args.repeats, floors)  # noqa: B023
         rows.append(
-            f"| same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | the ceiling |"
+            f"| same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | for comparison |"
         )
     print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
     print("|---|---:|---:|---|")
