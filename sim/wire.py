@@ -61,7 +61,10 @@ class WireMessage:
         values = []
         for name in self.message_class.ordered_fieldnames:
             value = getattr(message, name)
-            values.extend(value) if isinstance(value, list | tuple) else values.append(value)
+            if isinstance(value, list | tuple):
+                values.extend(value)
+            else:
+                values.append(value)
         return values
 
     def pack(self, mav: mavlink.MAVLink, values) -> bytes:
