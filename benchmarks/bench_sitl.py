@@ -20,6 +20,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
+import functools
 import platform
 import re
 import socket
@@ -230,14 +231,14 @@ def main() -> None:
     )
     rows, floors = [], []
     for vehicle, duration_s in CLOSED_LOOPS:
-        rate, ratio = paired(lambda: closed_loop(vehicle, duration_s), args.repeats, floors)  # noqa: B023
+        rate, ratio = paired(functools.partial(closed_loop, vehicle, duration_s), args.repeats, floors)
         ok = ratio >= 0.5 and rate >= TARGET_STEPS_PER_S
         rows.append(
             f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {ratio:.2f} | "
             f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |"
         )
         steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
-        rate, ratio = paired(lambda: one_process(vehicle, steps), args.repeats, floors)  # noqa: B023
+        rate, ratio = paired(functools.partial(one_process, vehicle, steps), args.repeats, floors)
         rows.append(
             f"| same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | for comparison |"
         )
