@@ -9,8 +9,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
-import gc
-import signal
 import sys
 from pathlib import Path
 
@@ -24,6 +22,7 @@ from autopilot.gcs_link import options as gcs_options
 from autopilot.hil import HilLink
 from autopilot.tlog import RecordingSocket, Tlog
 from sim.bus import BusError, add_zenoh_arguments
+from sim.process import main_loop
 from sim.steplog import COLUMNS, StepLog
 from sim.vehicle import load_vehicle
 
@@ -185,23 +184,16 @@ def main(argv: list[str] | None = None) -> int:
         app.add(bus)
     if args.log is not None:
         app.add(StepRecorder(core, args.log / "steps.csv"))
-    # Stop cleanly on either, even when started with SIGINT ignored (a background job).
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, signal.default_int_handler)
     print(
         f"tidehold-autopilot: {vehicle.name}, {args.controller}, sysid {sysid}; "
         f"HIL udp port {hil.address[1]} → sim {args.sim_host}:{sim_port}; GCS link on udp port {gcs.port}",
         file=sys.stderr,
         flush=True,
     )
-    gc.collect()
-    gc.freeze()  # what start-up made (dialects, numpy, zenoh) stays: collector pauses stay short
     try:
-        app.run()
-    except KeyboardInterrupt:
-        pass
+        with main_loop():
+            app.run()
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         app.close()
         print(
             f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "

@@ -13,8 +13,6 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
-import gc
-import signal
 import sys
 import time
 from pathlib import Path
@@ -24,6 +22,7 @@ import numpy as np
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
 from sim.plant import INTEGRATORS, Plant, PlantState
+from sim.process import main_loop
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
 from sim.steplog import THRUST_COLUMNS, StepLog
 from sim.truth import TruthPublisher
@@ -219,9 +218,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.log is not None:
         args.log.mkdir(parents=True, exist_ok=True)
         observers.append(TruthLog(args.log / "plant.csv"))
-    # Stop cleanly on either, even when started with SIGINT ignored (a background job).
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, signal.default_int_handler)
     host, bound_port = link.address
     pace = "max" if args.speedup is None else f"{args.speedup:g}×"
     print(
@@ -230,14 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         file=sys.stderr,
         flush=True,
     )
-    gc.collect()
-    gc.freeze()  # what start-up made (dialects, numpy, zenoh) stays: collector pauses stay short
     try:
-        simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
-    except KeyboardInterrupt:
-        pass
+        with main_loop():
+            simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
     finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         link.close()
         for observer in observers:
             observer.close()
