@@ -23,7 +23,7 @@ from autopilot.hil import HilLink
 from autopilot.tlog import RecordingSocket, Tlog
 from sim.bus import BusError, add_zenoh_arguments
 from sim.process import main_loop
-from sim.steplog import COLUMNS, StepLog
+from sim.steplog import COLUMNS, StepLog, step_row
 from sim.vehicle import load_vehicle
 
 HIL_PORT = 4560  # where the sim listens, + 10 · instance
@@ -47,26 +47,10 @@ class StepRecorder(Component):
         out = self.core.last_step
         if out is None:
             return
-        e = out.x_delta + out.x_eps
-        j_step = e @ (self._q_diag * e) + self.core.settings.r_weight * (out.tau @ out.tau)
         t_usec = self.core.time_usec
-        self._log.write(
-            [
-                t_usec // self._dt_usec + 1,
-                t_usec * 1e-6,
-                *e,
-                *out.tau,
-                *self.core.thrust_n,
-                j_step,
-                *out.x_delta,
-                *out.x_eps,
-                *out.tau_delta,
-                *out.tau_eps,
-                out.j_k,
-                out.det,
-                out.active,
-            ]
-        )
+        step = t_usec // self._dt_usec + 1
+        r_weight = self.core.settings.r_weight
+        self._log.write(step_row(step, t_usec * 1e-6, out, self.core.thrust_n, self._q_diag, r_weight))
 
     def close(self) -> None:
         self._log.close()
@@ -103,7 +87,7 @@ def target_arg(values: list[str]) -> Target:
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-autopilot", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
-    p.add_argument("--controller", choices=CONTROLLERS, default="coc-paper", help="default coc-paper")
+    p.add_argument("--controller", choices=CONTROLLERS, default="coc", help="default coc")
     p.add_argument("--instance", type=int, default=0, help="offsets every default port by 10·N; sysid N+1")
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default instance + 1)")
     p.add_argument("--sim-host", default="127.0.0.1", help="where the sim listens")

@@ -57,6 +57,12 @@ class BumplessController:
         self.controller.reset()
         self._previous = None
 
+    def applied(self, thrust_n: np.ndarray) -> None:
+        """Tell the controllers that ran (both during a crossfade) the thrust [N] sent after a step."""
+        self.controller.applied(thrust_n)
+        if self._previous is not None:
+            self._previous.applied(thrust_n)
+
     def step(self, time_usec: int, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         """The controller's step on x12 (12,) toward x_ref (12,), crossfaded during a switch."""
         new = self.controller.step(x12, x_ref)

@@ -18,7 +18,14 @@ from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_co
 from autopilot.control.allocation import Allocator
 from autopilot.control.step import ZEROS_6
 from autopilot.modes import (
-    FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
+    FREE_XY,
+    FREE_XYZ,
+    FREE_YAW,
+    HOLD_ALL,
+    Mode,
+    Setpoint,
+    heading_frame,
+    pilot_wrench_scale,
 )
 from sim.vehicle import Vehicle
 
@@ -181,6 +188,8 @@ class AutopilotCore:
             if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
                 tau = tau + setpoint.wrench_ff
         self.thrust_n = self._allocator.allocate(tau)
+        if self.last_step is not None:
+            self._control.applied(self.thrust_n)
         return self.thrust_n
 
     def plant_reset(self) -> None:

@@ -77,6 +77,31 @@ def definitions(
             300.0,
             description="COC switch threshold: log10 of det(L)",
         ),
+        # coc (docs/coc.md); its c and ρ are SMC_C and SMC_RHO
+        ParamDef(
+            "COC_BLAYER", settings.coc_boundary_layer, 1e-4, 100.0, units="m",
+            description="coc: boundary layer of its disturbance branch",
+        ),
+        ParamDef(
+            "COC_SAMPLES", settings.coc_samples, 2.0, 1e5, units="steps",
+            description="coc: window of its residual statistics",
+        ),
+        ParamDef(
+            "COC_MEMORY", settings.coc_memory, 2.0, 1e6, units="steps",
+            description="coc: longest time constant of its estimate",
+        ),
+        ParamDef(
+            "COC_Z_ON", settings.coc_z_on, 0.0, 100.0, units="sigma",
+            description="coc: estimate used from this many std errors",
+        ),
+        ParamDef(
+            "COC_Z_FULL", settings.coc_z_full, 0.01, 100.0, units="sigma",
+            description="coc: estimate used fully from this many std errors",
+        ),
+        ParamDef(
+            "COC_FLOOR", settings.coc_floor, 0.0, 1.0,
+            description="coc: residual resolution, share of full stick",
+        ),
         ParamDef(
             "POS_LEASH_M",
             settings.position_leash_m if math.isfinite(settings.position_leash_m) else 0.0,
@@ -231,6 +256,12 @@ class Params:
             smc_boundary_layer=v("SMC_BLAYER"),
             coc_window=int(v("COC_WINDOW")),
             coc_det_threshold=10.0 ** v("COC_DET_LOG10"),
+            coc_boundary_layer=v("COC_BLAYER"),
+            coc_samples=v("COC_SAMPLES"),
+            coc_memory=v("COC_MEMORY"),
+            coc_z_on=v("COC_Z_ON"),
+            coc_z_full=v("COC_Z_FULL"),
+            coc_floor=v("COC_FLOOR"),
             position_leash_m=v("POS_LEASH_M") or math.inf,
         )
 

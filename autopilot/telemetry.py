@@ -31,6 +31,8 @@ class ControlSample(msgspec.Struct, array_like=True, tag="control/1", frozen=Tru
     controller_ran : False when no controller ran (disarmed, failsafe, MANUAL): the internals are then zero
     loop_us : wall time from the state frame's arrival to this sample (the control step and its answer) [µs]
     period_us : wall time since the previous control step's frame arrived [µs] (0 for the first)
+    disturbance : (6,) `coc`'s estimate d̂ of the disturbance wrench, body FRD [N, N·m] (zeros for others)
+    weight : (6,) `coc`'s per-axis activation w ∈ [0, 1]: the share of d̂ it compensates (zeros for others)
     """
 
     seq: int
@@ -54,6 +56,8 @@ class ControlSample(msgspec.Struct, array_like=True, tag="control/1", frozen=Tru
     controller_ran: bool
     loop_us: float
     period_us: float
+    disturbance: list[float] = msgspec.field(default_factory=lambda: [0.0] * 6)
+    weight: list[float] = msgspec.field(default_factory=lambda: [0.0] * 6)
 
 
 class StatusSample(msgspec.Struct, array_like=True, tag="status/1", frozen=True):
@@ -128,4 +132,6 @@ def control_sample(seq: int, core, loop_us: float, period_us: float) -> ControlS
         det=float(step.det),
         active=bool(step.active),
         controller_ran=True,
+        disturbance=step.disturbance.tolist(),
+        weight=step.weight.tolist(),
     )

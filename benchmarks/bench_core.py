@@ -29,8 +29,9 @@ from sim.vehicle import preset_names
 
 PASSES = 3  # replays of each 1999-step sequence
 EXPERIMENT_REPEATS = 3
-CONTROLLERS = ("lqr", "smc", "coc-paper")
-TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "nonlinear": 40.0}
+CONTROLLERS = ("lqr", "smc", "coc-paper", "coc")
+TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "coc": 30.0, "nonlinear": 40.0}
+COC_TARGET_X_LQR = 6.0  # coc's median step at most this many LQR steps of the same run (issue: cost per step)
 EXPERIMENT_TARGET_S = 10.0
 ROV = "bluerov2-heavy"
 
@@ -40,18 +41,21 @@ def states(r: Run, scenario: Scenario) -> np.ndarray:
     return r.columns(ERROR_COLUMNS) + scenario.x_ref
 
 
-def time_controller(name: str, scenario: Scenario, x12s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """µs per `step` of controller `name` over the state sequence, PASSES times from a fresh memory, and
-    whether each step had COC's disturbance branch on."""
+def time_controller(
+    name: str, scenario: Scenario, x12s: np.ndarray, thrusts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """µs per `step` and `applied` (the thrust the run sent after it) of controller `name` over the state
+    sequence, PASSES times from a fresh memory, and whether each step had COC's disturbance branch on."""
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s)
     ctrl = make_controller(name, vehicle, settings, solve_gains(VehicleDynamics(vehicle), settings))
     x_ref, clock, times, active = scenario.x_ref, time.perf_counter_ns, [], []
     for _ in range(PASSES):
         ctrl.reset()
-        for x in x12s:
+        for x, f in zip(x12s, thrusts, strict=True):
             t0 = clock()
             out = ctrl.step(x, x_ref)
+            ctrl.applied(f)
             times.append(clock() - t0)
             active.append(out.active)
     return np.array(times) / 1e3, np.array(active)
@@ -90,7 +94,8 @@ def time_baseline(x12s: np.ndarray) -> np.ndarray:
 
 
 def experiment_wall_s() -> tuple[float, dict[str, Run], Scenario]:
-    """Median wall time of the 3-controller paper experiment (in process, no I/O), and the last runs."""
+    """Median wall time of the paper experiment with every controller (in process, no I/O), and the last
+    runs."""
     walls = []
     for _ in range(EXPERIMENT_REPEATS):
         scenario = paper_scenario("current")
@@ -134,12 +139,15 @@ def main() -> None:
     baseline = time_baseline(states(runs["lqr"], scenario))
     base_us = float(np.median(baseline))
     rows = [row("baseline: K @ e (6×12 matvec)", baseline, base_us, None)]
+    median_step_us = {}
     for name in CONTROLLERS:
-        us, active = time_controller(name, scenario, states(runs[name], scenario))
+        thrusts = runs[name].columns(THRUST_COLUMNS)
+        us, active = time_controller(name, scenario, states(runs[name], scenario), thrusts)
+        median_step_us[name] = float(np.median(us))
         rows.append(row(f"{name} step (paper-auv)", us, base_us, TARGET_US[name]))
-    # COC's two regimes: LQR only, or SMC plus the window's pseudo-inverse
-    rows.append(row("  of which branch off", us[~active], base_us, None))
-    rows.append(row("  of which branch on", us[active], base_us, None))
+        if name == "coc-paper":  # its two regimes: LQR only, or SMC plus the window's pseudo-inverse
+            rows.append(row("  of which branch off", us[~active], base_us, None))
+            rows.append(row("  of which branch on", us[active], base_us, None))
     plants = [("plant step, paper (paper-auv, dt 1 s)", scenario, runs["lqr"], "paper", 1, None)]
     # RK4 sub-steps the 1 s step for the stiff 259 1/s yaw damping, so it is slow: time every 20th state only.
     plants.append(
@@ -154,9 +162,14 @@ def main() -> None:
         rows.append(row(name, step_us, base_us, None if target is None else TARGET_US[target]))
         rows.append(row("  of which after the commands (finish)", finish_us, base_us, None))
     print_table(rows)
+    ratio = median_step_us["coc"] / median_step_us["lqr"]
+    print(
+        f"\ncoc step / lqr step (medians, this run): {ratio:.1f}  "
+        f"(target ≤ {COC_TARGET_X_LQR:g}: {'pass' if ratio <= COC_TARGET_X_LQR else 'FAIL'})"
+    )
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
     print(
-        f"\nwhole paper experiment (lqr, smc, coc-paper; 1999 iterations each, in process, no I/O): "
+        f"\nwhole paper experiment ({', '.join(CONTROLLERS)}; 1999 iterations each, in process, no I/O): "
         f"median of {EXPERIMENT_REPEATS} = {wall_s:.2f} s  (target < {EXPERIMENT_TARGET_S:g} s: {verdict})"
     )
 

@@ -1,7 +1,7 @@
 """`tidehold-sitl`: the whole SITL with one command. Starts the sim, the autopilot and the web ground station
 as child processes, says where to connect, forwards Ctrl-C and stops every child.
 
-With no arguments it runs the paper's vehicle and scenario with COC (coc-paper) at 11× real time (the
+With no arguments it runs the paper's vehicle and scenario with COC (Tidehold's well-posed `coc`) at 11× real time (the
 paper's 1999-step experiment in about three minutes), armed in GUIDED at the scenario's target, and then keeps
 hovering and accepting setpoints. Exits 0 after --duration sim seconds or on Ctrl-C, and non-zero with a
 message when a child dies. See docs/sitl.md.
@@ -35,7 +35,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-sitl", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
     p.add_argument("--scenario", default=None, help="see tidehold-sim --help (default: the vehicle's)")
-    p.add_argument("--controller", default="coc-paper", help="lqr, smc or coc-paper (default)")
+    p.add_argument("--controller", default="coc", help="lqr, smc, coc-paper or coc (default)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--speedup",

@@ -23,9 +23,24 @@ INTERNAL_COLUMNS = [
     "J_k",
     "det_L",
     "active",
+    *(f"dhat_{c[4:]}" for c in TAU_COLUMNS),
+    *(f"weight_{c[4:]}" for c in TAU_COLUMNS),
 ]
 COLUMNS = LEADING_COLUMNS + INTERNAL_COLUMNS
 INTEGER_COLUMNS = frozenset({"step", "active", "armed"})  # counters and flags, written as integers
+
+
+def step_row(step: int, t_s: float, out, thrust_n, q_weights, r_weight: float) -> list[float]:
+    """One row of `COLUMNS` for control step `step` at sim time t_s [s]: the controller step `out` (an
+    `autopilot.control.step.ControlStep`), the thrust commands thrust_n [N], and J_step = eᵀQe + R‖τ‖²
+    with Q = diag(q_weights) (12,) and R = r_weight."""
+    e = out.x_delta + out.x_eps
+    j_step = e @ (q_weights * e) + r_weight * (out.tau @ out.tau)
+    return [
+        step, t_s, *e, *out.tau, *thrust_n, j_step,
+        *out.x_delta, *out.x_eps, *out.tau_delta, *out.tau_eps, out.j_k, out.det, out.active,
+        *out.disturbance, *out.weight,
+    ]
 
 
 class StepLog:

@@ -1,7 +1,9 @@
-"""The controllers: LQR, SMC, the reference's COC (`coc-paper`), allocation, and the factory that builds them.
+"""The controllers: LQR, SMC, the well-posed COC (`coc`), the reference's COC (`coc-paper`), allocation,
+and the factory that builds them.
 
-Every controller has `step(x12, x_ref) -> ControlStep` and `reset()`; the state x12 = [η; ν] uses zyx Euler
-angles. Settings default to the vehicle preset's `[control]` table.
+Every controller has `step(x12, x_ref) -> ControlStep`, `applied(thrust_n)` (the thrust commands sent after
+a step: `coc` learns from them, the others have no memory of them) and `reset()`; the state x12 = [η; ν] uses
+zyx Euler angles. Settings default to the vehicle preset's `[control]` table.
 """
 
 import dataclasses
@@ -11,15 +13,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.coc import COC
 from autopilot.control.coc_paper import COCPaper
 from autopilot.control.linearize import linearize
 from autopilot.control.lqr import LQR, continuous_lqr, discrete_lqr
 from autopilot.control.smc import SMC
 from autopilot.control.step import ControlStep, tracking_error
+from autopilot.modes import pilot_wrench_scale
 from sim.dynamics import VehicleDynamics
 from sim.vehicle import PRESET_DIR, Vehicle
 
-CONTROLLERS = ("lqr", "smc", "coc-paper")
+CONTROLLERS = ("lqr", "smc", "coc-paper", "coc")
 
 __all__ = [
     "CONTROLLERS",
@@ -37,7 +41,13 @@ class ControlSettings:
     """Controller tuning. q_diag: LQR state weights (12,); r_weight: scalar R (R·I); riccati: "continuous"
     (CARE, as the reference) or "discrete" (DARE on the ZOH model at dt_s); design current d* and the
     reference's linearisation quirk (see `linearize`); position_leash_m: the largest position error the
-    controller is shown, farther setpoints are approached along the line (`autopilot.modes.heading_frame`)."""
+    controller is shown, farther setpoints are approached along the line (`autopilot.modes.heading_frame`).
+
+    `coc` (docs/coc.md): coc_boundary_layer φ of its disturbance branch [m, rad] (c and ρ are smc_c and
+    smc_rho); coc_samples, the effective sample count of its residual variance estimates [steps]; coc_memory,
+    the longest time constant of its disturbance estimate [steps]; coc_z_on, coc_z_full, its activation ramp
+    [standard errors of the estimate]; coc_floor, the residual resolution as a fraction of each axis' full
+    pilot wrench (`autopilot.modes.pilot_wrench_scale`)."""
 
     q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     r_weight: float = 1e-4
@@ -49,6 +59,12 @@ class ControlSettings:
     coc_window: int = 12
     coc_det_threshold: float = 1e-75
     coc_warmup: str = "lqr"
+    coc_boundary_layer: float = 0.5
+    coc_samples: float = 100.0
+    coc_memory: float = 200.0
+    coc_z_on: float = 3.0
+    coc_z_full: float = 5.0
+    coc_floor: float = 5e-4
     design_current_ned_m_s: tuple[float, float, float] | None = None
     paper_power_quirk: bool = False
     position_leash_m: float = math.inf
@@ -106,6 +122,14 @@ def make_controller(
     gains = gains or solve_gains(dyn, settings)
     if name == "lqr":
         return LQR(gains.K)
+    if name == "coc":
+        floor = settings.coc_floor * pilot_wrench_scale(vehicle)
+        return COC(
+            dyn, gains.K, gains.A, gains.B, vehicle.thrusters, settings.dt_s,
+            settings.smc_c, settings.smc_rho,
+            settings.coc_boundary_layer, settings.coc_samples, settings.coc_memory, settings.coc_z_on,
+            settings.coc_z_full, floor,
+        )
     if name == "coc-paper":
         return COCPaper(
             gains.K, gains.P, gains.B, gains.Q, settings.r_weight, smc,

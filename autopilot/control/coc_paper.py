@@ -77,6 +77,9 @@ class COCPaper:
         self._L_buf = np.zeros((2 * self.window, 12))
         self._stored = 0  # entries appended since the reset
 
+    def applied(self, thrust_n: np.ndarray) -> None:
+        """The thrust sent after a step: the reference's separation uses its own τ, not what was sent."""
+
     def _remember(self, j_k: float, l_k: np.ndarray) -> None:
         """Append J_k and L_k to the windows."""
         i = self._stored % self.window

@@ -45,6 +45,9 @@ class LQR:
     def reset(self) -> None:
         """LQR has no memory."""
 
+    def applied(self, thrust_n: np.ndarray) -> None:
+        """The thrust sent after a step: nothing to learn from it."""
+
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
         tau = self._minus_K.dot(e)  # ndarray.dot: half the call cost of @ on a 6×12, the same bits

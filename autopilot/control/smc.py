@@ -39,6 +39,9 @@ class SMC:
     def reset(self) -> None:
         """SMC has no memory."""
 
+    def applied(self, thrust_n: np.ndarray) -> None:
+        """The thrust sent after a step: nothing to learn from it."""
+
     def force(self, x12: np.ndarray, e_tilde: np.ndarray) -> np.ndarray:
         """τ_SMC for the state x12 and the error part ẽ it acts on (12,) [N, N·m]."""
         x = x12.tolist()

@@ -1,7 +1,7 @@
 """What every controller step returns: the generalised force and the internals behind it."""
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,8 @@ class ControlStep:
     j_k : the COC transition cost J_k (0 for other controllers)
     det : det(L_window) of COC's separation (0 for other controllers and in warm-up)
     active : whether COC's disturbance branch (Φ) is on
+    disturbance : (6,) `coc`'s estimate d̂ of the disturbance wrench [N, N·m] (zero for other controllers)
+    weight : (6,) `coc`'s per-axis activation w ∈ [0, 1], how much of d̂ it uses (zero for others)
     """
 
     tau: np.ndarray
@@ -37,6 +39,8 @@ class ControlStep:
     j_k: float = 0.0
     det: float = 0.0
     active: bool = False
+    disturbance: np.ndarray = field(default_factory=lambda: ZEROS_6)  # the shared zeros, not a copy
+    weight: np.ndarray = field(default_factory=lambda: ZEROS_6)
 
 
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:

@@ -140,6 +140,17 @@ class WebGcs:
                 scales=X_SECONDS,
                 aspect=1.9,
             )
+            self.estimate_plot = gui.add_uplot(
+                (np.zeros(1),) * 5,
+                _series(
+                    ["d̂ (estimate)", "w·d̂ (compensated)", "τ_δ (SMC branch)", "τ_ε (LQR branch)"],
+                    ("#f58231", "#e6194b", "#911eb4", "#4363d8"),
+                    dashed=(0,),
+                ),
+                title="coc on that axis: disturbance estimate and branches [N, N·m]",
+                scales=X_SECONDS,
+                aspect=1.9,
+            )
         plots.dock_left()
         plots.set_width(PLOT_PANEL_WIDTH_PX)
 
@@ -365,3 +376,6 @@ class WebGcs:
         if thrust.shape[1] == len(self.thrust_plot.data) - 1:
             self.thrust_plot.data = (t, *thrust.T)
         self.split_plot.data = (t, x_delta, x_eps, error[:, axis])
+        estimate = np.array([(c.disturbance[axis], c.weight[axis] * c.disturbance[axis],
+                              c.tau_delta[axis], c.tau_eps[axis]) for c in history])
+        self.estimate_plot.data = (t, *estimate.T)

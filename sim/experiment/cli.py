@@ -1,6 +1,6 @@
 """`tidehold-experiment`: the paper's experiments in one process, with CSV logs, a report and figures.
 
-    tidehold-experiment paper --out DIR [--controllers lqr,smc,coc-paper] [--scenario current] ...
+    tidehold-experiment paper --out DIR [--controllers lqr,smc,coc-paper,coc] [--scenario current] ...
 
 Bad input ends with a one-line message and exit status 2 (1 for a diverged run or a file that cannot be read
 or written), never a traceback.

@@ -11,8 +11,8 @@ from sim.experiment.report import PAPER_NAME
 from sim.experiment.run import Run
 from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS
 
-COLOURS = {"smc": "tab:green", "coc-paper": "tab:red", "lqr": "tab:blue"}
-BAR_ORDER = ("smc", "coc-paper", "lqr")  # Fig. 6's order
+COLOURS = {"smc": "tab:green", "coc-paper": "tab:red", "lqr": "tab:blue", "coc": "tab:orange"}
+BAR_ORDER = ("smc", "coc-paper", "lqr", "coc")  # Fig. 6's order, then Tidehold's coc
 POSE_LABELS = ["x [m]", "y [m]", "z [m]", "φ [deg]", "θ [deg]", "ψ [deg]"]
 # Fig. 4 smoothing: k̄_n = 0.95 k̄_{n-1} + 0.05 k_n, k̄_1 = 1 (REFERENCE-IMPLEMENTATION S10)
 EMA_WEIGHT = 0.05
@@ -56,7 +56,7 @@ def _deviations(fig, runs: dict[str, Run]) -> None:
     fig.suptitle("Fig. 3: 6-DOF deviations from the target")
 
 
-def _shares(fig, run: Run) -> None:
+def _shares(fig, run: Run, title: str) -> None:
     axes = fig.subplots(3, 2, sharex=True).T.ravel()
     n, e, k_bar = run.column("step"), _pose_error(run), smoothed_share(run)
     for j, ax in enumerate(axes):
@@ -69,7 +69,7 @@ def _shares(fig, run: Run) -> None:
     for ax in (axes[2], axes[5]):
         ax.set_xlabel("iteration")
     axes[0].legend(loc="lower right")
-    fig.suptitle("Fig. 4: COC sub-deviations (k = x_δ / e, smoothed k̄ₙ = 0.95 k̄ₙ₋₁ + 0.05 kₙ)")
+    fig.suptitle(f"Fig. 4: {title} sub-deviations (k = x_δ / e, smoothed k̄ₙ = 0.95 k̄ₙ₋₁ + 0.05 kₙ)")
 
 
 def _thrusts(fig, runs: dict[str, Run], paper_scale: bool) -> None:
@@ -118,7 +118,7 @@ def write_figures(
     paper_scale: bool,
     authors: tuple[str, dict] | None = None,
 ) -> list[str]:
-    """Draw Figs. 3-6 into out_dir; returns the file names written (Fig. 4 only when coc-paper ran).
+    """Draw Figs. 3-6 into out_dir; returns the file names written (Fig. 4 for each COC that ran).
 
     Parameters
     ----------
@@ -135,8 +135,9 @@ def write_figures(
         "fig5_thrusts.png": ((11, 2.6 * len(runs) + 2), lambda fig: _thrusts(fig, runs, paper_scale)),
         "fig6_segment_costs.png": ((9, 5), lambda fig: _segment_costs(fig, segments, authors)),
     }
-    if "coc-paper" in runs:
-        plots["fig4_coc_shares.png"] = ((11, 8), lambda fig: _shares(fig, runs["coc-paper"]))
+    for name, file_name in (("coc-paper", "fig4_coc_shares.png"), ("coc", "fig4_coc_wellposed_shares.png")):
+        if name in runs:
+            plots[file_name] = ((11, 8), lambda fig, r=runs[name], t=PAPER_NAME[name]: _shares(fig, r, t))
     for file_name, (size, draw) in sorted(plots.items()):
         fig = Figure(figsize=size, layout="constrained")
         draw(fig)

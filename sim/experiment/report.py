@@ -11,7 +11,7 @@ import numpy as np
 
 from sim.experiment.run import Run, segment_sums
 
-PAPER_NAME = {"lqr": "LQR", "smc": "SMC", "coc-paper": "COC"}
+PAPER_NAME = {"lqr": "LQR", "smc": "SMC", "coc-paper": "COC", "coc": "coc (well-posed)"}
 
 # log10 of the per-segment cost sums, authors 2025-01-11 (= Fig. 6; REFERENCE-RESULTS §2, segment_costs.csv).
 AUTHORS_LOG10_SEGMENT_COST = {
@@ -208,7 +208,25 @@ def _coc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
     )
 
 
-DIFFERENCE_TEXT = {"lqr": _lqr_text, "smc": _smc_text, "coc-paper": _coc_text}
+def _well_posed_coc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
+    text = (
+        "* **coc** is Tidehold's well-posed COC (docs/coc.md), not the authors' code: it has no costs of "
+        "theirs to match."
+    )
+    if "lqr" in runs:
+        lqr = _log10(segment_sums(runs["lqr"]))
+        k = DETERMINISTIC_SEGMENTS
+        text += (
+            f" Before the current (segments 1–{k}) it differs from LQR by at most "
+            f"{np.abs(ours[:k] - lqr[:k]).max():.4f} (its estimate sees no disturbance); in segments "
+            f"{k + 1}–10 by {' '.join(f'{d:+.3f}' for d in ours[k:] - lqr[k:])}."
+        )
+    return text
+
+
+DIFFERENCE_TEXT = {
+    "lqr": _lqr_text, "smc": _smc_text, "coc-paper": _coc_text, "coc": _well_posed_coc_text,
+}
 
 
 def _distance_text(name: str, ours: np.ndarray) -> str:
@@ -229,7 +247,10 @@ def _differences_section(setup: Setup, segments: dict[str, np.ndarray], runs: di
             "* This run integrates the full nonlinear model (RK4, quaternion attitude), not the paper's "
             "frozen-matrix step, so not even the deterministic segments need to match the paper."
         )
-        lines += [_distance_text(name, _log10(sums)) for name, sums in segments.items()]
+        for name, sums in segments.items():
+            ours = _log10(sums)
+            own = name == "coc"
+            lines.append(_well_posed_coc_text(setup, ours, runs) if own else _distance_text(name, ours))
     return [*lines, ""]
 
 

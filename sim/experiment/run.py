@@ -14,7 +14,7 @@ from autopilot.control import ControlSettings
 from autopilot.core import AutopilotCore, Mode, Target
 from sim.plant import Plant
 from sim.scenario import Scenario
-from sim.steplog import COLUMNS, ERROR_COLUMNS
+from sim.steplog import COLUMNS, ERROR_COLUMNS, step_row
 
 __all__ = ["COLUMNS", "ERROR_COLUMNS", "Run", "run", "segment_sums"]
 
@@ -48,7 +48,7 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
                     core.set_target(Target(scenario.target_pose[:3], scenario.target_pose[5]))):
         if not request.ok:
             raise RuntimeError(f"the autopilot refused to start the run: {request.reason}")
-    Q = np.diag(settings.q_diag) * scenario.cost_q_factor
+    q_weights = np.array(settings.q_diag) * scenario.cost_q_factor
     table = np.zeros((scenario.steps, len(COLUMNS)))
     for n in range(1, scenario.steps + 1):
         state = plant.state
@@ -56,13 +56,7 @@ def run(scenario: Scenario, controller: str, integrator: str = "paper", progress
         if not np.isfinite(x12).all():
             raise FloatingPointError(f"{controller} diverged: the state is not finite at iteration {n}")
         thrust = core.control_step(round(state.t_s * 1e6), x12)
-        out = core.last_step
-        e = out.x_delta + out.x_eps
-        j_step = e @ Q @ e + settings.r_weight * (out.tau @ out.tau)
-        table[n - 1] = [
-            n, state.t_s, *e, *out.tau, *thrust, j_step,
-            *out.x_delta, *out.x_eps, *out.tau_delta, *out.tau_eps, out.j_k, out.det, out.active,
-        ]
+        table[n - 1] = step_row(n, state.t_s, core.last_step, thrust, q_weights, settings.r_weight)
         plant.step(thrust, scenario.dt_s, scenario.environment(n, state.t_s))
         if progress is not None:
             progress(n)
