@@ -164,7 +164,8 @@ class AutopilotCore:
         """One control step on the state frame x12 (12,) at sim time time_usec; returns thrust_n (n,) [N].
 
         Zero thrust, and the controller's memory not advanced, when disarmed, in failsafe or on a non-finite
-        state.
+        state. Whatever is sent, the controller hears it (`applied`): every frame, so it knows the steps it
+        did not make.
         """
         dt_s = max(time_usec - self.time_usec, 0) * 1e-6 if self._frames else 0.0
         was_finite = self._finite
@@ -177,6 +178,7 @@ class AutopilotCore:
             self._event(CRITICAL, "State not finite: thrusters stopped")
         if not self.armed or self.failsafe is not None or not finite:
             self._stop_thrusters()
+            self._control.applied(self.thrust_n)
             return self.thrust_n
         setpoint = self._setpoint(dt_s)
         if setpoint is None:  # MANUAL: the pilot's wrench alone
@@ -188,8 +190,7 @@ class AutopilotCore:
             if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
                 tau = tau + setpoint.wrench_ff
         self.thrust_n = self._allocator.allocate(tau)
-        if self.last_step is not None:
-            self._control.applied(self.thrust_n)
+        self._control.applied(self.thrust_n)
         return self.thrust_n
 
     def plant_reset(self) -> None:

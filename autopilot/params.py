@@ -103,6 +103,10 @@ def definitions(
             description="coc: residual resolution, share of full stick",
         ),
         ParamDef(
+            "COC_SPLIT", float(settings.coc_split), 0, 1, True,
+            description="coc: 1 split e (default), 0 LQR + estimate only",
+        ),
+        ParamDef(
             "POS_LEASH_M",
             settings.position_leash_m if math.isfinite(settings.position_leash_m) else 0.0,
             0.0,
@@ -262,6 +266,7 @@ class Params:
             coc_z_on=v("COC_Z_ON"),
             coc_z_full=v("COC_Z_FULL"),
             coc_floor=v("COC_FLOOR"),
+            coc_split=bool(v("COC_SPLIT")),
             position_leash_m=v("POS_LEASH_M") or math.inf,
         )
 

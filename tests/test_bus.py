@@ -43,7 +43,7 @@ def test_samples_round_trip_and_other_versions_are_refused():
     sample = control(7)
     payload = encode(sample)
     assert decode_sample(payload) == sample
-    assert len(payload) <= 9 * 86 + 64  # compact: 86 float64s of 9 bytes, a few small fields, no field names
+    assert len(payload) <= 9 * 98 + 64  # compact: 98 float64s of 9 bytes, a few small fields, no field names
     # The same layout under another version's tag is refused, not misread.
     fields = msgspec.msgpack.decode(payload)
     assert fields[0] == "control/1"

@@ -3,6 +3,7 @@
 "After onset" = iterations n ≥ 1000 (rows 999 on); costs are the experiment's J_step sums.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -94,33 +95,77 @@ def test_steady_thrust_does_not_chatter():
     assert variation["coc"] <= 2.0 * variation["lqr"] + 1.0  # [N over 500 steps]
 
 
-def test_estimate_does_not_wind_up_when_the_thrusters_saturate():
-    """A current stronger than the thrusters: the estimate stays within the true disturbance's range,
-    because it is made from the thrust the thrusters can deliver, not from what the controller asked."""
-    vehicle = load_vehicle("bluerov2-heavy").with_thrust_limits(-8.0, 8.0)
-    scenario = hover_scenario(vehicle, "hover", duration_s=12.0)
-    current = np.array([0.6, 0.0, 0.0])
-    env = Environment(current_ned_m_s=current)
-    settings = ControlSettings.for_vehicle(vehicle)
-    core = AutopilotCore(vehicle, "coc", settings)
+def fly_rov(vehicle, current_ned_m_s, duration_s: float, each_step):
+    """Hover `vehicle` in a steady current with the autopilot core flying coc; `each_step(n, core, state,
+    thrust)` after every control step."""
+    scenario = hover_scenario(vehicle, "hover", duration_s=duration_s)
+    env = Environment(current_ned_m_s=np.asarray(current_ned_m_s, float))
+    core = AutopilotCore(vehicle, "coc", ControlSettings.for_vehicle(vehicle))
     plant = Plant(vehicle, scenario.initial)
-    dyn = VehicleDynamics(vehicle)
     core.control_step(0, plant.state.x12)
     for request in (core.set_mode(Mode.GUIDED), core.arm(),
                     core.set_target(Target(scenario.target_pose[:3], scenario.target_pose[5]))):
         assert request.ok
-    true_wrench, estimates, saturated = [], [], 0
-    for _ in range(scenario.steps):
+    for n in range(scenario.steps):
         state = plant.state
         thrust = core.control_step(round(state.t_s * 1e6), state.x12)
-        saturated += bool(np.any(np.abs(thrust) >= 8.0 - 1e-9))
+        each_step(n, core, state, thrust)
+        plant.step(thrust, scenario.dt_s, env)
+    return scenario.steps
+
+
+def test_estimate_does_not_wind_up_when_the_thrusters_saturate():
+    """A current stronger than the thrusters: the estimate stays within the true disturbance's range,
+    because it is made from the thrust the thrusters can deliver, not from what the controller asked."""
+    vehicle = load_vehicle("bluerov2-heavy").with_thrust_limits(-8.0, 8.0)
+    current = np.array([0.6, 0.0, 0.0])
+    dyn = VehicleDynamics(vehicle)
+    true_wrench, estimates, saturated = [], [], []
+
+    def record(n, core, state, thrust):
+        saturated.append(bool(np.any(np.abs(thrust) >= 8.0 - 1e-9)))
         estimates.append(core.last_step.disturbance[:3].copy())
         current_body = (rotation_from_quat(state.quat).T @ current).tolist()
         true_wrench.append(dyn.current_wrench(state.nu_body.tolist(), current_body)[:3])
-        plant.step(thrust, scenario.dt_s, env)
+
+    steps = fly_rov(vehicle, current, 12.0, record)
     true_wrench, estimates = np.array(true_wrench), np.array(estimates)
-    assert saturated > scenario.steps // 2  # the thrusters were at their limits most of the time
-    settled = slice(scenario.steps // 4, None)
+    assert sum(saturated) > steps // 2  # the thrusters were at their limits most of the time
+    settled = slice(steps // 4, None)
     lo, hi = true_wrench[settled].min(axis=0), true_wrench[settled].max(axis=0)
     margin = 0.1 * np.abs(true_wrench[settled]).max() + 0.5
     assert np.all(estimates[settled] >= lo - margin) and np.all(estimates[settled] <= hi + margin)
+
+
+def test_a_live_tuning_change_is_bumpless():
+    """COC_* parameters change while flying: the thrust crossfades, it does not jump."""
+    vehicle = load_vehicle("bluerov2-heavy")
+    switch_at = 500
+    thrusts = []
+
+    def retune(n, core, state, thrust):
+        thrusts.append(thrust.copy())
+        if n == switch_at:
+            assert core.set_settings(dataclasses.replace(core.settings, coc_z_on=2.5, coc_memory=150.0)).ok
+
+    fly_rov(vehicle, [0.2, 0.1, 0.0], 15.0, retune)
+    jumps = np.abs(np.diff(np.array(thrusts), axis=0)).max(axis=1)
+    before = jumps[switch_at - 100 : switch_at].max()
+    assert jumps[switch_at : switch_at + 100].max() <= 2.0 * before + 0.5  # [N per step]
+
+
+def test_frames_without_a_step_do_not_make_a_residual():
+    """Frames in failsafe send zero thrust and make no step: the estimate waits for two consecutive steps
+    again rather than take the gap for one step."""
+    vehicle = load_vehicle("bluerov2-heavy")
+    estimates = {}
+
+    def failsafe_between_300_and_310(n, core, state, thrust):
+        estimates[n] = None if core.last_step is None else core.last_step.disturbance.copy()
+        if n in (300, 310):
+            core.set_sim_link(n == 310)
+
+    fly_rov(vehicle, [0.2, 0.1, 0.0], 7.0, failsafe_between_300_and_310)
+    assert all(estimates[n] is None for n in range(301, 311))
+    np.testing.assert_array_equal(estimates[311], estimates[300])  # the first step after: nothing learnt
+    assert np.any(estimates[312] != estimates[311])  # then it learns again

@@ -47,7 +47,8 @@ class ControlSettings:
     smc_rho); coc_samples, the effective sample count of its residual variance estimates [steps]; coc_memory,
     the longest time constant of its disturbance estimate [steps]; coc_z_on, coc_z_full, its activation ramp
     [standard errors of the estimate]; coc_floor, the residual resolution as a fraction of each axis' full
-    pilot wrench (`autopilot.modes.pilot_wrench_scale`)."""
+    pilot wrench (`autopilot.modes.pilot_wrench_scale`); coc_split, False for the ablation "LQR + the
+    estimate" (no split, no SMC branch)."""
 
     q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
     r_weight: float = 1e-4
@@ -65,6 +66,7 @@ class ControlSettings:
     coc_z_on: float = 3.0
     coc_z_full: float = 5.0
     coc_floor: float = 5e-4
+    coc_split: bool = True
     design_current_ned_m_s: tuple[float, float, float] | None = None
     paper_power_quirk: bool = False
     position_leash_m: float = math.inf
@@ -128,7 +130,7 @@ def make_controller(
             dyn, gains.K, gains.A, gains.B, vehicle.thrusters, settings.dt_s,
             settings.smc_c, settings.smc_rho,
             settings.coc_boundary_layer, settings.coc_samples, settings.coc_memory, settings.coc_z_on,
-            settings.coc_z_full, floor,
+            settings.coc_z_full, floor, settings.coc_split,
         )
     if name == "coc-paper":
         return COCPaper(

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from autopilot.control.lqr import zoh_discretize
-from autopilot.control.step import ControlStep, tracking_error
+from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
 from sim.dynamics import FloatMatrix, VehicleDynamics
 from sim.kinematics import down_axis_from_euler
 from sim.thrusters import ThrusterBank
@@ -54,37 +54,44 @@ class MomentumResidual:
         gamma_inv = np.linalg.inv(gamma)
         self.dyn = dyn
         # [Γ⁻¹, -Γ⁻¹Φ] on [ν_n; ν_{n-1}]: one product
-        self._G = np.hstack([gamma_inv, -gamma_inv @ phi])
-        self._D_lin = FloatMatrix(dyn.D_lin)
+        self._gamma_inv = gamma_inv
+        self._minus_gamma_inv_phi = -gamma_inv @ phi
+        self._d_quad = tuple(float(d) for d in dyn.d_quad)
 
-    def held_terms(self, x12: list[float]) -> list[float]:
-        """n(η, ν) = C(ν)ν + D_q|ν|ν + g(η) at the 12-state x12 (floats) [N, N·m]: what the step holds."""
+    def held_terms(self, x12: np.ndarray, x: list[float]) -> list[float]:
+        """-Γ⁻¹Φ ν + n(η, ν), n = C(ν)ν + D_q|ν|ν + g(η), at the 12-state x12 (x: its floats) [N, N·m]: the
+        part of the next residual that this step's state fixes."""
         dyn = self.dyn
-        nu = x12[6:]
-        coriolis, damping = dyn.coriolis_force(nu), dyn.damping_force(nu)
-        linear = self._D_lin @ nu
-        restoring = dyn.restoring_force(down_axis_from_euler(x12[3], x12[4]))
-        return [c + d - dl + g for c, d, dl, g in zip(coriolis, damping, linear, restoring, strict=True)]
+        nu = x[6:]
+        coriolis = dyn.coriolis_force(nu)
+        restoring = dyn.restoring_force(down_axis_from_euler(x[3], x[4]))
+        flow = self._minus_gamma_inv_phi.dot(x12[6:]).tolist()
+        return [
+            f + c + q * abs(v) * v + g
+            for f, c, q, v, g in zip(flow, coriolis, self._d_quad, nu, restoring, strict=True)
+        ]
 
-    def residual(self, nu_now: np.ndarray, nu_before: np.ndarray, held, tau_applied) -> list[float]:
-        """r (6 floats) [N, N·m] from ν_n, ν_{n-1} (6,), n(η_{n-1}, ν_{n-1}) and the delivered wrench τ_{n-1}."""
-        flow = self._G.dot(np.concatenate((nu_now, nu_before))).tolist()
+    def residual(self, x12: np.ndarray, held, tau_applied) -> list[float]:
+        """r (6 floats) [N, N·m] at the state x12 (12,), from the last step's `held_terms` and the wrench
+        delivered since (6 floats): Γ⁻¹ ν_n - τ_{n-1} + (-Γ⁻¹Φ ν_{n-1} + n(η_{n-1}, ν_{n-1}))."""
+        flow = self._gamma_inv.dot(x12[6:]).tolist()
         return [f - t + h for f, t, h in zip(flow, tau_applied, held, strict=True)]
 
 
 class DisturbanceEstimate:
     """The disturbance d per axis from the residuals r_k = d_k + noise, without knowing how fast d moves.
 
-    A bank of exponential filters d̂_i ← d̂_i + g_i (r - d̂_i) with time constants 1/g_i spaced geometrically
-    from 2 steps to `memory` steps runs on every axis; each filter's one-step prediction error r_k - d̂_i is
-    tracked as an exponentially weighted mean square s_i over `samples` steps. The estimate averages the filters
-    with the posterior weights of a Gaussian model comparison over that window, β_i ∝ s_i^(-samples/2): white
-    noise about a steady level (a sea state) is averaged by the slow filters, a level that moves (a current
-    setting in) is tracked by the fast ones, continuously. The estimate's error variance is
-    Σ β_i (g_i s_i / 2 + (d̂_i - d̂)²): an exponential filter of gain g on white noise errs with variance
-    g s / 2 for its prediction mean square s, plus the filters' spread. `floor` (6,) [N, N·m] is the residual's
-    resolution: below it a residual is no evidence. While fewer than 1/g_i samples are in, filter i takes the
-    running mean (gain 1/k), the estimate of a level nobody knew before.
+    A bank of exponential filters d̂_i ← d̂_i + g_i (r - d̂_i) with time constants 1/g_i spaced
+    geometrically from 2 steps to `memory` steps runs on every axis; each filter's one-step prediction error
+    r_k - d̂_i is tracked as an exponentially weighted mean square s_i over `samples` steps. The estimate
+    averages the filters with the posterior weights of a Gaussian model comparison over that window,
+    β_i ∝ s_i^(-samples/2): white noise about a steady level (a sea state) is averaged by the slow filters, a
+    level that moves (a current setting in) is tracked by the fast ones, continuously. Errors beyond HUBER_K σ
+    move a filter as HUBER_K σ would: the drag of a white-noise current is heavy-tailed. The estimate's error
+    variance is Σ β_i (g_i s_i / 2 + (d̂_i - d̂)²): an exponential filter of gain g on white noise errs with
+    variance g s / 2 for its prediction mean square s, plus the filters' spread. `floor` (6,) [N, N·m] is the
+    residual's resolution: below it a residual is no evidence. While fewer samples are in than a filter or
+    the window spans, they take the running mean (gain 1/k): the estimate of a level nobody knew before.
     """
 
     FILTERS = 6
@@ -111,14 +118,15 @@ class DisturbanceEstimate:
         levels, mean_sq = self._levels, self._mean_sq
         errors = np.subtract(np.array(r)[:, None], levels)
         s = mean_sq + self.floor_sq
-        # Huber: an error beyond HUBER_K σ moves a level as one of HUBER_K σ (a heavy-tailed sea's gusts)
         if self.count > 1:
             bound = np.sqrt(s) * self.HUBER_K
             clipped = np.minimum(np.maximum(errors, -bound), bound)
         else:
             clipped = errors
-        mean_sq += self.alpha * (errors * clipped - mean_sq)
-        gains = self.gains if self.count * self._slowest_gain >= 1.0 else np.maximum(self.gains, 1.0 / self.count)
+        # the first samples' running means (gain 1/k) until the windows are full: no made-up history
+        start = 1.0 / self.count
+        mean_sq += max(self.alpha, start) * (errors * clipped - mean_sq)
+        gains = self.gains if self.count * self._slowest_gain >= 1.0 else np.maximum(self.gains, start)
         levels += gains * clipped
         s = mean_sq + self.floor_sq
         log_s = np.log(s)
@@ -143,8 +151,9 @@ def _sat(x: float) -> float:
 
 
 class COC:
-    """The well-posed cooperative controller (module doc). `applied(thrust_n)` after each step tells it
-    what the thrusters were commanded; without it the estimate is not updated for that step.
+    """The well-posed cooperative controller (module doc). `applied(thrust_n)` at every frame tells it what
+    the thrusters were commanded; the estimate learns from a step only when exactly one frame's thrust was
+    sent between it and the next.
 
     Parameters
     ----------
@@ -157,6 +166,7 @@ class COC:
     memory : the longest time constant of the estimate [steps] (its smallest gain is 1/memory)
     z_on, z_full : the activation ramp, in standard errors of the estimate
     floor : (6,) the residual's resolution per axis [N, N·m]
+    split : False gives the ablation "LQR + the estimate": τ = -d_a - K e, no x_δ and no SMC branch
     """
 
     name = "coc"
@@ -164,6 +174,7 @@ class COC:
     def __init__(
         self, dyn: VehicleDynamics, K, A, B, thrusters: Thrusters, dt_s: float, c: float, rho: float,
         boundary_layer: float, samples: float, memory: float, z_on: float, z_full: float, floor,
+        split: bool = True,
     ):
         if not (c > 0 and rho >= 0 and boundary_layer > 0 and samples >= 1 and memory >= 1 and z_full > z_on):
             raise ValueError("COC needs c > 0, rho ≥ 0, φ > 0, samples ≥ 1, memory ≥ 1 and z_full > z_on")
@@ -180,28 +191,30 @@ class COC:
         self.z_on, self.z_span = float(z_on), float(z_full) - float(z_on)
         self.filter = DisturbanceEstimate(samples, memory, floor)
         self._floor = [float(f) for f in floor]
+        self.split = bool(split)
         self.reset()
 
     def reset(self) -> None:
         self.filter.reset()
         self._bank.reset()
-        self._before: tuple[np.ndarray, list[float]] | None = None  # (ν, n(η, ν)) of the last step
+        self._held: list[float] | None = None  # the last step's `held_terms`
         self._tau_applied: list[float] | None = None  # delivered since then
+        self._frames_since_step = 0  # `applied` calls since the last step: 1 when the steps are consecutive
 
     def applied(self, thrust_n: np.ndarray) -> None:
-        """The thrust commands [N] sent after the last step (what the allocation made of τ, plus any pilot
-        wrench): through the nominal thruster model, the wrench the thrusters deliver over the next step."""
+        """The thrust commands [N] sent at a frame (after a step: what the allocation made of τ, plus any
+        pilot wrench; zero on the frames the autopilot made no step): through the nominal thruster model, the
+        wrench the thrusters deliver over the next step."""
         delivered = self._bank.step(thrust_n, self.dt_s)
         self._tau_applied = self._allocation.dot(delivered).tolist()
+        self._frames_since_step += 1
 
     def step(self, x12: np.ndarray, x_ref: np.ndarray) -> ControlStep:
         e = tracking_error(x12, x_ref)
-        x = x12.tolist()
-        nu = x12[6:]
-        if self._before is not None and self._tau_applied is not None:
-            nu_before, held = self._before
-            self.filter.update(self._residual.residual(nu, nu_before, held, self._tau_applied))
-        self._before, self._tau_applied = (nu.copy(), self._residual.held_terms(x)), None
+        # a residual spans one step: after frames without a step (failsafe, disarmed) the estimate waits
+        if self._held is not None and self._frames_since_step == 1:
+            self.filter.update(self._residual.residual(x12, self._held, self._tau_applied))
+        self._held, self._frames_since_step = self._residual.held_terms(x12, x12.tolist()), 0
 
         f = self.filter
         z_on, z_span = self.z_on, self.z_span
@@ -210,7 +223,14 @@ class COC:
             smoothstep((abs(d) / (s + floor) - z_on) / z_span)
             for d, s, floor in zip(level, f.std.tolist(), self._floor, strict=True)
         ]
+        if not any(weight):  # nothing distinguishable from zero: all of e is LQR's
+            tau = self._minus_K.dot(e)
+            return ControlStep(tau, ZEROS_12, e, ZEROS_6, tau, disturbance=f.level, weight=ZEROS_6)
         d_a = [w * d for w, d in zip(weight, level, strict=True)]
+        if not self.split:
+            tau_eps, tau_delta = self._minus_K.dot(e), -np.array(d_a)
+            return ControlStep(tau_eps + tau_delta, ZEROS_12, e, tau_delta, tau_eps, active=True,
+                               disturbance=f.level, weight=np.array(weight))
         x_star = self._Xi.dot(d_a).tolist()
         x_delta = [
             (min(max(xs, ej), 0.0) if ej < 0.0 else min(max(xs, 0.0), ej))
@@ -227,5 +247,5 @@ class COC:
         tau_delta = np.array([-d - k for d, k in zip(d_a, self._M_c @ push, strict=True)])
         return ControlStep(
             tau_delta + tau_eps, x_delta_arr, x_eps, tau_delta, tau_eps,
-            active=any(weight), disturbance=f.level, weight=np.array(weight),
+            active=True, disturbance=f.level, weight=np.array(weight),
         )
