@@ -73,7 +73,7 @@ def test_a_restarted_autopilot_picks_up_where_the_old_one_stopped(tmp_path, lqr_
 
 
 def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_path):
-    sitl(tmp_path / "fresh", "coc-paper")
+    sitl(tmp_path / "fresh", "coc")
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
     first, second = tmp_path / "first", tmp_path / "second"
     sim = start("sim", *sim_args(sim_port, first, zenoh_port, "--duration", str(STEPS), *PACED))
@@ -97,8 +97,8 @@ def test_a_restarted_sim_resets_the_autopilot_and_flies_like_a_fresh_run(tmp_pat
     assert "1 plant resets" in autopilot_err
     _, fresh = read_csv(tmp_path / "fresh" / "plant.csv")
     _, second_run = read_csv(second / "plant.csv")
-    # The time went backwards, so COC's memory (its 12-step window) was cleared: the autopilot that flew the
-    # first sim flies the second exactly as a freshly started one does, with no stale thrust at the start.
+    # The time went backwards, so coc's memory (its disturbance estimate) was cleared: the autopilot that flew
+    # the first sim flies the second exactly as a freshly started one does, with no stale thrust at the start.
     np.testing.assert_array_equal(second_run, fresh)
 
 

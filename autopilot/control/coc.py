@@ -3,7 +3,7 @@
 The paper splits the error e online into a disturbance-induced part x_δ, which a sliding-mode branch
 handles, and a hovering part x_ε = e - x_δ, which LQR handles, with no prior knowledge of the disturbance.
 Its least-squares separation identifies, at best, the matched disturbance wrench d from the LQR value
-function's temporal-difference residual (docs/coc.md §2). This controller estimates d itself, from momentum:
+function's temporal-difference residual (docs/coc.md). This controller estimates d itself, from momentum:
 
 1. **Residual** (`MomentumResidual`): over one step the velocity obeys M ν̇ = τ - n(η, ν) - D_L ν + d with the
    nonlinear terms n = C(ν)ν + D_q|ν|ν + g(η) held at the step's start and the linear damping solved exactly
@@ -22,15 +22,14 @@ function's temporal-difference residual (docs/coc.md §2). This controller estim
    x_δ, boundary layer φ; its switching gain only has to cover d - d̂), τ_ε = -K x_ε, τ = τ_δ + τ_ε.
 
 Only K enters the law (not P, Q or R), so scaling Q and R together changes nothing but the cost's unit.
-Everything is in float arithmetic on 6- and 12-vectors, as the other controllers' fast paths: numpy's
-per-call cost would dominate.
+The per-axis work is in float arithmetic, as in the other controllers' fast paths (numpy's per-call cost would
+dominate on 6-vectors); the filter bank, 6 axes × 6 filters, in numpy.
 """
 
-
 import numpy as np
-from scipy.linalg import expm
 
 from autopilot.control.lqr import zoh_discretize
+from autopilot.control.smc import sat
 from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
 from sim.dynamics import FloatMatrix, VehicleDynamics
 from sim.kinematics import down_axis_from_euler
@@ -38,22 +37,14 @@ from sim.thrusters import ThrusterBank
 from sim.vehicle import Thrusters
 
 
-def linear_damping_flow(dyn: VehicleDynamics, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Φ, Γ) of ν̇ = -M⁻¹D_L ν + M⁻¹ u with u held over dt_s: ν₊ = Φ ν + Γ u (exact zero-order hold)."""
-    Z = np.zeros((12, 12))
-    Z[:6, :6], Z[:6, 6:] = -dyn.M_inv @ dyn.D_lin, dyn.M_inv
-    flow = expm(Z * dt_s)
-    return flow[:6, :6], flow[:6, 6:]
-
-
 class MomentumResidual:
     """r_n = d + noise from two consecutive states and the wrench delivered between them (module doc, 1)."""
 
     def __init__(self, dyn: VehicleDynamics, dt_s: float):
-        phi, gamma = linear_damping_flow(dyn, dt_s)
+        # ν̇ = -M⁻¹D_L ν + M⁻¹ u with u held over the step: ν₊ = Φ ν + Γ u
+        phi, gamma = zoh_discretize(-dyn.M_inv @ dyn.D_lin, dyn.M_inv, dt_s)
         gamma_inv = np.linalg.inv(gamma)
         self.dyn = dyn
-        # [Γ⁻¹, -Γ⁻¹Φ] on [ν_n; ν_{n-1}]: one product
         self._gamma_inv = gamma_inv
         self._minus_gamma_inv_phi = -gamma_inv @ phi
         self._d_quad = tuple(float(d) for d in dyn.d_quad)
@@ -144,10 +135,6 @@ def smoothstep(x: float) -> float:
     if x >= 1.0:
         return 1.0
     return x * x * (3.0 - 2.0 * x)
-
-
-def _sat(x: float) -> float:
-    return -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
 
 
 class COC:
@@ -242,7 +229,7 @@ class COC:
 
         c, rho, layer = self.c, self.rho, self.layer
         push = [
-            v + rho * _sat((p + c * v) / layer) for p, v in zip(x_delta[:6], x_delta[6:], strict=True)
+            v + rho * sat((p + c * v) / layer) for p, v in zip(x_delta[:6], x_delta[6:], strict=True)
         ]
         tau_delta = np.array([-d - k for d, k in zip(d_a, self._M_c @ push, strict=True)])
         return ControlStep(

@@ -23,7 +23,7 @@ def _sgn(x: float) -> float:
     return float((x > 0.0) - (x < 0.0)) if x == x else x
 
 
-def _sat(x: float) -> float:
+def sat(x: float) -> float:
     """x clipped to [-1, 1], NaN for NaN (as np.clip)."""
     return -1.0 if x < -1.0 else 1.0 if x > 1.0 else x
 
@@ -50,7 +50,7 @@ class SMC:
         e1, e2, e3, e4, e5, e6 = e_tilde.tolist()[:6]
         c, rho, layer = self.c, self.rho, self.boundary_layer
         s = (e1 + c * u, e2 + c * v, e3 + c * w, e4 + c * p, e5 + c * q, e6 + c * r)
-        sw1, sw2, sw3, sw4, sw5, sw6 = [_sat(si / layer) for si in s] if layer > 0 else map(_sgn, s)
+        sw1, sw2, sw3, sw4, sw5, sw6 = [sat(si / layer) for si in s] if layer > 0 else map(_sgn, s)
         j1, j2, j3, j4, j5, j6 = eta_dot(eta, nu)  # J(η) ν
         # (M/c) J(η) ν + (M/c) ρ sgn(s), as one product
         k1, k2, k3, k4, k5, k6 = self._M_c @ (
