@@ -73,12 +73,14 @@ class DisturbanceEstimate:
     """The disturbance d per axis from the residuals r_k = d_k + noise, without knowing how fast d moves.
 
     A bank of exponential filters d̂_i ← d̂_i + g_i (r - d̂_i) with time constants 1/g_i spaced
-    geometrically from 2 steps to `memory` steps runs on every axis; each filter's one-step prediction error
-    r_k - d̂_i is tracked as an exponentially weighted mean square s_i over `samples` steps. The estimate
-    averages the filters with the posterior weights of a Gaussian model comparison over that window,
-    β_i ∝ s_i^(-samples/2): white noise about a steady level (a sea state) is averaged by the slow filters, a
-    level that moves (a current setting in) is tracked by the fast ones, continuously. Errors beyond HUBER_K σ
-    move a filter as HUBER_K σ would: the drag of a white-noise current is heavy-tailed. The estimate's error
+    geometrically from 2 steps to `memory` steps runs on every axis. Each filter is judged by its prediction
+    error at the `horizon` [steps] after which a compensation acts (1 + the thrusters' lag in steps):
+    r_k - d̂_i,k-h, tracked as an exponentially weighted mean square s_i over `samples` steps. The estimate
+    averages the filters with the posterior weights of a Gaussian model comparison over that window, which
+    holds samples / h independent errors: β_i ∝ s_i^(-samples/(2h)). White noise about a steady level (a sea
+    state) is then averaged by the slow filters, a level that moves (a current setting in) tracked by the fast
+    ones, continuously; a burst shorter than the thrusters' lag is not chased. Errors beyond HUBER_K σ move a
+    filter as HUBER_K σ would: the drag of a white-noise current is heavy-tailed. The estimate's error
     variance is Σ β_i (g_i s_i / 2 + (d̂_i - d̂)²): an exponential filter of gain g on white noise errs with
     variance g s / 2 for its prediction mean square s, plus the filters' spread. `floor` (6,) [N, N·m] is the
     residual's resolution: below it a residual is no evidence. While fewer samples are in than a filter or
@@ -88,9 +90,11 @@ class DisturbanceEstimate:
     FILTERS = 6
     HUBER_K = 3.0
 
-    def __init__(self, samples: float, memory: float, floor):
+    def __init__(self, samples: float, memory: float, floor, horizon: int):
+        self.horizon = int(horizon)
         self.alpha = 1.0 / float(samples)
-        self.sharpness = 0.5 * float(samples)
+        # h-step prediction errors overlap: the window holds samples / h independent ones
+        self.sharpness = 0.5 * float(samples) / self.horizon
         self.gains = np.geomspace(0.5, 1.0 / float(memory), self.FILTERS)
         self._slowest_gain = float(self.gains[-1])
         self.floor_sq = (np.asarray(floor, float) ** 2)[:, None]
@@ -100,6 +104,7 @@ class DisturbanceEstimate:
         self.count = 0
         self._levels = np.zeros((6, self.FILTERS))
         self._mean_sq = np.zeros((6, self.FILTERS))
+        self._past = [self._levels.copy() for _ in range(self.horizon)]  # levels of the last `horizon` steps
         self.level = np.zeros(6)
         self.std = np.full(6, np.inf)
 
@@ -107,18 +112,18 @@ class DisturbanceEstimate:
         """Take the residual r (6 floats) [N, N·m]."""
         self.count += 1
         levels, mean_sq = self._levels, self._mean_sq
-        errors = np.subtract(np.array(r)[:, None], levels)
-        s = mean_sq + self.floor_sq
-        if self.count > 1:
-            bound = np.sqrt(s) * self.HUBER_K
-            clipped = np.minimum(np.maximum(errors, -bound), bound)
-        else:
-            clipped = errors
+        r_column = np.array(r)[:, None]
+        # a filter is judged by how well it predicted this residual `horizon` steps ago, when its
+        # compensation (delayed by the thrusters) takes effect; it follows the residual one step at a time
+        oldest = self._past[self.count % self.horizon]
+        judged, errors = r_column - oldest, r_column - levels
+        bound = np.sqrt(mean_sq + self.floor_sq) * self.HUBER_K if self.count > 1 else np.inf
         # the first samples' running means (gain 1/k) until the windows are full: no made-up history
         start = 1.0 / self.count
-        mean_sq += max(self.alpha, start) * (errors * clipped - mean_sq)
+        mean_sq += max(self.alpha, start) * (judged * _clip(judged, bound) - mean_sq)
         gains = self.gains if self.count * self._slowest_gain >= 1.0 else np.maximum(self.gains, start)
-        levels += gains * clipped
+        levels += gains * _clip(errors, bound)
+        oldest[...] = levels
         s = mean_sq + self.floor_sq
         log_s = np.log(s)
         beta = np.exp(self.sharpness * (log_s.min(axis=1)[:, None] - log_s))
@@ -126,6 +131,11 @@ class DisturbanceEstimate:
         self.level = level = (beta * levels).sum(axis=1)
         spread = levels - level[:, None]
         self.std = np.sqrt((beta * (gains * s * 0.5 + spread * spread)).sum(axis=1))
+
+
+def _clip(x: np.ndarray, bound) -> np.ndarray:
+    """x clipped into [-bound, bound] (np.clip's per-call cost is twice this)."""
+    return np.minimum(np.maximum(x, -bound), bound)
 
 
 def smoothstep(x: float) -> float:
@@ -176,7 +186,8 @@ class COC:
         self.dt_s = float(dt_s)
         self.c, self.rho, self.layer = float(c), float(rho), float(boundary_layer)
         self.z_on, self.z_span = float(z_on), float(z_full) - float(z_on)
-        self.filter = DisturbanceEstimate(samples, memory, floor)
+        lag_steps = round(thrusters.time_constant_s / dt_s)
+        self.filter = DisturbanceEstimate(samples, memory, floor, horizon=1 + lag_steps)
         self._floor = [float(f) for f in floor]
         self.split = bool(split)
         self.reset()
