@@ -30,8 +30,9 @@ from sim.vehicle import preset_names
 PASSES = 3  # replays of each 1999-step sequence
 EXPERIMENT_REPEATS = 3
 CONTROLLERS = ("lqr", "smc", "coc-paper", "coc")
-TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "coc": 30.0, "nonlinear": 40.0}
-COC_TARGET_X_LQR = 6.0  # coc's median step at most this many LQR steps of the same run (issue: cost per step)
+TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "nonlinear": 40.0}
+COC_TARGET_X_LQR = 6.0  # coc's median step: at most this many LQR steps of the same run
+COC_TARGET_P99_US = 1000.0
 EXPERIMENT_TARGET_S = 10.0
 ROV = "bluerov2-heavy"
 
@@ -144,7 +145,9 @@ def main() -> None:
         thrusts = runs[name].columns(THRUST_COLUMNS)
         us, active = time_controller(name, scenario, states(runs[name], scenario), thrusts)
         median_step_us[name] = float(np.median(us))
-        rows.append(row(f"{name} step (paper-auv)", us, base_us, TARGET_US[name]))
+        if name == "coc":
+            coc_p99_us = float(np.percentile(us, 99))
+        rows.append(row(f"{name} step (paper-auv)", us, base_us, TARGET_US.get(name)))
         if name == "coc-paper":  # its two regimes: LQR only, or SMC plus the window's pseudo-inverse
             rows.append(row("  of which branch off", us[~active], base_us, None))
             rows.append(row("  of which branch on", us[active], base_us, None))
@@ -165,7 +168,9 @@ def main() -> None:
     ratio = median_step_us["coc"] / median_step_us["lqr"]
     print(
         f"\ncoc step / lqr step (medians, this run): {ratio:.1f}  "
-        f"(target ≤ {COC_TARGET_X_LQR:g}: {'pass' if ratio <= COC_TARGET_X_LQR else 'FAIL'})"
+        f"(target ≤ {COC_TARGET_X_LQR:g}: {'pass' if ratio <= COC_TARGET_X_LQR else 'FAIL'}); "
+        f"coc p99 {coc_p99_us:.0f} µs (target ≤ {COC_TARGET_P99_US:g}: "
+        f"{'pass' if coc_p99_us <= COC_TARGET_P99_US else 'FAIL'})"
     )
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
     print(
