@@ -20,10 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
-from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.hil import FAST_STEPS_S, SPIN_S, SimLink, StateFrameEncoder
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.process import main_loop
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
+from sim.sensor_noise import SensorNoise
 from sim.steplog import THRUST_COLUMNS, StepLog
 from sim.truth import TruthPublisher
 
@@ -47,6 +48,20 @@ def choose_scenario(vehicle: str, name: str | None, seed: int) -> tuple[Scenario
     else:
         scenario = hover_scenario(vehicle, name or "hover-current", seed)
     return scenario, "paper" if scenario.vehicle.name == "paper-auv" else "nonlinear"
+
+
+SENSOR_NOISE_CHOICES = ("off", "preset")
+
+
+def non_negative_int(text: str) -> int:
+    """An integer ≥ 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ 0")
+    return value
 
 
 def positive(text: str) -> float:
@@ -115,8 +130,10 @@ def simulate(
     pacer: Pacer,
     steps: int | None,
     observers: tuple = (),
+    sensors: SensorNoise | None = None,
 ) -> None:
-    """Run `steps` lockstep steps (None: until interrupted).
+    """Run `steps` lockstep steps (None: until interrupted); the autopilot gets the true state, or the state
+    as `sensors` measure it.
 
     After each step every observer is called as `observer(plant, env, start, thrust_command_n, armed)`: the
     plant after the step, the environment held over it, the state at its start, the commands applied [N]. They
@@ -132,11 +149,12 @@ def simulate(
         pacer.wait(k)
         time_usec = k * dt_usec
         start = plant.state
-        link.start_frame(encoder.odometry(time_usec, start))
+        measured = start if sensors is None else measured_state(start, sensors)
+        link.start_frame(encoder.odometry(time_usec, measured))
         if last_step is not None:
             for observer in observers:
                 observer(plant, *last_step)
-        link.add_to_frame(encoder.sensor(time_usec, start, plant.specific_force_body()))
+        link.add_to_frame(encoder.sensor(time_usec, measured, plant.specific_force_body()))
         env = scenario.environment(k + 1, start.t_s)
         plant.prepare(scenario.dt_s, env)  # all the step can do without the commands
         frame = link.await_answer(time_usec)
@@ -149,6 +167,12 @@ def simulate(
             observer(plant, *last_step)
 
 
+def measured_state(state: PlantState, sensors: SensorNoise) -> PlantState:
+    """`state` as the sensors measure it (the accelerometer's specific force stays the plant's)."""
+    x12 = sensors.measure(state.x12)
+    return PlantState.from_eta(x12[:6], x12[6:], state.t_s)
+
+
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-sim", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
@@ -158,7 +182,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"one of {', '.join(PAPER_KINDS + HOVER_KINDS)} (default: current on paper-auv, "
         "hover-current on other vehicles)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of the disturbances and sensor noise")
+    p.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the disturbances and sensor noise"
+    )
     p.add_argument(
         "--integrator",
         choices=INTEGRATORS,
@@ -176,7 +202,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]"
     )
     p.add_argument(
-        "--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR"
+        "--sensor-noise",
+        choices=SENSOR_NOISE_CHOICES,
+        default="off",
+        help="off: the autopilot gets the true state; preset: as measured with the vehicle preset's "
+        "[sensor_noise] (default off)",
     )
     p.add_argument(
         "--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step"
@@ -194,10 +224,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
-    noise = (
-        SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed})
-        if args.sensor_noise
-        else SensorNoise()
+    sensors = (
+        SensorNoise(scenario.vehicle.sensor_noise, scenario.dt_s, args.seed)
+        if args.sensor_noise == "preset"
+        else None
     )
     try:
         truth = TruthPublisher(
@@ -211,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     link = SimLink(
         args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000, SPIN_S if fast else 0.0
     )
-    encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2, noise)
+    encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]
@@ -228,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         with main_loop():
-            simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers))
+            simulate(scenario, plant, link, encoder, pacer, steps, tuple(observers), sensors)
     finally:
         link.close()
         for observer in observers:

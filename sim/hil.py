@@ -1,7 +1,8 @@
 """The sim's side of the HIL link: state frames out, actuator frames in, over one UDP socket (MAVLink 2).
 
-Each step the sim sends a state frame of two datagrams, `ODOMETRY` (ground truth: world NED position, attitude
-quaternion body FRD → NED, body FRD velocities) and then `HIL_SENSOR` (accelerometer, gyro, pressure), both
+Each step the sim sends a state frame of two datagrams, `ODOMETRY` (the state: world NED position, attitude
+quaternion body FRD → NED, body FRD velocities; ground truth, or as measured with sensor noise) and then
+`HIL_SENSOR` (accelerometer, gyro, pressure of the same state), both
 stamped with the sim time `time_usec`, to the address the autopilot last sent from. It then waits for the
 `HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes
 within the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are
@@ -88,30 +89,12 @@ def pressure_hpa(depth_m: float, gravity_m_s2: float) -> float:
     return SEA_LEVEL_PRESSURE_HPA + WATER_DENSITY_KG_M3 * gravity_m_s2 * depth_m / 100.0
 
 
-@dataclass(frozen=True)
-class SensorNoise:
-    """Standard deviations of the white noise added to HIL_SENSOR (ODOMETRY stays ground truth)."""
-
-    accel_m_s2: float = 0.0
-    gyro_rad_s: float = 0.0
-    pressure_hpa: float = 0.0
-    seed: int = 0
-
-
-TYPICAL_SENSOR_NOISE = SensorNoise(
-    accel_m_s2=0.02, gyro_rad_s=0.002, pressure_hpa=0.02
-)  # MEMS IMU, Bar30-class
-
-
 class StateFrameEncoder:
     """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, into preallocated wire values."""
 
-    def __init__(self, system_id: int, gravity_m_s2: float, noise: SensorNoise = SensorNoise()):
+    def __init__(self, system_id: int, gravity_m_s2: float):
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT_ID)
         self.gravity_m_s2 = gravity_m_s2
-        self.noise = noise
-        self._noisy = max(noise.accel_m_s2, noise.gyro_rad_s, noise.pressure_hpa) > 0
-        self._rng = np.random.default_rng(noise.seed)
         unknown_covariance = [math.nan] + [0.0] * 20  # "NaN in the first element: unknown"
         self._odometry = ODOMETRY.values_of(
             mavlink.MAVLink_odometry_message(
@@ -140,19 +123,12 @@ class StateFrameEncoder:
 
     def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
         """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates
-        [rad/s], pressure of the depth [hPa], with the configured noise."""
+        [rad/s], pressure of the depth [hPa], of `state` (the measured one when the sim adds sensor noise)."""
         s = self._sensor
-        accel, gyro = specific_force_body, state.nu_body[3:]
         depth_m = float(state.pos_ned_m[2])
-        pressure = pressure_hpa(depth_m, self.gravity_m_s2)
-        if self._noisy:
-            n = self._rng.normal(size=7)
-            accel = accel + self.noise.accel_m_s2 * n[:3]
-            gyro = gyro + self.noise.gyro_rad_s * n[3:6]
-            pressure += self.noise.pressure_hpa * n[6]
         s[SENSOR_TIME] = time_usec
-        s[SENSOR_IMU] = [*accel.tolist(), *gyro.tolist()]
-        s[SENSOR_PRESSURE], s[SENSOR_PRESSURE_ALT] = pressure, -depth_m
+        s[SENSOR_IMU] = [*specific_force_body.tolist(), *state.nu_body[3:].tolist()]
+        s[SENSOR_PRESSURE], s[SENSOR_PRESSURE_ALT] = pressure_hpa(depth_m, self.gravity_m_s2), -depth_m
         return HIL_SENSOR.pack(self._mav, s)
 
 

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
-from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
+from sim.__main__ import HIL_PORT, SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
 WEB_PORT = 8080
@@ -44,6 +44,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)",
     )
     p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0")
+    p.add_argument(
+        "--sensor-noise",
+        choices=SENSOR_NOISE_CHOICES,
+        default="off",
+        help="see tidehold-sim --help (default off: the autopilot gets the true state)",
+    )
     p.add_argument("--instance", type=int, default=0, help="offsets every port by 10·N; MAVLink sysid N+1")
     p.add_argument("--headless", action="store_true", help="no web ground station")
     p.add_argument(
@@ -97,6 +103,8 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         str(sim_port),
         "--speedup",
         pace,
+        "--sensor-noise",
+        args.sensor_noise,
         "--zenoh-connect",
         zenoh,
         *logs,

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from sim.kinematics import skew
+from sim.sensor_noise import SensorNoiseSpec
 
 PRESET_DIR = Path(__file__).parent / "vehicles"
 NEUTRAL_PWM_US = 1500.0  # ESC neutral: no thrust (ArduSub, Blue Robotics Basic ESC)
@@ -71,6 +72,8 @@ class Vehicle:
     coriolis : str
         "fossen": C(ν) from the full M_RB and M_A (Fossen eq. 6.43); "diagonal": from diag(M) only, as the
         paper's code does.
+    sensor_noise : SensorNoiseSpec
+        What `--sensor-noise preset` adds to the state the autopilot receives (none: exact measurements).
     """
 
     name: str
@@ -87,6 +90,7 @@ class Vehicle:
     quadratic_damping: np.ndarray
     coriolis: str
     thrusters: Thrusters
+    sensor_noise: SensorNoiseSpec = dataclasses.field(default_factory=SensorNoiseSpec.none)
 
     @property
     def weight_n(self) -> float:
@@ -150,6 +154,7 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
         quadratic_damping=np.array(hydro["quadratic_damping"], float),
         coriolis=hydro["coriolis"],
         thrusters=_load_thrusters(data["thrusters"], path.parent),
+        sensor_noise=SensorNoiseSpec.from_table(data.get("sensor_noise", {})),
     )
 
 

@@ -1,6 +1,7 @@
 """`tidehold-experiment`: the paper's experiments in one process, with CSV logs, a report and figures.
 
     tidehold-experiment paper --out DIR [--controllers lqr,smc,coc-paper] [--scenario current] ...
+    tidehold-experiment campaign --out DIR [--vehicles …] [--scenarios …] [--seeds 20] [--jobs N] ...
 
 Bad input ends with a one-line message and exit status 2 (1 for a diverged run or a file that cannot be read
 or written), never a traceback.
@@ -15,20 +16,23 @@ import csv
 import importlib.util
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from autopilot.control import CONTROLLERS
+from sim.experiment import campaign
+from sim.experiment.campaign import PAPER_VEHICLE, SENSOR_NOISE_MODES, integrator_for
 from sim.experiment.report import Setup, authors_segment_costs, build_report
 from sim.experiment.run import Run, run, segment_sums
+from sim.experiment.summary import build_summary
 from sim.plant import INTEGRATORS
 from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
 from sim.steplog import StepLog
 from sim.vehicle import preset_names
 
 PROG = "tidehold-experiment"
-PAPER_VEHICLE = "paper-auv"
 
 PAPER_EPILOG = f"""\
 Each controller flies the paper's hover (as the authors' code runs it): 1999 iterations from
@@ -43,6 +47,16 @@ counts in iterations: the current's onset, the ten 200-iteration cost segments a
 Writes into DIR: <controller>.csv (one row per iteration, SI units and rad), segments.csv (raw
 segment cost sums), report.md and the figures fig3-fig6 as PNG (these need matplotlib, the "report"
 extra).
+"""
+
+CAMPAIGN_EPILOG = """\
+Each run is the paper's hover (see `paper --help`) for one vehicle, scenario, controller, seed (B … B+N-1)
+and sensor-noise setting; load-change exists on paper-auv only, and preset sensor noise only where the
+preset has some: other combinations are skipped with a line saying so. Runs go to --jobs local processes,
+or to the Dask scheduler at --cluster (the 'cluster' extra). Each finished run is appended to DIR/runs.csv;
+rerunning the same command skips the runs already there (failed ones too: delete their rows to retry).
+Then DIR/summary.md (medians, IQRs and the targets table per vehicle × scenario × sensor noise) and a box
+plot per cell (box_*.png, the 'report' extra). See docs/experiment.md for every column and target.
 """
 
 
@@ -94,16 +108,61 @@ class Progress:
             self.stream.flush()
 
 
-def _controller_list(text: str) -> list[str]:
-    """argparse type of --controllers: a comma-separated list of known controllers, duplicates dropped."""
-    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
-    unknown = [n for n in names if n not in CONTROLLERS]
-    if unknown or not names:
-        raise argparse.ArgumentTypeError(
-            f"unknown controller {', '.join(map(repr, unknown)) or repr(text)}; "
-            f"choose from {', '.join(CONTROLLERS)}"
-        )
-    return names
+class CampaignProgress(Progress):
+    """The campaign's progress bar: runs done of those to do, the ETA at the mean rate so far, failures."""
+
+    def __init__(self, total: int):
+        super().__init__(total)
+        self.failed = 0
+
+    def row_done(self, row: dict) -> None:
+        """One more run done (its runs.csv row)."""
+        self.failed += row["status"] != "ok"
+        done = self.done + 1
+        eta_s = (time.monotonic() - self._start) / done * (self.total - done)
+        self.label = f"{done}/{self.total} runs, ETA {eta_s:.0f} s, {self.failed} failed"
+        self.advance()
+
+
+def _names_from(what: str, known) -> Callable[[str], list[str]]:
+    """argparse type of a comma-separated list of `known` names (a controller, …), duplicates dropped."""
+
+    def parse(text: str) -> list[str]:
+        names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+        unknown = [n for n in names if n not in known]
+        if unknown or not names:
+            raise argparse.ArgumentTypeError(
+                f"unknown {what} {', '.join(map(repr, unknown)) or repr(text)}; "
+                f"choose from {', '.join(known)}"
+            )
+        return names
+
+    return parse
+
+
+_controller_list = _names_from("controller", CONTROLLERS)
+
+
+def _positive_int(text: str) -> int:
+    """argparse type of counts (--seeds, --jobs): an integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ 1")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    """argparse type of --seed-base: an integer ≥ 0."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ 0")
+    return value
 
 
 def _vehicle_name(text: str) -> str:
@@ -155,11 +214,77 @@ def build_parser() -> argparse.ArgumentParser:
         choices=INTEGRATORS,
         help=f"plant integrator (default: paper on {PAPER_VEHICLE}, nonlinear on other vehicles)",
     )
+    paper.add_argument(
+        "--sensor-noise",
+        choices=SENSOR_NOISE_MODES,
+        default="off",
+        help="off: the controllers see the true state; preset: as measured with the vehicle preset's "
+        "[sensor_noise], seeded with --seed (default off)",
+    )
+    add_campaign_parser(commands)
     return parser
 
 
+def add_campaign_parser(commands) -> None:
+    """The `campaign` subcommand's arguments."""
+    p = commands.add_parser(
+        "campaign",
+        help="every vehicle × scenario × controller × seed, with medians, targets and box plots",
+        description="Run the campaign of issue 9 and write runs.csv, summary.md and box plots into DIR. "
+        "Resumable: runs already in DIR/runs.csv are skipped.",
+        epilog=CAMPAIGN_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument(
+        "--out", required=True, type=Path, metavar="DIR", help="output directory (created if needed)"
+    )
+    p.add_argument(
+        "--vehicles",
+        type=_names_from("vehicle", preset_names()),
+        default=[PAPER_VEHICLE, "bluerov2-heavy"],
+        metavar="LIST",
+        help=f"comma-separated presets (default: {PAPER_VEHICLE},bluerov2-heavy)",
+    )
+    p.add_argument(
+        "--scenarios",
+        type=_names_from("scenario", PAPER_KINDS),
+        default=list(PAPER_KINDS),
+        metavar="LIST",
+        help=f"comma-separated, from {', '.join(PAPER_KINDS)} (default: all)",
+    )
+    p.add_argument(
+        "--controllers",
+        type=_controller_list,
+        default=list(CONTROLLERS),
+        metavar="LIST",
+        help=f"comma-separated, from {', '.join(CONTROLLERS)} (default: all)",
+    )
+    p.add_argument("--seeds", type=_positive_int, default=20, metavar="N", help="seeds per cell (default 20)")
+    p.add_argument(
+        "--seed-base", type=_non_negative_int, default=1, metavar="B", help="the first seed (default 1)"
+    )
+    p.add_argument(
+        "--sensor-noise",
+        choices=(*SENSOR_NOISE_MODES, "both"),
+        default="both",
+        help="off, preset, or both (default both; presets without sensor noise run 'off' only)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=_positive_int,
+        default=os.cpu_count() or 1,
+        metavar="N",
+        help=f"local worker processes (default: the CPU count, {os.cpu_count()})",
+    )
+    p.add_argument(
+        "--cluster",
+        metavar="ADDRESS",
+        help="run on this Dask distributed scheduler instead (tcp://HOST:8786; the 'cluster' extra)",
+    )
+
+
 def _run_all(
-    scenario: Scenario, controllers: list[str], integrator: str
+    scenario: Scenario, controllers: list[str], integrator: str, sensor_noise_seed: int | None
 ) -> tuple[dict[str, Run], dict[str, float]]:
     """Each controller through the scenario, with a progress bar; returns the runs and wall times [s]."""
     runs, wall_s = {}, {}
@@ -168,7 +293,9 @@ def _run_all(
         for name in controllers:
             bar.label = name
             start = time.perf_counter()
-            runs[name] = run(scenario, name, integrator, progress=lambda n: bar.advance())
+            runs[name] = run(
+                scenario, name, integrator, lambda n: bar.advance(), sensor_noise_seed=sensor_noise_seed
+            )
             wall_s[name] = time.perf_counter() - start
     finally:
         bar.close()
@@ -199,7 +326,7 @@ def _figures(
 def paper_command(args: argparse.Namespace) -> int:
     """`tidehold-experiment paper`: run, then write logs, segments, figures and the report into args.out."""
     scenario = paper_scenario(args.scenario, args.seed, args.current_file, args.vehicle)
-    integrator = args.integrator or ("paper" if args.vehicle == PAPER_VEHICLE else "nonlinear")
+    integrator = args.integrator or integrator_for(args.vehicle)
     setup = Setup(
         args.scenario,
         args.vehicle,
@@ -213,7 +340,8 @@ def paper_command(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a directory")
     out.mkdir(parents=True, exist_ok=True)
-    runs, wall_s = _run_all(scenario, args.controllers, integrator)
+    noise_seed = args.seed if args.sensor_noise == "preset" else None
+    runs, wall_s = _run_all(scenario, args.controllers, integrator, noise_seed)
     segments = {name: segment_sums(r) for name, r in runs.items()}
     for name, r in runs.items():
         with StepLog(out / f"{name}.csv") as log:
@@ -230,13 +358,58 @@ def paper_command(args: argparse.Namespace) -> int:
     return 0
 
 
+def campaign_command(args: argparse.Namespace) -> int:
+    """`tidehold-experiment campaign`: the runs not yet in DIR/runs.csv, then summary.md and the box plots."""
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a directory")
+    seeds = range(args.seed_base, args.seed_base + args.seeds)
+    modes = SENSOR_NOISE_MODES if args.sensor_noise == "both" else (args.sensor_noise,)
+    specs, skipped = campaign.plan(args.vehicles, args.scenarios, args.controllers, seeds, modes)
+    for line in skipped:
+        print(f"{PROG}: {line}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    runs_file = campaign.RunsFile(out / "runs.csv")
+    try:
+        todo = sum(s not in runs_file.done for s in specs)
+        if todo < len(specs):
+            done = len(specs) - todo
+            print(f"{PROG}: {done} of {len(specs)} runs already in {runs_file.path}", file=sys.stderr)
+        bar = CampaignProgress(todo)
+        with campaign.executor_for(args.jobs, args.cluster) as executor:
+            try:
+                campaign.run_campaign(specs, runs_file, executor, bar.row_done)
+            finally:
+                bar.close()
+    finally:
+        runs_file.close()
+    rows = campaign.read_runs(out / "runs.csv")
+    figures, note = _box_plots(out, rows)
+    if note:
+        print(f"{PROG}: {note}", file=sys.stderr)
+    (out / "summary.md").write_text(build_summary(rows, figures, note), encoding="utf-8")
+    failed = sum(r["status"] != "ok" for r in rows)
+    print(f"{PROG}: {len(rows)} runs in {runs_file.path} ({failed} failed); wrote summary.md and "
+          f"{len(figures)} box plots into {out}")
+    return 0
+
+
+def _box_plots(out: Path, rows: list[dict]) -> tuple[list[str], str]:
+    if importlib.util.find_spec("matplotlib") is None:
+        return [], "Box plots not drawn: matplotlib is not installed (it comes with the 'report' extra)."
+    from sim.experiment.summary import write_box_plots
+
+    return write_box_plots(out, rows), ""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    command = campaign_command if args.command == "campaign" else paper_command
     try:
-        return paper_command(args)
-    except ValueError as exc:  # what the scenario, vehicle and current file say about bad input
+        return command(args)
+    except (ValueError, campaign.ClusterError) as exc:  # bad input: scenario, vehicle, file, cluster
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     except (FloatingPointError, OSError) as exc:  # a diverged run; a file that cannot be read or written
