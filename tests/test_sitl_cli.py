@@ -12,6 +12,9 @@ BAD = [
     ("sim.launcher", ["--vehicle", "submarine"], "unknown vehicle 'submarine'"),
     ("sim.launcher", ["--scenario", "storm"], "unknown scenario 'storm'"),
     ("sim", ["--resend-ms", "-5"], "not a finite number > 0"),
+    ("sim", ["--sensor-noise", "loud"], "invalid choice: 'loud'"),
+    ("sim", ["--seed", "-1"], "'-1' is not an integer ≥ 0"),
+    ("sim.launcher", ["--sensor-noise", "on"], "invalid choice: 'on'"),
     ("autopilot", ["--target", "1", "2"], "--target takes N E D"),
     ("autopilot", ["--target", "1", "2", "inf"], "--target takes N E D"),
 ]
