@@ -32,7 +32,7 @@ SETTLING_BAND = 0.05  # settled: the position error within 5 % of its initial va
 SATURATION_TOLERANCE_N = 1e-6  # a thruster this close to a limit counts as saturated
 SENSOR_NOISE_MODES = ("off", "preset")
 SEGMENTS = 10
-CLUSTER_CONNECT_TIMEOUT_S = 10.0
+CLUSTER_CONNECT_TIMEOUT_S = 5.0
 
 
 class ClusterError(Exception):

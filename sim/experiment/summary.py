@@ -80,12 +80,12 @@ def _verdict(passed: bool, text: str) -> str:
     return f"{'pass' if passed else '**fail**'} ({text})"
 
 
-def targets(cell: tuple, by_controller: dict[str, list[dict]]) -> list[str]:
-    """The verdict of each of TARGETS for `coc` in one cell: "pass (…)", "**fail** (…)" or "n/a (…)"."""
-    coc, lqr, smc = (by_controller.get(c) for c in (CANDIDATE, "lqr", "smc"))
+def targets(cell: tuple, by_controller: dict[str, list[dict]], candidate: str = CANDIDATE) -> list[str]:
+    """The verdict of each of TARGETS for `candidate` in one cell: "pass (…)", "**fail** (…)" or "n/a (…)"."""
+    coc, lqr, smc = (by_controller.get(c) for c in (candidate, "lqr", "smc"))
     compensable = cell[:2] in COMPENSABLE
     if not coc or not _ok(coc):
-        return [f"n/a (no {CANDIDATE} runs)"] * len(TARGETS)
+        return [f"n/a (no {candidate} runs)"] * len(TARGETS)
 
     def against(other, name: str, check: Callable[[], str]) -> str:
         return check() if other and _ok(other) else f"n/a (no {name} runs)"
