@@ -224,11 +224,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
-    sensors = (
-        SensorNoise(scenario.vehicle.sensor_noise, scenario.dt_s, args.seed)
-        if args.sensor_noise == "preset"
-        else None
-    )
+    spec = scenario.vehicle.sensor_noise
+    sensors = None  # the truth, bit for bit (a preset without noise too)
+    if args.sensor_noise == "preset" and not spec.is_zero:
+        sensors = SensorNoise(spec, scenario.dt_s, args.seed)
     try:
         truth = TruthPublisher(
             endpoints_from_args(args, "sim", args.instance), args.instance + 1, scenario.vehicle

@@ -133,12 +133,20 @@ def test_bad_flags_are_refused_with_a_message_and_nothing_run(tmp_path, args, me
     assert not (tmp_path / "c").exists()
 
 
-def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path):
-    done = experiment("--out", str(tmp_path), *QUICK, "--cluster", f"tcp://127.0.0.1:{free_tcp_port()}")
+@pytest.mark.parametrize(
+    ("address", "message"),
+    [
+        (f"tcp://127.0.0.1:{free_tcp_port()}", "cannot reach the Dask scheduler at tcp://127.0.0.1:"),
+        ("garbage", "--cluster 'garbage' is not a scheduler address (tcp://HOST:PORT)"),
+    ],
+)
+def test_an_unreachable_cluster_is_one_line_and_exit_2(tmp_path, address, message):
+    one_run = ["--vehicles", "bluerov2-heavy", "--scenarios", "constant", "--controllers", "lqr"]
+    done = experiment("--out", str(tmp_path / "c"), *one_run, "--seeds", "1", "--cluster", address)
     assert done.returncode == 2
-    last_line = done.stderr.strip().splitlines()[-1]
-    assert last_line.startswith("tidehold-experiment: error: cannot reach the Dask scheduler at tcp://")
-    assert "Traceback" not in done.stderr
+    [line] = done.stderr.strip().splitlines()
+    assert line.startswith("tidehold-experiment: error: ") and message in line
+    assert not (tmp_path / "c").exists()
 
 
 def test_a_dask_cluster_gives_the_rows_of_local_processes(quick, tmp_path):

@@ -267,8 +267,14 @@ def executor_for(jobs: int, cluster: str | None = None) -> Iterator[Executor]:
         return
     try:
         from distributed import Client
+        from distributed.comm.addressing import parse_address, parse_host_port
     except ImportError:
         raise ClusterError("--cluster needs Dask: install the 'cluster' extra (dask[distributed])") from None
+    try:  # before the client: one that fails on a malformed address leaves a traceback at exit
+        parse_host_port(parse_address(cluster)[1])
+    except ValueError as exc:
+        message = f"--cluster {cluster!r} is not a scheduler address (tcp://HOST:PORT): {exc}"
+        raise ClusterError(message) from None
     try:
         client = Client(cluster, timeout=CLUSTER_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:

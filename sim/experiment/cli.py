@@ -368,21 +368,19 @@ def campaign_command(args: argparse.Namespace) -> int:
     specs, skipped = campaign.plan(args.vehicles, args.scenarios, args.controllers, seeds, modes)
     for line in skipped:
         print(f"{PROG}: {line}", file=sys.stderr)
-    out.mkdir(parents=True, exist_ok=True)
-    runs_file = campaign.RunsFile(out / "runs.csv")
-    try:
+    with campaign.executor_for(args.jobs, args.cluster) as executor:
+        out.mkdir(parents=True, exist_ok=True)
+        runs_file = campaign.RunsFile(out / "runs.csv")
         todo = sum(s not in runs_file.done for s in specs)
         if todo < len(specs):
             done = len(specs) - todo
             print(f"{PROG}: {done} of {len(specs)} runs already in {runs_file.path}", file=sys.stderr)
         bar = CampaignProgress(todo)
-        with campaign.executor_for(args.jobs, args.cluster) as executor:
-            try:
-                campaign.run_campaign(specs, runs_file, executor, bar.row_done)
-            finally:
-                bar.close()
-    finally:
-        runs_file.close()
+        try:
+            campaign.run_campaign(specs, runs_file, executor, bar.row_done)
+        finally:
+            bar.close()
+            runs_file.close()
     rows = campaign.read_runs(out / "runs.csv")
     figures, note = _box_plots(out, rows)
     if note:
