@@ -108,18 +108,17 @@ def plan(
 
 def metrics(r: Run, scenario: Scenario) -> dict:
     """The row of metrics of a finished run (see METRIC_COLUMNS and docs/experiment.md)."""
-    vehicle = scenario.vehicle
-    steps = np.arange(1, len(r.table) + 1)
-    after = steps >= AFTER_ONSET_STEP
+    thrusters = scenario.vehicle.thrusters
+    after = r.column("step") >= AFTER_ONSET_STEP
     segments = segment_sums(r, segments=SEGMENTS)
     j_step = r.column("J_step")
     position_error = np.linalg.norm(r.true_x12[:, :3] - scenario.target_pose[:3], axis=1)
     attitude_error = np.linalg.norm(wrap_angle(r.true_x12[:, 3:6] - scenario.target_pose[3:]), axis=1)
-    thrust = np.abs(r.columns(THRUST_COLUMNS[: vehicle.thrusters.count]))
-    limits = vehicle.thrusters
-    saturated = (
-        r.columns(THRUST_COLUMNS[: limits.count]) >= limits.max_thrust_n - SATURATION_TOLERANCE_N
-    ) | (r.columns(THRUST_COLUMNS[: limits.count]) <= limits.min_thrust_n + SATURATION_TOLERANCE_N)
+    forces = r.columns(THRUST_COLUMNS[: thrusters.count])
+    saturated = (forces >= thrusters.max_thrust_n - SATURATION_TOLERANCE_N) | (
+        forces <= thrusters.min_thrust_n + SATURATION_TOLERANCE_N
+    )
+    thrust = np.abs(forces)
     peak, mean = thrust.max(axis=0), thrust.mean(axis=0)
     row = {f"seg{s + 1}_log10": math.log10(v) for s, v in enumerate(segments)}
     row |= {
@@ -134,7 +133,7 @@ def metrics(r: Run, scenario: Scenario) -> dict:
         "saturation_fraction": float(saturated.any(axis=1).mean()),
     }
     for i, name in enumerate(THRUST_COLUMNS):
-        has = i < vehicle.thrusters.count
+        has = i < thrusters.count
         row[f"peak_abs_{name}_n"] = float(peak[i]) if has else math.nan
         row[f"mean_abs_{name}_n"] = float(mean[i]) if has else math.nan
     row["diverged"] = bool(position_error[after].max(initial=0.0) > DIVERGED_POSITION_ERROR_M)
