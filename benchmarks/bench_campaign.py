@@ -5,10 +5,12 @@
 The same runs (bluerov2-heavy, two scenarios, three controllers, three seeds, no sensor noise) go through
 `sim.experiment.campaign.run_campaign`, the code path of `tidehold-experiment campaign`, on: a pool of one
 process (`--jobs 1`), a pool of two (`--jobs 2`), and a local Dask cluster of two worker processes (one thread
-each) started here, reached by its address as `--cluster` reaches one. Each executor is started, and every
-worker has flown one run, before the clock starts. Beside them: the in-process cost of one run (median of
-three). Target: the two-process and Dask throughputs at least 1.7 × the one-process one. The machine may be
-shared: the ratios are measured in the same run, and say more than the absolute numbers.
+each) started here, reached by its address as `--cluster` reaches one. Each executor is started, and its
+workers have flown a run, before the clock starts; the executors take turns, ROUNDS times, and the table
+gives the median runs/s of each. Beside them: the in-process cost of one run (median of three). Target: the
+two-process and Dask throughputs at least 1.7 × the one-process one. The machine may be shared: the ratios
+are measured in the same run, beside the baseline of what two processes gain on a bare CPU-bound task (no
+numpy, no I/O) at that moment, the most any executor could gain.
 """
 
 import os
@@ -20,6 +22,7 @@ import platform
 import statistics
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from sim.experiment import campaign
@@ -32,6 +35,8 @@ SEEDS = (1, 2, 3)
 WARM_UP_SEED = 1000  # one run per worker before timing (imports, caches), not among the timed runs
 IN_PROCESS_REPEATS = 3
 TARGET_SPEEDUP = 1.7
+BUSY_TASKS, BUSY_LOOPS = 12, 2_000_000  # the bare CPU baseline: about as long as a run each
+ROUNDS = 3
 
 
 @contextlib.contextmanager
@@ -45,23 +50,37 @@ def dask_cluster(workers: int):
         yield cluster.scheduler_address
 
 
-def throughput(specs: list[RunSpec], jobs: int, cluster: str | None = None) -> tuple[float, int]:
-    """Runs per second of `specs` on a warmed-up executor, and how many failed."""
-    warm_up = [RunSpec(VEHICLE, "constant", WARM_UP_SEED + i, "lqr", "off") for i in range(jobs)]
-    with campaign.executor_for(jobs, cluster) as executor, tempfile.TemporaryDirectory() as folder:
-        list(executor.map(campaign.execute, warm_up))
+def throughput(specs: list[RunSpec], executor) -> tuple[float, int]:
+    """Runs per second of `specs` through `run_campaign` on `executor` (a fresh runs.csv), and how many
+    failed."""
+    failed = 0
+
+    def count(row: dict) -> None:
+        nonlocal failed
+        failed += row["status"] != "ok"
+
+    with tempfile.TemporaryDirectory() as folder:
         runs_file = campaign.RunsFile(Path(folder) / "runs.csv")
-        failed = 0
-
-        def count(row: dict) -> None:
-            nonlocal failed
-            failed += row["status"] != "ok"
-
         start = time.perf_counter()
         campaign.run_campaign(specs, runs_file, executor, count)
         wall_s = time.perf_counter() - start
         runs_file.close()
     return len(specs) / wall_s, failed
+
+
+def busy(loops: int) -> int:
+    """A CPU-bound task with no numpy and no I/O."""
+    total = 0
+    for i in range(loops):
+        total += i * i
+    return total
+
+
+def bare_tasks_per_s(pool: ProcessPoolExecutor) -> float:
+    """Tasks per second of `busy` on `pool`: what the machine gives that many processes now."""
+    start = time.perf_counter()
+    list(pool.map(busy, [BUSY_LOOPS] * BUSY_TASKS))
+    return BUSY_TASKS / (time.perf_counter() - start)
 
 
 def in_process_s(spec: RunSpec) -> float:
@@ -73,25 +92,47 @@ def in_process_s(spec: RunSpec) -> float:
 def main() -> None:
     specs, _ = campaign.plan([VEHICLE], SCENARIOS, CONTROLLERS, SEEDS, ["off"])
     cells = f"{VEHICLE} × {', '.join(SCENARIOS)} × {', '.join(CONTROLLERS)} × seeds {SEEDS[0]}-{SEEDS[-1]}"
-    print(f"bench_campaign: {len(specs)} runs ({cells}), Python {platform.python_version()}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f} before")
+    print(f"bench_campaign: {len(specs)} runs ({cells}) × {ROUNDS} rounds, "
+          f"Python {platform.python_version()}, {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}")
     one_run_s = in_process_s(RunSpec(VEHICLE, "constant", 1, "lqr", "off"))
-    one, failed_one = throughput(specs, 1)
-    two, failed_two = throughput(specs, 2)
-    with dask_cluster(2) as address:
-        dask, failed_dask = throughput(specs, 2, address)
+    with contextlib.ExitStack() as stack:
+        address = stack.enter_context(dask_cluster(2))
+        executors = {
+            "--jobs 1": stack.enter_context(campaign.executor_for(1)),
+            "--jobs 2": stack.enter_context(campaign.executor_for(2)),
+            "Dask, 2 workers": stack.enter_context(campaign.executor_for(2, address)),
+        }
+        bare_pools = {jobs: stack.enter_context(ProcessPoolExecutor(jobs)) for jobs in (1, 2)}
+        for jobs, pool in bare_pools.items():  # every worker started and warm before the clock runs
+            list(pool.map(busy, [1] * jobs))
+        warm_up = [RunSpec(VEHICLE, "constant", WARM_UP_SEED + i, "lqr", "off") for i in range(2)]
+        for executor in executors.values():
+            list(executor.map(campaign.execute, warm_up))
+        rates = {name: [] for name in executors}
+        failed = dict.fromkeys(executors, 0)
+        bare = []
+        for _ in range(ROUNDS):  # interleaved, so a change of the machine's load hits every executor alike
+            bare.append(bare_tasks_per_s(bare_pools[2]) / bare_tasks_per_s(bare_pools[1]))
+            for name, executor in executors.items():
+                rate, n_failed = throughput(specs, executor)
+                rates[name].append(rate)
+                failed[name] += n_failed
+    median = {name: statistics.median(r) for name, r in rates.items()}
+    one = median["--jobs 1"]
     rows = [
         ["in process, one run", f"{one_run_s:.3f} s", f"{1 / one_run_s:.2f}", "", "", ""],
-        ["--jobs 1", "", f"{one:.2f}", "1.00", "", str(failed_one)],
-        ["--jobs 2", "", f"{two:.2f}", f"{two / one:.2f}", f"≥ {TARGET_SPEEDUP}", str(failed_two)],
-        ["Dask, 2 workers", "", f"{dask:.2f}", f"{dask / one:.2f}", f"≥ {TARGET_SPEEDUP}", str(failed_dask)],
+        ["bare CPU task, 2 processes (baseline)", "", "", f"{statistics.median(bare):.2f}", "", ""],
     ]
-    header = ["executor", "wall per run", "runs/s", "× --jobs 1", "target", "failed"]
+    for name, rate in median.items():
+        target = "" if name == "--jobs 1" else f"≥ {TARGET_SPEEDUP}"
+        rows.append([name, "", f"{rate:.2f}", f"{rate / one:.2f}", target, str(failed[name])])
+    header = ["executor", "wall per run", "runs/s (median)", "× --jobs 1", "target", "failed"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    print(f"load average {os.getloadavg()[0]:.1f} after (a load above the CPU count leaves no core to gain)")
+    print(f"load average {os.getloadavg()[0]:.1f} after; the baseline row is what two processes gain on a "
+          "bare CPU task at the time, the most any executor can")
 
 
 if __name__ == "__main__":

@@ -278,5 +278,6 @@ def executor_for(jobs: int, cluster: str | None = None) -> Iterator[Executor]:
         client = Client(cluster, timeout=CLUSTER_CONNECT_TIMEOUT_S, set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         raise ClusterError(f"cannot reach the Dask scheduler at {cluster}: {exc}") from None
-    with client, client.get_executor() as executor:
+    # pure=False: every submitted run is flown, never served from the results of an equal earlier task
+    with client, client.get_executor(pure=False) as executor:
         yield executor
