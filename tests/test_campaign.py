@@ -90,6 +90,14 @@ def test_an_interrupted_row_is_dropped_and_run_again(quick, tmp_path):
     assert keyed(rows_of(tmp_path)).keys() == keyed(rows_of(out)).keys()
 
 
+def test_a_run_swept_more_than_10_m_away_is_a_diverged_row_with_its_metrics():
+    """bluerov2-heavy cannot hold against the ocean current (S.4's series, sized for the 4825 kg AUV)."""
+    row = campaign.execute(RunSpec("bluerov2-heavy", "ocean-current", 1, "lqr", "off"))
+    assert row["status"] == "ok" and row["diverged"] is True
+    assert row["rms_position_m"] > campaign.DIVERGED_POSITION_ERROR_M
+    assert row["saturation_fraction"] > 0.5  # it tried: the thrusters at their limits most of the run
+
+
 def explode_on_smc(spec: RunSpec) -> dict:
     """A run function that raises for SMC (module level, so worker processes can unpickle it)."""
     if spec.controller == "smc":

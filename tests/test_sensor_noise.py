@@ -13,6 +13,7 @@ from sitl_support import (
     wait_until,
 )
 
+from sim.experiment.cli import main
 from sim.experiment.run import run
 from sim.launcher import child_commands, parse_args
 from sim.scenario import HOVER_TARGET, paper_scenario
@@ -89,6 +90,15 @@ def test_the_controller_sees_the_measured_state_and_the_run_keeps_the_truth():
     np.testing.assert_array_equal(exact.columns(ERROR_COLUMNS[6:]), exact.true_x12[:, 6:])
     # the noise moves the vehicle a little, not away
     assert np.abs(noisy.true_x12[-1, :3] - exact.true_x12[-1, :3]).max() < 0.05
+
+
+def test_the_paper_command_flies_with_preset_sensor_noise(tmp_path):
+    args = ["paper", "--vehicle", "bluerov2-heavy", "--controllers", "lqr", "--scenario", "constant"]
+    assert main([*args, "--out", str(tmp_path / "off")]) == 0
+    assert main([*args, "--out", str(tmp_path / "preset"), "--sensor-noise", "preset", "--seed", "2"]) == 0
+    off, preset = (read_csv(tmp_path / name / "lqr.csv")[1] for name in ("off", "preset"))
+    velocity = slice(2 + 6, 2 + 9)  # e_u, e_v, e_w after step and t
+    assert 0.003 < (preset[:, velocity] - off[:, velocity]).std() < 0.05
 
 
 def test_the_launcher_passes_sensor_noise_to_the_sim():
