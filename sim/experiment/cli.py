@@ -143,26 +143,19 @@ def _names_from(what: str, known) -> Callable[[str], list[str]]:
 _controller_list = _names_from("controller", CONTROLLERS)
 
 
-def _positive_int(text: str) -> int:
-    """argparse type of counts (--seeds, --jobs): an integer ≥ 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ 1")
-    return value
+def _int_at_least(minimum: int) -> Callable[[str], int]:
+    """argparse type of an integer ≥ `minimum` (counts, seeds)."""
 
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ {minimum}")
+        return value
 
-def _non_negative_int(text: str) -> int:
-    """argparse type of --seed-base: an integer ≥ 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer ≥ 0")
-    return value
+    return parse
 
 
 def _vehicle_name(text: str) -> str:
@@ -259,9 +252,11 @@ def add_campaign_parser(commands) -> None:
         metavar="LIST",
         help=f"comma-separated, from {', '.join(CONTROLLERS)} (default: all)",
     )
-    p.add_argument("--seeds", type=_positive_int, default=20, metavar="N", help="seeds per cell (default 20)")
     p.add_argument(
-        "--seed-base", type=_non_negative_int, default=1, metavar="B", help="the first seed (default 1)"
+        "--seeds", type=_int_at_least(1), default=20, metavar="N", help="seeds per cell (default 20)"
+    )
+    p.add_argument(
+        "--seed-base", type=_int_at_least(0), default=1, metavar="B", help="the first seed (default 1)"
     )
     p.add_argument(
         "--sensor-noise",
@@ -271,7 +266,7 @@ def add_campaign_parser(commands) -> None:
     )
     p.add_argument(
         "--jobs",
-        type=_positive_int,
+        type=_int_at_least(1),
         default=os.cpu_count() or 1,
         metavar="N",
         help=f"local worker processes (default: the CPU count, {os.cpu_count()})",
