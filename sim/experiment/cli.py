@@ -223,7 +223,8 @@ def add_campaign_parser(commands) -> None:
     p = commands.add_parser(
         "campaign",
         help="every vehicle × scenario × controller × seed, with medians, targets and box plots",
-        description="Run the campaign of issue 9 and write runs.csv, summary.md and box plots into DIR. "
+        description="Fly every vehicle × scenario × controller × seed × sensor noise and write runs.csv, "
+        "summary.md and box plots into DIR. "
         "Resumable: runs already in DIR/runs.csv are skipped.",
         epilog=CAMPAIGN_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,

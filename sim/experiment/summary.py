@@ -1,7 +1,7 @@
 """DIR/summary.md of a campaign: medians and IQRs per cell and controller, the targets table, box plots.
 
-A cell is vehicle × scenario × sensor noise; its runs differ by controller and seed. The targets are those of
-issue 9, section 4, that runs.csv can tell, checked for `coc` against `lqr` and `smc` (docs/experiment.md).
+A cell is vehicle × scenario × sensor noise; its runs differ by controller and seed. The targets are the
+campaign targets that runs.csv can tell, checked for `coc` against `lqr` and `smc` (docs/experiment.md).
 """
 
 import math
@@ -155,8 +155,8 @@ def build_summary(rows: list[dict], figures: list[str], note: str = "") -> str:
         "",
         "## Targets",
         "",
-        f"`{CANDIDATE}` against `lqr` and `smc` in each cell (issue 9 section 4: 1, 2, 3, 4, 5's seed IQR, "
-        "6's segments 1-5; see docs/experiment.md).",
+        f"`{CANDIDATE}` against `lqr` and `smc` in each cell: the targets 1-4, 5's seed IQR and 6's segments "
+        "1-5 (docs/experiment.md says what each asks).",
         "",
         *_table(["cell", *TARGETS], [[_cell_name(c), *targets(c, b)] for c, b in grouped.items()]),
         "",
