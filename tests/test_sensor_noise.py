@@ -99,6 +99,7 @@ def test_the_paper_command_flies_with_preset_sensor_noise(tmp_path):
     off, preset = (read_csv(tmp_path / name / "lqr.csv")[1] for name in ("off", "preset"))
     velocity = slice(2 + 6, 2 + 9)  # e_u, e_v, e_w after step and t
     assert 0.003 < (preset[:, velocity] - off[:, velocity]).std() < 0.05
+    assert "the controllers saw the measured state" in (tmp_path / "preset" / "report.md").read_text()
 
 
 def test_the_launcher_passes_sensor_noise_to_the_sim():

@@ -331,6 +331,7 @@ def paper_command(args: argparse.Namespace) -> int:
         integrator,
         args.seed,
         None if args.current_file is None else str(args.current_file),
+        args.sensor_noise,
     )
     out: Path = args.out
     if out.exists() and not out.is_dir():

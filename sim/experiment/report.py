@@ -88,6 +88,8 @@ class Setup:
         Seed of the generated disturbances.
     current_file : str or None
         The replayed current CSV, if any.
+    sensor_noise : str
+        "off" (the controllers saw the true state) or "preset" (the vehicle preset's sensor noise).
     """
 
     scenario: str
@@ -97,6 +99,14 @@ class Setup:
     integrator: str
     seed: int
     current_file: str | None
+    sensor_noise: str = "off"
+
+
+SENSOR_NOISE_TEXT = {
+    "off": "off: the controllers saw the true state",
+    "preset": "the vehicle preset's (`[sensor_noise]`, seeded with the seed): the controllers saw the "
+    "measured state, the logs hold the error they saw",
+}
 
 
 def _row(cells) -> str:
@@ -310,6 +320,7 @@ def build_report(
         ["vehicle", f"`{setup.vehicle}`, {setup.steps} iterations of {setup.dt_s:g} s"],
         ["integrator", INTEGRATOR_TEXT[setup.integrator]],
         ["seed", setup.seed],
+        ["sensor noise", SENSOR_NOISE_TEXT[setup.sensor_noise]],
         ["wall time", f"{wall} (total {sum(wall_s.values()):.2f} s)"],
     ]
     lines = [
