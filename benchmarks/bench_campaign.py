@@ -36,7 +36,7 @@ WARM_UP_SEED = 1000  # one run per worker before timing (imports, caches), not a
 IN_PROCESS_REPEATS = 3
 TARGET_SPEEDUP = 1.7
 BUSY_TASKS, BUSY_LOOPS = 12, 2_000_000  # the bare CPU baseline: about as long as a run each
-ROUNDS = 3
+ROUNDS = 5
 
 
 @contextlib.contextmanager
@@ -50,14 +50,15 @@ def dask_cluster(workers: int):
         yield cluster.scheduler_address
 
 
-def throughput(specs: list[RunSpec], executor) -> tuple[float, int]:
-    """Runs per second of `specs` through `run_campaign` on `executor` (a fresh runs.csv), and how many
-    failed."""
-    failed = 0
+def throughput(specs: list[RunSpec], executor) -> tuple[float, float, int]:
+    """Runs per second of `specs` through `run_campaign` on `executor` (a fresh runs.csv), the CPUs the runs
+    kept busy on average (their CPU time over the wall time), and how many failed."""
+    failed, cpu_s = 0, 0.0
 
     def count(row: dict) -> None:
-        nonlocal failed
+        nonlocal failed, cpu_s
         failed += row["status"] != "ok"
+        cpu_s += row["cpu_s"]
 
     with tempfile.TemporaryDirectory() as folder:
         runs_file = campaign.RunsFile(Path(folder) / "runs.csv")
@@ -65,7 +66,7 @@ def throughput(specs: list[RunSpec], executor) -> tuple[float, int]:
         campaign.run_campaign(specs, runs_file, executor, count)
         wall_s = time.perf_counter() - start
         runs_file.close()
-    return len(specs) / wall_s, failed
+    return len(specs) / wall_s, cpu_s / wall_s, failed
 
 
 def busy(loops: int) -> int:
@@ -108,31 +109,33 @@ def main() -> None:
         warm_up = [RunSpec(VEHICLE, "constant", WARM_UP_SEED + i, "lqr", "off") for i in range(2)]
         for executor in executors.values():
             list(executor.map(campaign.execute, warm_up))
-        rates = {name: [] for name in executors}
+        rates, busy_cpus = {name: [] for name in executors}, {name: [] for name in executors}
         failed = dict.fromkeys(executors, 0)
         bare = []
         for _ in range(ROUNDS):  # interleaved, so a change of the machine's load hits every executor alike
             bare.append(bare_tasks_per_s(bare_pools[2]) / bare_tasks_per_s(bare_pools[1]))
             for name, executor in executors.items():
-                rate, n_failed = throughput(specs, executor)
+                rate, cpus, n_failed = throughput(specs, executor)
                 rates[name].append(rate)
+                busy_cpus[name].append(cpus)
                 failed[name] += n_failed
     median = {name: statistics.median(r) for name, r in rates.items()}
     one = median["--jobs 1"]
     rows = [
-        ["in process, one run", f"{one_run_s:.3f} s", f"{1 / one_run_s:.2f}", "", "", ""],
-        ["bare CPU task, 2 processes (baseline)", "", "", f"{statistics.median(bare):.2f}", "", ""],
+        ["in process, one run", f"{one_run_s:.3f} s", f"{1 / one_run_s:.2f}", "", "", "", ""],
+        ["bare CPU task, 2 processes (baseline)", "", "", f"{statistics.median(bare):.2f}", "", "", ""],
     ]
     for name, rate in median.items():
         target = "" if name == "--jobs 1" else f"≥ {TARGET_SPEEDUP}"
-        rows.append([name, "", f"{rate:.2f}", f"{rate / one:.2f}", target, str(failed[name])])
-    header = ["executor", "wall per run", "runs/s (median)", "× --jobs 1", "target", "failed"]
+        cpus = f"{statistics.median(busy_cpus[name]):.2f}"
+        rows.append([name, "", f"{rate:.2f}", f"{rate / one:.2f}", target, cpus, str(failed[name])])
+    header = ["executor", "wall per run", "runs/s (median)", "× --jobs 1", "target", "CPUs busy", "failed"]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
     for row in rows:
         print("| " + " | ".join(row) + " |")
-    print(f"load average {os.getloadavg()[0]:.1f} after; the baseline row is what two processes gain on a "
-          "bare CPU task at the time, the most any executor can")
+    print(f"load average {os.getloadavg()[0]:.1f} after. Baseline: what two processes gain on a bare CPU "
+          "task at the time, the most any executor can; CPUs busy: the runs' CPU time over the wall time")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ TIMEOUT_S = 300
 CELLS = ["--vehicles", "bluerov2-heavy", "--scenarios", "load-change,constant", "--controllers", "lqr,smc",
          "--sensor-noise", "off", "--jobs", "2"]  # fmt: skip
 QUICK = [*CELLS, "--seeds", "2"]
-METRICS = [c for c in RUN_COLUMNS if c not in ("wall_s",)]
+METRICS = [c for c in RUN_COLUMNS if c not in ("wall_s", "cpu_s")]
 
 
 def experiment(*args: str) -> subprocess.CompletedProcess:

@@ -65,7 +65,7 @@ METRIC_COLUMNS = [
     "energy_n2_s",
     "saturation_fraction",
 ]
-RUN_COLUMNS = [*KEY_COLUMNS, *METRIC_COLUMNS, "diverged", "status", "error", "wall_s"]
+RUN_COLUMNS = [*KEY_COLUMNS, *METRIC_COLUMNS, "diverged", "status", "error", "wall_s", "cpu_s"]
 
 
 def integrator_for(vehicle: str) -> str:
@@ -153,7 +153,7 @@ def settling_time_s(position_error_m: np.ndarray, scenario: Scenario) -> float:
 def execute(spec: RunSpec) -> dict:
     """Fly one run and return its runs.csv row. A diverged run is a row (diverged = True); a run that raises
     is a row with status "failed" and the error, never an exception."""
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     row = _blank_row(spec)
     try:
         scenario = paper_scenario(spec.scenario, spec.seed, vehicle=spec.vehicle)
@@ -164,13 +164,13 @@ def execute(spec: RunSpec) -> dict:
         row |= {"diverged": True, "error": str(exc)}
     except Exception as exc:  # any failure of one run is recorded, and the campaign goes on
         row = failed_row(spec, exc)
-    row["wall_s"] = time.perf_counter() - start
+    row["wall_s"], row["cpu_s"] = time.perf_counter() - start, time.process_time() - start_cpu
     return row
 
 
 def _blank_row(spec: RunSpec) -> dict:
     row = dict(zip(KEY_COLUMNS, astuple(spec), strict=True)) | dict.fromkeys(METRIC_COLUMNS, math.nan)
-    return row | {"diverged": False, "status": "ok", "error": "", "wall_s": math.nan}
+    return row | {"diverged": False, "status": "ok", "error": "", "wall_s": math.nan, "cpu_s": math.nan}
 
 
 def failed_row(spec: RunSpec, exc: BaseException) -> dict:
@@ -224,7 +224,7 @@ def read_runs(path: Path) -> list[dict]:
     for row in rows:
         row["seed"] = int(row["seed"])
         row["diverged"] = row["diverged"] == "True"
-        for name in [*METRIC_COLUMNS, "wall_s"]:
+        for name in [*METRIC_COLUMNS, "wall_s", "cpu_s"]:
             row[name] = float(row[name])
     return rows
 
