@@ -84,10 +84,12 @@ def targets(cell: tuple, by_controller: dict[str, list[dict]], candidate: str = 
     """The verdict of each of TARGETS for `candidate` in one cell: "pass (…)", "**fail** (…)" or "n/a (…)"."""
     coc, lqr, smc = (by_controller.get(c) for c in (candidate, "lqr", "smc"))
     compensable = cell[:2] in COMPENSABLE
-    if not coc or not _ok(coc):
+    if not coc:
         return [f"n/a (no {candidate} runs)"] * len(TARGETS)
 
     def against(other, name: str, check: Callable[[], str]) -> str:
+        if not _ok(coc):
+            return f"n/a (no {candidate} run finished)"
         return check() if other and _ok(other) else f"n/a (no {name} runs)"
 
     def accuracy() -> str:
