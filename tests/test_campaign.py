@@ -197,3 +197,35 @@ def test_a_small_campaign_writes_the_summary_with_its_targets_table(tmp_path):
         verdicts = targets(cell, by_controller, candidate="coc-paper")
         assert verdicts[3] == "pass (0 diverged, 0 failed of 2)"
         assert all(v.startswith(("pass (", "**fail** (")) for v in verdicts)
+
+
+def synthetic(controller: str, seed: int, **values: float) -> dict:
+    row = dict.fromkeys(campaign.METRIC_COLUMNS, 1.0) | {"status": "ok", "diverged": False, "error": ""}
+    return row | {"vehicle": "paper-auv", "scenario": "current", "sensor_noise": "off", "seed": seed,
+                  "controller": controller} | values  # fmt: skip
+
+
+def test_the_targets_read_the_medians_against_lqr_and_smc():
+    """paper-auv × current can be compensated: target 1 asks ≤ 0.5 × LQR's error, target 3 LQR's − 0.1."""
+    lqr = [synthetic("lqr", s, rms_position_m=1.0, cost_after_onset_log10=5.0 + 0.01 * s) for s in (1, 2, 3)]
+    smc = [synthetic("smc", s, cost_log10=6.0, mean_abs_thrust_n=10.0, energy_n2_s=100.0) for s in (1, 2, 3)]
+    coc = [
+        synthetic("coc", 1, rms_position_m=0.4, cost_log10=5.5, mean_abs_thrust_n=8.0, energy_n2_s=95.0,
+                  cost_after_onset_log10=4.85, seg3_log10=1.02),
+        synthetic("coc", 2, rms_position_m=0.45, cost_log10=5.6, mean_abs_thrust_n=9.2, energy_n2_s=90.0,
+                  cost_after_onset_log10=4.95, diverged=True),
+        synthetic("coc", 3, rms_position_m=0.9, cost_log10=5.7, mean_abs_thrust_n=9.5, energy_n2_s=80.0,
+                  cost_after_onset_log10=4.9),
+    ]  # fmt: skip
+    verdicts = targets(("paper-auv", "current", "off"), {"lqr": lqr, "smc": smc, "coc": coc})
+    assert verdicts == [
+        "pass (0.45 × LQR's, target ≤ 0.5)",
+        "**fail** (log10 cost -0.400, mean abs F 0.92 ×, energy 0.90 × SMC's)",
+        "pass (-0.120 vs LQR's, target ≤ -0.1)",
+        "**fail** (1 diverged, 0 failed of 3)",
+        "**fail** (IQR 0.050, target ≤ 0.033)",
+        "pass (max |Δ log10| 0.0000, target ≤ 0.01)",
+    ]
+    no_smc = targets(("paper-auv", "current", "off"), {"lqr": lqr, "coc": coc})
+    assert no_smc[1] == "n/a (no smc runs)"
+    assert targets(("paper-auv", "current", "off"), {"lqr": lqr}) == ["n/a (no coc runs)"] * len(TARGETS)
