@@ -136,8 +136,8 @@ BAD = [
 def test_bad_flags_are_refused_with_a_message_and_nothing_run(tmp_path, args, message):
     done = experiment("--out", str(tmp_path / "c"), *args)
     assert done.returncode == 2
-    assert message in done.stderr.splitlines()[-1]
-    assert "Traceback" not in done.stderr
+    [line] = done.stderr.splitlines()
+    assert line.startswith("tidehold-experiment campaign: error: ") and message in line
     assert not (tmp_path / "c").exists()
 
 

@@ -165,8 +165,15 @@ def _vehicle_name(text: str) -> str:
     return text
 
 
+class OneLineErrors(argparse.ArgumentParser):
+    """An argument parser (and its subcommands' parsers) whose refusal of a command line is one line."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog=PROG, description="Tidehold's in-process experiments.")
+    parser = OneLineErrors(prog=PROG, description="Tidehold's in-process experiments.")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     paper = commands.add_parser(
         "paper",
