@@ -112,7 +112,7 @@ class CampaignProgress(Progress):
     """The campaign's progress bar: runs done of those to do, the ETA at the mean rate so far, failures."""
 
     def __init__(self, total: int):
-        super().__init__(total)
+        super().__init__(total, delay_s=0.0)  # runs take seconds: draw from the first one done
         self.failed = 0
 
     def row_done(self, row: dict) -> None:
