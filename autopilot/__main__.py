@@ -181,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tidehold-autopilot: {error}", file=sys.stderr)
         return 2
     if bus is not None:
+        bus.refused = lambda: gcs.refused
         app.add(bus)
     if args.log is not None:
         app.add(StepRecorder(core, args.log / "steps.csv"))

@@ -9,6 +9,7 @@ absent ground station cannot slow the control loop (benchmarks/bench_bus.py meas
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import zenoh
 
@@ -41,6 +42,7 @@ class BusPublisher(Component):
         self.seq = 0
         self._last_frame_s: float | None = None
         self._next_status_s = -math.inf
+        self.refused: Callable[[], dict[str, int]] = dict  # refused packets by reason (the GCS link's)
 
     def after_control_step(self, now_s: float) -> None:
         period_us = 0.0 if self._last_frame_s is None else (now_s - self._last_frame_s) * 1e6
@@ -78,6 +80,7 @@ class BusPublisher(Component):
                 "COC_DET_LOG10": math.log10(s.coc_det_threshold),
                 "CTRL_BLEND_S": core.blend_s,
             },
+            refused=self.refused(),
         )
 
     def close(self) -> None:

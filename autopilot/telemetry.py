@@ -66,6 +66,7 @@ class StatusSample(msgspec.Struct, array_like=True, tag="status/1", frozen=True)
         steps so far
     thrust_rating_n : (n,) each thruster's rating [N] (command 1.0 on the HIL link)
     control_rate_hz : the preset's control rate; params : a summary of the tuning (name → value)
+    refused : packets the ground-station link refused, by reason (e.g. "signing: replay": count)
     """
 
     sysid: int
@@ -80,6 +81,7 @@ class StatusSample(msgspec.Struct, array_like=True, tag="status/1", frozen=True)
     thrust_rating_n: list[float]
     control_rate_hz: float
     params: dict[str, float]
+    refused: dict[str, int] = {}
 
 
 _ZEROS6, _ZEROS12 = [0.0] * 6, [0.0] * 12

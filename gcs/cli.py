@@ -2,7 +2,7 @@
 
 Subcommands: `status`, `arm`, `disarm`, `mode NAME`, `hover N E D`, `mission upload|download FILE`,
 `param list|get|set`; `web` (the browser ground station); `echo`, `record`, `replay` (the Zenoh state bus).
-`--connect` takes pymavlink's connection syntax; the default `udpin:0.0.0.0:14540`
+`--connect` takes pymavlink's connection syntax; the default `udpin:127.0.0.1:14540`
 listens where the autopilot streams for scripts (14540 + 10·instance with `--instance`). Exit codes: 0 done,
 1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time, 130
 interrupted (Ctrl-C; it ends `status --watch` with 0).
@@ -26,7 +26,7 @@ from pymavlink import mavutil
 
 from autopilot.gcs_link.identity import IDENTITIES, Identity
 from autopilot.gcs_link.mission_items import Item
-from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
+from autopilot.gcs_link.signing import key_from_args
 from autopilot.modes import Mode
 from gcs import bus_tools, wpl
 from gcs.web.command import add_web_arguments, serve
@@ -290,15 +290,11 @@ def subcommand(name: str, help: str, arguments: Callable[[argparse.ArgumentParse
 
 
 def connect(args: argparse.Namespace) -> Vehicle:
-    key = None
-    if args.signing_key_file is not None:
-        try:
-            key = key_from_file(args.signing_key_file)
-        except (OSError, ValueError) as error:
-            raise CliError(str(error), EXIT_USAGE) from error
-    elif args.signing_passphrase is not None:
-        key = key_from_passphrase(args.signing_passphrase)
-    url = args.connect or f"udpin:0.0.0.0:{API_PORT + 10 * args.instance}"
+    try:
+        key = key_from_args(args)
+    except ValueError as error:
+        raise CliError(str(error), EXIT_USAGE) from error
+    url = args.connect or f"udpin:127.0.0.1:{API_PORT + 10 * args.instance}"
     return Vehicle(url, args.wait, args.sysid, key)
 
 
@@ -547,7 +543,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--connect",
         default=None,
         metavar="URL",
-        help="pymavlink connection, e.g. udpin:0.0.0.0:14540 (the default), udpout:HOST:PORT, tcp:HOST:PORT",
+        help="pymavlink connection, e.g. udpin:127.0.0.1:14540 (the default), udpout:HOST:PORT, tcp:H:P",
     )
     parser.add_argument(
         "--instance", type=int, default=0, help="vehicle instance N: default port 14540 + 10·N"

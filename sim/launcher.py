@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
+from gcs.web.guard import TOKEN_ENV, new_token
 from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
@@ -139,12 +140,18 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
 
 def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     """The web ground station's command line (`python -m gcs web`)."""
+    signing = []
+    if args.signing_key_file is not None:
+        signing = ["--signing-key-file", str(args.signing_key_file)]
+    elif args.signing_passphrase is not None:
+        signing = ["--signing-passphrase", args.signing_passphrase]
     return [
         sys.executable,
         "-m",
         "gcs",
         "--instance",
         str(args.instance),
+        *signing,
         "web",
         "--port",
         str(port(args.web_port, WEB_PORT, args.instance)),
@@ -155,7 +162,7 @@ def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     ]
 
 
-def where_to_connect(args: argparse.Namespace) -> str:
+def where_to_connect(args: argparse.Namespace, web_token: str) -> str:
     gcs, api = port(args.gcs_port, GCS_PORT, args.instance), port(args.api_port, API_PORT, args.instance)
     lines = [
         f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
@@ -165,6 +172,7 @@ def where_to_connect(args: argparse.Namespace) -> str:
     if not args.headless:
         lines.append(
             f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}"
+            f"/?token={web_token}"
         )
     return "\n".join(lines)
 
@@ -193,10 +201,12 @@ def main(argv: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
     children: dict[str, subprocess.Popen] = {}
+    web_token = new_token()  # handed over in the environment: a command line is world-readable
+    env = {**os.environ, TOKEN_ENV: web_token}
     try:
         for name, command in commands.items():
-            children[name] = subprocess.Popen(command)
-        print(where_to_connect(args), file=sys.stderr, flush=True)
+            children[name] = subprocess.Popen(command, env=env)
+        print(where_to_connect(args, web_token), file=sys.stderr, flush=True)
         pid, status = os.wait()  # until a child ends (or Ctrl-C)
         name = next(n for n, c in children.items() if c.pid == pid)
         code = os.waitstatus_to_exitcode(status)

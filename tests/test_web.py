@@ -8,7 +8,9 @@ at the same place, and before it moves there they are apart.
 Set TIDEHOLD_WEB_SCREENSHOT=docs/web-gcs.png to save the page for the README.
 """
 
+import functools
 import os
+import re
 import shutil
 import urllib.request
 from pathlib import Path
@@ -58,14 +60,23 @@ def sitl():
     url = f"http://127.0.0.1:{http_port}"
     client = None
     try:
+        printed = functools.partial(_printed_url, processes[2])
+        page_url = wait_until(printed, TIMEOUT_S, "the web GCS URL", tuple(processes))
+        assert page_url.startswith(f"{url}/?token=")
         wait_until(lambda: _serves(url), TIMEOUT_S, "the web GCS serving", tuple(processes))
         client = Client(api_port, timeout_s=TIMEOUT_S)
-        yield SimpleNamespace(url=url, client=client, processes=processes)
+        yield SimpleNamespace(url=url, page_url=page_url, client=client, processes=processes)
     finally:
         if client is not None:
             client.close()
         for p in processes:
             stop(p)
+
+
+def _printed_url(process) -> str | None:
+    """The page's URL with its access token, as `tidehold-gcs web` prints it on start."""
+    found = re.search(r"http://\S+\?token=\S+", os.pread(process.log.fileno(), 1 << 16, 0).decode())
+    return found and found.group(0)
 
 
 def _serves(url: str) -> bool:
@@ -84,7 +95,7 @@ def web(sitl):
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=CHROMIUM_FLAGS)
         page = browser.new_page(viewport=VIEWPORT)
         page.on("request", lambda r: requests.append(r.url))
-        page.goto(sitl.url)
+        page.goto(sitl.page_url)
         page.get_by_role("button", name="Arm", exact=True).wait_for(timeout=TIMEOUT_MS)
         wait_for_text(page, "MAVLink: OK")  # a vehicle selected, its heartbeat heard
         yield SimpleNamespace(page=page, requests=requests)

@@ -13,6 +13,7 @@ import math
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -51,16 +52,20 @@ WARNING, NOTICE = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_NOTICE
 class LinkConfig:
     """How the link presents itself and where it talks.
 
-    sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one);
-    targets : where to stream before anyone writes; identity : "ardusub" or "px4";
-    signing_key : 32-byte MAVLink 2 signing key (None: unsigned)
+    sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one; loopback by
+    default: nobody else on the network can talk to it); targets : where to stream before anyone writes;
+    identity : "ardusub" or "px4"; signing_key : 32-byte MAVLink 2 signing key (None: unsigned, unless
+    state_dir holds one); state_dir : where the signing state is kept across restarts (None: not kept);
+    signing_required : signing cannot be turned off (SETUP_SIGNING with a zero key is refused)
     """
 
     sysid: int = 1
-    listen: tuple[str, int] = ("0.0.0.0", 0)
+    listen: tuple[str, int] = ("127.0.0.1", 0)
     targets: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
     identity: str = "ardusub"
     signing_key: bytes | None = None
+    state_dir: Path | None = None
+    signing_required: bool = False
 
 
 class Peer:
@@ -90,12 +95,13 @@ class GcsLink(Component):
         self.sysid = config.sysid
         self.battery = Battery()
         self.mission = MissionProtocol(core, self.identity.home_item)
-        self.dropped = 0  # messages refused by signing
+        self.signing = signing.Signing(config.signing_key, config.state_dir)
+        warning = self.signing.load()
+        self.warnings = [] if warning is None else [warning]  # for the process to print
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.sock.bind(config.listen)
-        self._key = config.signing_key
-        self._stream_timestamps: dict = {}
+        self._next_save_s = now_s + signing.SAVE_PERIOD_S
         self._peers: dict = {}
         self._link_ids = 0
         for addr in config.targets:
@@ -138,6 +144,17 @@ class GcsLink(Component):
 
     def close(self) -> None:
         self.sock.close()
+        self.signing.save(clean=True)
+
+    @property
+    def dropped(self) -> int:
+        """Messages refused by signing (SYS_STATUS errors_comm)."""
+        return sum(self.signing.refused.values())
+
+    @property
+    def refused(self) -> dict[str, int]:
+        """Refused packets by reason, for telemetry."""
+        return {f"signing: {reason}": n for reason, n in self.signing.refused.items()}
 
     @property
     def port(self) -> int:
@@ -148,13 +165,11 @@ class GcsLink(Component):
         """Parse a datagram from `addr` with that peer's parser and act on each message."""
         known = addr in self._peers
         peer = self._peers[addr] if known else self._add_peer(addr, now_s, static=False)
-        rejected = []
         try:
-            valid = parse_datagram(peer.mav, data, rejected)
+            valid = parse_datagram(peer.mav, data)
         except Exception:  # the parser must never take the process down, whatever arrives
             log.debug("unparsable datagram from %s", addr, exc_info=True)
             valid = []
-        self.dropped += sum(1 for m in rejected if "signature" in m.reason)
         if not valid:
             if not known:  # garbage does not make a peer
                 del self._peers[addr]
@@ -178,6 +193,9 @@ class GcsLink(Component):
             self._broadcast(streams.heartbeat(self))
             self._next_heartbeat_s = max(self._next_heartbeat_s + HEARTBEAT_PERIOD_S, now_s)
             self._refresh_peers(now_s)
+        if now_s >= self._next_save_s:
+            self._next_save_s = now_s + signing.SAVE_PERIOD_S
+            self.signing.save()
         self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
         self._send_streams(now_s)
         for addr, msg in self.mission.on_timer(now_s):
@@ -230,7 +248,7 @@ class GcsLink(Component):
         mav = mavlink.MAVLink(None, self.sysid, COMPONENT_ID)
         mav.robust_parsing = True
         self._link_ids += 1
-        signing.setup(mav, self._key, self._link_ids, self._stream_timestamps)
+        self.signing.attach(mav, self._link_ids)
         peer = Peer(addr, mav, now_s, static)
         self._peers[addr] = peer
         return peer
@@ -240,8 +258,8 @@ class GcsLink(Component):
         for addr, peer in list(self._peers.items()):
             if not peer.static and now_s - peer.last_rx_s > PEER_TIMEOUT_S:
                 del self._peers[addr]
-            elif self._key is not None:
-                peer.mav.signing.timestamp = max(peer.mav.signing.timestamp, signing.now_timestamp())
+            else:
+                self.signing.tick(peer.mav)
 
     def _send(self, peer: Peer, msg) -> None:
         try:
@@ -511,13 +529,18 @@ class GcsLink(Component):
         )
 
     def _on_setup_signing(self, peer, msg, now_s):
-        """SETUP_SIGNING: a new key for every peer (all zero: signing off). With a key already set, only a
-        correctly signed message gets this far."""
+        """SETUP_SIGNING: a new key for every peer (all zero: signing off, refused when signing is required).
+        With a key already set, only a correctly signed message gets this far; without one, anyone on the link
+        can set one (as on ArduPilot): start with a key, or --signing-required, to close that."""
         if msg.target_system != self.sysid:
             return
         key = bytes(msg.secret_key)
-        self._key = None if not any(key) else key
+        if not any(key) and self.config.signing_required:
+            self.refuse("Signing off refused: signing required")
+            return
+        self.signing.key = key if any(key) else None
+        self.signing.timestamp = max(self.signing.timestamp, msg.initial_timestamp)
         for p in self._peers.values():
-            signing.setup(p.mav, self._key, p.mav.signing.link_id or 1, self._stream_timestamps)
-            p.mav.signing.timestamp = max(p.mav.signing.timestamp, msg.initial_timestamp)
-        self._statustext(NOTICE, "Signing on" if self._key else "Signing off")
+            self.signing.attach(p.mav, p.mav.signing.link_id or 1)
+        self.signing.save()
+        self._statustext(NOTICE, "Signing on" if self.signing.on else "Signing off")

@@ -1,14 +1,16 @@
 """The ground-station options of `tidehold-autopilot` (and `tidehold-sitl`, which passes them on)."""
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 from autopilot.control import CONTROLLERS, ControlSettings
 from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.link import GcsLink, LinkConfig
-from autopilot.gcs_link.signing import key_from_file, key_from_passphrase
+from autopilot.gcs_link.signing import key_from_args
 from autopilot.params import Params, definitions, params_for_core
+from sim.net import is_loopback
 from sim.vehicle import Vehicle
 
 __all__ = [
@@ -48,6 +50,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0,
         help="our own UDP port (default 0: any free one; replies go to whoever writes)",
     )
+    g.add_argument(
+        "--gcs-listen-host",
+        default="127.0.0.1",
+        help="address of our own UDP socket (default 127.0.0.1: this machine only; another address, e.g. "
+        "0.0.0.0, lets the network command the vehicle: sign the link)",
+    )
     add_vehicle_arguments(g)
 
 
@@ -71,6 +79,17 @@ def add_vehicle_arguments(group) -> None:
     group.add_argument(
         "--signing-passphrase", default=None, help="MAVLink 2 signing key as sha256(passphrase)"
     )
+    group.add_argument(
+        "--signing-required",
+        action="store_true",
+        help="refuse to start without a signing key, and refuse SETUP_SIGNING turning signing off",
+    )
+    group.add_argument(
+        "--state-dir",
+        type=Path,
+        default=None,
+        help="keep the signing key and replay state here across restarts (default: not kept)",
+    )
 
 
 def vehicle_argv(args: argparse.Namespace) -> list[str]:
@@ -80,32 +99,60 @@ def vehicle_argv(args: argparse.Namespace) -> list[str]:
         ("--param-file", args.param_file),
         ("--signing-key-file", args.signing_key_file),
         ("--signing-passphrase", args.signing_passphrase),
+        ("--state-dir", args.state_dir),
     ):
         if value is not None:
             words += [flag, str(value)]
+    if args.signing_required:
+        words.append("--signing-required")
     return words
 
 
 def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple[GcsLink, list[str]]:
     """The link the options ask for, with the parameter file loaded into `core`; and the warnings of loading.
 
-    Raises ValueError on an unreadable key file.
+    Raises ValueError on an unreadable key file, a wider bind that was not asked for, or signing required
+    without a key. A bind beyond loopback is warned about on stderr.
     """
-    key = None
-    if args.signing_key_file is not None:
-        try:
-            key = key_from_file(args.signing_key_file)
-        except OSError as error:
-            raise ValueError(f"signing key: {error}") from error
-    elif args.signing_passphrase is not None:
-        key = key_from_passphrase(args.signing_passphrase)
+    key = key_from_args(args)
+    listen_host = args.gcs_listen_host
+    if not is_loopback(args.gcs_host) and is_loopback(listen_host):
+        raise ValueError(
+            f"--gcs-host {args.gcs_host} is beyond this machine: give --gcs-listen-host too "
+            "(e.g. 0.0.0.0), knowing that the network can then command the vehicle"
+        )
     gcs_port = GCS_PORT + 10 * instance if args.gcs_port is None else args.gcs_port
     api_port = API_PORT + 10 * instance if args.api_port is None else args.api_port
     ports = dict.fromkeys((gcs_port, api_port, *args.extra_port))
     targets = tuple((args.gcs_host, port) for port in ports if port > 0)
     params, warnings = params_for_core(core, args.param_file)
-    config = LinkConfig(sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key)
-    return GcsLink(core, params, config, time.monotonic()), warnings
+    config = LinkConfig(
+        sysid,
+        (listen_host, args.gcs_listen_port),
+        targets,
+        args.identity,
+        key,
+        args.state_dir,
+        args.signing_required,
+    )
+    try:
+        if args.state_dir is not None:
+            args.state_dir.mkdir(parents=True, exist_ok=True)
+        link = GcsLink(core, params, config, time.monotonic())
+    except OSError as error:
+        where = f"udp {listen_host}:{args.gcs_listen_port}"
+        raise ValueError(f"GCS link on {where}: {error.strerror or error}") from error
+    if args.signing_required and not link.signing.on:
+        link.close()
+        raise ValueError("--signing-required: no signing key (--signing-key-file, --signing-passphrase)")
+    if not is_loopback(listen_host):
+        print(
+            f"tidehold-autopilot: WARNING: the MAVLink GCS link (udp {listen_host}:{link.port}) is open "
+            f"beyond this machine: anyone who can reach it can arm, steer and reconfigure the vehicle"
+            f"{'' if link.signing.on else ' (signing is off)'}",
+            file=sys.stderr,
+        )
+    return link, warnings + link.warnings
 
 
 def with_saved_thrust_limits(vehicle: Vehicle, param_file: Path | None) -> Vehicle:

@@ -5,10 +5,13 @@ import and the other `tidehold-gcs` subcommands should not pay for it.
 """
 
 import argparse
+import os
 import signal
 import sys
 
+from autopilot.gcs_link.signing import key_from_args
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args, open_session
+from sim.net import is_loopback
 
 __all__ = ["HTTP_PORT", "MAVLINK_PORT", "add_web_arguments", "serve"]
 
@@ -19,6 +22,11 @@ MAVLINK_PORT = 14550  # where autopilots stream to ground stations, + 10 · inst
 def add_web_arguments(p: argparse.ArgumentParser) -> None:
     """The options of `tidehold-gcs web` (with the Zenoh options of every process)."""
     p.add_argument("--host", default="127.0.0.1", help="HTTP address to serve on (default loopback only)")
+    p.add_argument(
+        "--no-token",
+        action="store_true",
+        help="serve the page without the per-run access token (loopback only; the Origin check stays)",
+    )
     p.add_argument("--port", type=int, default=None, help=f"HTTP port (default {HTTP_PORT} + 10·instance)")
     p.add_argument("--mavlink-host", default="127.0.0.1", help="UDP address to hear autopilots on")
     p.add_argument(
@@ -36,8 +44,19 @@ def serve(args: argparse.Namespace) -> int:
 
     from gcs.web.app import WebGcs
     from gcs.web.feed import BusFeed
+    from gcs.web.guard import TOKEN_ENV, Guard, guarded_server, new_token
     from gcs.web.link import GroundLink
 
+    loopback = is_loopback(args.host)
+    if args.no_token and not loopback:
+        print(f"tidehold-gcs: --host {args.host} is beyond loopback: keep the token", file=sys.stderr)
+        return 2
+    try:
+        key = key_from_args(args)
+    except ValueError as error:
+        print(f"tidehold-gcs: {error}", file=sys.stderr)
+        return 2
+    token = None if args.no_token else os.environ.get(TOKEN_ENV) or new_token()
     http_port = HTTP_PORT + 10 * args.instance if args.port is None else args.port
     mavlink_port = MAVLINK_PORT + 10 * args.instance if args.mavlink_port is None else args.mavlink_port
     try:
@@ -46,7 +65,7 @@ def serve(args: argparse.Namespace) -> int:
         print(f"tidehold-gcs: {error}", file=sys.stderr)
         return 1
     try:
-        link = GroundLink((args.mavlink_host, mavlink_port))
+        link = GroundLink((args.mavlink_host, mavlink_port), key)
     except OSError as error:
         session.close()
         print(
@@ -55,12 +74,21 @@ def serve(args: argparse.Namespace) -> int:
         )
         return 1
     feed = BusFeed(session)
-    server = viser.ViserServer(host=args.host, port=http_port, verbose=False)
+    guard = Guard(token, loopback)
+    with guarded_server(guard):
+        server = viser.ViserServer(host=args.host, port=http_port, verbose=False)
     app = WebGcs(server, feed, link)
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    if not loopback:
+        print(
+            f"tidehold-gcs: WARNING: the web ground station (arm, disarm, targets) is served on "
+            f"{args.host}:{server.get_port()}, beyond this machine: anyone with its URL can steer",
+            file=sys.stderr,
+        )
+    query = "" if token is None else f"/?token={token}"
     print(
-        f"tidehold-gcs web: http://{args.host}:{server.get_port()} (MAVLink on udp {args.mavlink_host}:"
-        f"{mavlink_port})",
+        f"tidehold-gcs web: http://{args.host}:{server.get_port()}{query} "
+        f"(MAVLink on udp {args.mavlink_host}:{mavlink_port}{', signed' if key else ''})",
         file=sys.stderr,
         flush=True,
     )

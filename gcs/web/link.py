@@ -8,6 +8,9 @@ target) confirmed by POSITION_TARGET_LOCAL_NED. Refusals carry the vehicle's STA
 
 A background thread receives; the requests block their caller (a viser callback thread) until the answer
 arrives or the tries run out.
+
+With a signing key it signs what it sends and hears only correctly signed messages
+(`autopilot.gcs_link.signing`).
 """
 
 import contextlib
@@ -23,6 +26,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.control import CONTROLLERS
 from autopilot.core import Mode
 from autopilot.gcs_link.identity import IDENTITIES, Identity
+from autopilot.gcs_link.signing import Signing
 from sim.hil import pack, parse_datagram
 
 __all__ = ["GroundLink", "Reply", "VehicleLinkState"]
@@ -75,13 +79,16 @@ class GroundLink:
     Parameters
     ----------
     listen : (host, port) to bind, where autopilots stream (port 0: any free one)
+    key : MAVLink 2 signing key (None: unsigned)
     """
 
-    def __init__(self, listen: tuple[str, int]):
+    def __init__(self, listen: tuple[str, int], key: bytes | None = None):
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind(listen)
         self._sock.settimeout(0.1)
+        self.signing = Signing(key)
         self._mav = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.signing.attach(self._mav, link_id=0)
         self._parsers: dict = {}
         self._changed = threading.Condition()
         self.vehicles: dict[int, VehicleLinkState] = {}
@@ -256,6 +263,8 @@ class GroundLink:
             now = time.monotonic()
             if now >= next_heartbeat_s:
                 next_heartbeat_s = now + HEARTBEAT_PERIOD_S
+                with self._send_lock:
+                    self.signing.tick(self._mav)
                 for sysid in list(self.vehicles):
                     self._send(sysid, heartbeat)
             try:
@@ -270,6 +279,7 @@ class GroundLink:
             if parser is None:
                 parser = self._parsers[addr] = mavlink.MAVLink(None)
                 parser.robust_parsing = True
+                self.signing.attach(parser, link_id=0)
             with self._changed:
                 for m in parse_datagram(parser, data):
                     self._on_message(m, addr, time.monotonic())
