@@ -22,7 +22,8 @@ from autopilot.gcs_link import options as gcs_options
 from autopilot.hil import HilLink
 from autopilot.tlog import RecordingSocket, Tlog
 from sim.bus import BusError, add_zenoh_arguments
-from sim.process import main_loop
+from sim.net import port_refusal, sysid_refusal
+from sim.process import main_loop, run_main
 from sim.steplog import COLUMNS, StepLog
 from sim.vehicle import load_vehicle
 
@@ -139,15 +140,30 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
-    try:
-        vehicle = gcs_options.with_saved_thrust_limits(load_vehicle(args.vehicle), args.param_file)
-        target = None if args.target is None else target_arg(args.target)
-    except ValueError as error:
-        print(f"tidehold-autopilot: {error}", file=sys.stderr)
-        return 2
+    return run_main("tidehold-autopilot", run, parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
     sysid = args.instance + 1 if args.sysid is None else args.sysid
     sim_port = HIL_PORT + 10 * args.instance if args.sim_port is None else args.sim_port
+    refusal = (
+        sysid_refusal(sysid, args.instance if args.sysid is None else 0)
+        or port_refusal("--sim-port", sim_port, args.instance if args.sim_port is None else 0)
+        or port_refusal("--hil-port", args.hil_port, zero_ok=True)
+    )
+    try:
+        if refusal:
+            raise ValueError(refusal)
+        vehicle = gcs_options.with_saved_thrust_limits(load_vehicle(args.vehicle), args.param_file)
+        target = None if args.target is None else target_arg(args.target)
+        if args.log is not None:
+            args.log.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as error:
+        print(f"tidehold-autopilot: --log {error.filename}: not a directory", file=sys.stderr)
+        return 2
+    except (ValueError, OSError) as error:
+        print(f"tidehold-autopilot: {error}", file=sys.stderr)
+        return 2
     core = AutopilotCore(vehicle, args.controller)
     app = App()
     mode = None if args.mode is None else Mode[args.mode]
@@ -170,7 +186,6 @@ def main(argv: list[str] | None = None) -> int:
     )
     gcs.param_hooks["FS_SIM_TMO_S"] = lambda timeout_s: setattr(hil, "link_timeout_s", timeout_s)
     if args.log is not None:
-        args.log.mkdir(parents=True, exist_ok=True)
         gcs.sock = RecordingSocket(gcs.sock, Tlog(args.log / "gcs.tlog"))  # before the loop watches it
     app.add(hil)
     app.add(gcs)
@@ -198,7 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         app.close()
         print(
             f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "
-            f"{hil.resent_answers} answers resent; {hil.timing.summary()}",
+            f"{hil.resent_answers} answers resent, {hil.stale_frames} stale frames dropped; "
+            f"{hil.timing.summary()}",
             file=sys.stderr,
             flush=True,
         )

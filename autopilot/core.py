@@ -17,6 +17,7 @@ from autopilot.bumpless import BumplessController, controllers_for
 from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
 from autopilot.control.allocation import Allocator
 from autopilot.control.step import ZEROS_6
+from autopilot.limits import DISARM, FENCE_ACTIONS, HOLD, SURFACE, Limits
 from autopilot.modes import (
     FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
 )
@@ -129,6 +130,7 @@ class AutopilotCore:
         self.blend_s = float(blend_s)
         self.default_acceptance_radius_m = float(default_acceptance_radius_m)
         self.depth_rate_m_s = float(depth_rate_m_s)
+        self.limits = Limits()  # checked on every target and mission (autopilot/limits.py); params set it
 
         self.armed = False
         self.mode = Mode.POSITION_HOLD
@@ -150,6 +152,7 @@ class AutopilotCore:
         self._mission_done = False
         self._hold_target: Target | None = None  # the target of the hold modes' setpoint `_hold`
         self._hold: Setpoint | None = None
+        self._breach: str | None = None  # the fence limit the vehicle is outside (reported once)
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -171,6 +174,19 @@ class AutopilotCore:
         if not self.armed or self.failsafe is not None or not finite:
             self._stop_thrusters()
             return self.thrust_n
+        self._check_fence()
+        if not self.armed:  # the fence action disarmed
+            return self.thrust_n
+        try:
+            self.thrust_n = self._command(dt_s)
+        except Exception as error:  # a controller fault must stop the thrusters, never the loop
+            self._controller_fault(f"raised {error.__class__.__name__}")
+        if not all(map(math.isfinite, self.thrust_n.tolist())):
+            self._controller_fault("output not finite")
+        return self.thrust_n
+
+    def _command(self, dt_s: float) -> np.ndarray:
+        """The thrust of this step: the mode's setpoint through the controller, or the pilot's wrench."""
         setpoint = self._setpoint(dt_s)
         if setpoint is None:  # MANUAL: the pilot's wrench alone
             tau = self._pilot_wrench()
@@ -180,8 +196,34 @@ class AutopilotCore:
             tau = self.last_step.tau
             if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
                 tau = tau + setpoint.wrench_ff
-        self.thrust_n = self._allocator.allocate(tau)
-        return self.thrust_n
+        return self._allocator.allocate(tau)
+
+    def _controller_fault(self, what: str) -> None:
+        """Latched until disarmed: zero thrust, and arming refused while it lasts."""
+        self._stop_thrusters()
+        if self.failsafe is None:
+            self.failsafe = "controller fault"
+            self._event(CRITICAL, f"Failsafe: controller {what}"[:50])
+
+    def _check_fence(self) -> None:
+        """A breach (a current pushed the vehicle out) runs FENCE_ACTION once, and is reported."""
+        breach = self.limits.breach(self.x12[:3])
+        if breach == self._breach:
+            return
+        self._breach = breach
+        if breach is None:
+            self._event(NOTICE, "Fence: back inside")
+            return
+        action = self.limits.action
+        self._event(CRITICAL, f"Fence breach: {breach}, {FENCE_ACTIONS.get(action, 'report only')}")
+        if action == DISARM:
+            self.disarm()
+        elif action in (HOLD, SURFACE):
+            self.set_mode(Mode.POSITION_HOLD)
+            pos = self.limits.inside(self.x12[:3])
+            if action == SURFACE:
+                pos[2] = self.limits.surface_depth_m
+            self.target = Target(pos, float(self.x12[5]))
 
     def plant_reset(self) -> None:
         """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
@@ -194,7 +236,7 @@ class AutopilotCore:
             self.failsafe = "sim link lost"
             self._stop_thrusters()
             self._event(CRITICAL, "Failsafe: sim link lost")
-        elif alive and self.failsafe is not None:
+        elif alive and self.failsafe == "sim link lost":
             self.failsafe = None
             self._event(NOTICE, "Failsafe cleared: sim link back")
 
@@ -222,6 +264,10 @@ class AutopilotCore:
             self.armed = False
             self._stop_thrusters()
             self._event(INFO, "Disarmed")
+        if self.failsafe == "controller fault":
+            self.failsafe = None
+            self._control.reset()
+            self._event(NOTICE, "Failsafe cleared: disarmed")
         return OK
 
     def set_mode(self, mode: Mode) -> Result:
@@ -247,6 +293,9 @@ class AutopilotCore:
         yaw = _number(getattr(target, "yaw_rad", None))
         if pos is None or yaw is None or not math.isfinite(yaw):
             return self._refuse("Target refused: not finite")
+        reason = self.limits.setpoint_refusal(pos, self.x12[:3])
+        if reason is not None:
+            return self._refuse(f"Target refused: {reason}"[:50])
         self.target = Target(pos, yaw)
         return OK
 
@@ -270,6 +319,10 @@ class AutopilotCore:
             mission = [_checked_waypoint(wp) for wp in waypoints]
         except (TypeError, ValueError) as error:
             return self._refuse(f"Mission refused: {error}"[:50])
+        for seq, wp in enumerate(mission):
+            reason = self.limits.position_refusal(wp.pos_ned_m)
+            if reason is not None:
+                return self._refuse(f"Mission #{seq}: {reason}"[:50])
         if not mission and self.mode is Mode.AUTO:
             return self._refuse("Mission refused: in AUTO")
         self.mission = mission
@@ -350,7 +403,8 @@ class AutopilotCore:
         wrench = self._pilot_wrench()
         if self.mode is Mode.DEPTH_HOLD:  # its z stick is a depth rate, not a force
             sink_m_s = self.manual_input[2] * self.depth_rate_m_s
-            depth, free, wrench[2] = self.target.pos_ned_m[2] + sink_m_s * dt_s, FREE_XY, 0.0
+            depth = self.limits.depth_inside(self.target.pos_ned_m[2] + sink_m_s * dt_s)
+            free, wrench[2] = FREE_XY, 0.0
         else:
             depth, free = self.x12[2], FREE_XYZ
         self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)

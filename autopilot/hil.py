@@ -140,6 +140,8 @@ class HilLink(Component):
         self._link_lost = False
         self.plant_resets = 0
         self.resent_answers = 0
+        self.stale_frames = 0  # older than the last answered, not from a restart: dropped
+        self._restart_usec = round(1e6 / core.vehicle.control_rate_hz)  # a restarted sim starts at or below
         self.timing = ControlTiming()
 
     @property
@@ -187,6 +189,9 @@ class HilLink(Component):
             self._send(self._answer)
             return
         if self._last_time_usec is not None and time_usec < self._last_time_usec:
+            if time_usec > self._restart_usec:  # a late duplicate (a relay, a network): not a restart
+                self.stale_frames += 1
+                return
             self.plant_resets += 1
             self.core.plant_reset()
         x12 = x12_from_odometry(odometry)

@@ -13,12 +13,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.control import CONTROLLERS, ControlSettings
+from autopilot.limits import FENCE_ACTIONS, Limits
 
 __all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core"]
 
 NAME_MAX_CHARS = 16
 Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
 SETTINGS_PREFIXES = ("LQR_", "SMC_", "COC_", "POS_")
+GCS_ACTIONS = "0 none, 1 warn, 2 disarm, 3 depth hold, 4 surface"  # ArduSub's (gcs_link/failsafe.py)
 
 
 @dataclass(frozen=True)
@@ -112,6 +114,9 @@ def definitions(
             units="s",
             description="pilot input silence before sticks go neutral",
         ),
+        ParamDef("FS_GCS_ENABLE", 2, 0, 4, True, description="GCS heartbeat lost: " + GCS_ACTIONS),
+        ParamDef("FS_GCS_TIMEOUT", 5.0, 0.1, 120.0, units="s", description="GCS heartbeat silence before it"),
+        ParamDef("FS_PILOT_INPUT", 1, 0, 2, True, description="pilot input lost: 0 none, 1 warn, 2 disarm"),
         ParamDef("ORIGIN_LAT", 47.0, -90.0, 90.0, units="deg", description="geodetic origin of local NED"),
         ParamDef("ORIGIN_LON", 8.0, -180.0, 180.0, units="deg", description="geodetic origin of local NED"),
         ParamDef("ORIGIN_ALT_M", 0.0, -11000.0, 9000.0, units="m", description="origin altitude AMSL"),
@@ -131,6 +136,22 @@ def definitions(
             units="m/s",
             description="depth hold: target depth rate at full stick",
         ),
+        *limit_definitions(),
+    ]
+
+
+def limit_definitions() -> list[ParamDef]:
+    """The limits of `autopilot.limits` (ArduSub's names and units where it has them)."""
+    d = Limits()
+    actions = ", ".join(f"{k} {v}" for k, v in FENCE_ACTIONS.items())
+    return [
+        ParamDef("FENCE_ENABLE", 1, 0, 1, True, description="limits checked (0: only float32 range)"),
+        ParamDef("FENCE_ALT_MIN", -d.max_depth_m, -1.1e4, 0.0, units="m", description="deepest target, < 0"),
+        ParamDef("FENCE_RADIUS", d.fence_radius_m, 1.0, 1e5, units="m", description="fence round home"),
+        ParamDef("FENCE_ACTION", d.action, 0, 3, True, description=f"on a breach: {actions}"),
+        ParamDef("SURFACE_DEPTH", -100 * d.surface_depth_m, -100, 0, units="cm", description="shallowest"),
+        ParamDef("SETPT_MAX_DIST_M", d.max_setpoint_m, 0, 1e5, units="m", description="largest jump, 0 any"),
+        ParamDef("WPNAV_SPEED", 100 * d.max_speed_m_s, 1.0, 1e3, units="cm/s", description="velocity cap"),
     ]
 
 
@@ -200,12 +221,17 @@ class Params:
         os.replace(tmp, path)
 
     def load(self, path: Path) -> list[str]:
-        """Read values saved by `save` (a missing file is no error); returns a warning per line refused."""
+        """Read values saved by `save` (a missing file is no error); returns a warning per line refused.
+        ValueError when the file cannot be read (a directory, binary)."""
         path = Path(path)
         if not path.exists():
             return []
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ValueError(f"parameter file {path}: unreadable ({error.__class__.__name__})") from error
         warnings = []
-        for n, line in enumerate(path.read_text().splitlines(), 1):
+        for n, line in enumerate(text.splitlines(), 1):
             words = line.split("#", 1)[0].replace(",", " ").split()
             if not words:
                 continue
@@ -237,6 +263,20 @@ class Params:
     def controller(self) -> str:
         return CONTROLLERS[int(self.value("CTRL_TYPE"))]
 
+    def limits(self, home_ned_m=(0.0, 0.0, 0.0)) -> Limits:
+        """The vehicle's limits as the parameters set them."""
+        v = self.value
+        return Limits(
+            bool(v("FENCE_ENABLE")),
+            -v("FENCE_ALT_MIN"),
+            -v("SURFACE_DEPTH") / 100,
+            v("FENCE_RADIUS"),
+            v("SETPT_MAX_DIST_M"),
+            v("WPNAV_SPEED") / 100,
+            int(v("FENCE_ACTION")),
+            tuple(home_ned_m),
+        )
+
     def thrust_limits_n(self) -> tuple[float | None, float | None]:
         """(reverse, forward) thruster limits [N], None where the preset's own apply."""
         lo, hi = self.value("THR_MIN_N"), self.value("THR_MAX_N")
@@ -266,6 +306,11 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.default_acceptance_radius_m = params.value("WP_RADIUS_M")
     if "PILOT_DEPTH_RATE" in names:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
+    if {d.name for d in limit_definitions()} & set(names):
+        limits = params.limits(core.limits.home_ned_m)
+        if limits.max_depth_m < limits.surface_depth_m:
+            return "FENCE_ALT_MIN: above SURFACE_DEPTH"
+        core.limits = limits
     return ""
 
 

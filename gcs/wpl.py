@@ -13,11 +13,17 @@ from autopilot.gcs_link.mission_items import Item, xy_scale
 __all__ = ["HEADER", "read", "write"]
 
 HEADER = "QGC WPL 110"
+INT32_MAX = 2**31 - 1  # MISSION_ITEM_INT's x, y
+FLOAT32_MAX = 3.4028234e38  # its params and z
 
 
 def read(path: Path) -> list[Item]:
     """The items of a WPL 110 file (ValueError naming the line when it is not one)."""
-    lines = [line for line in Path(path).read_text().splitlines() if line.strip()]
+    try:
+        text = Path(path).read_text()
+    except UnicodeDecodeError as error:
+        raise ValueError("not a mission file: not text") from error
+    lines = [line for line in text.splitlines() if line.strip()]
     if not lines or lines[0].strip() != HEADER:
         raise ValueError(f"not a mission file: the first line must be {HEADER!r}")
     items = []
@@ -35,7 +41,13 @@ def read(path: Path) -> list[Item]:
             raise ValueError(f"line {n}: index {index}, expected {len(items)}")
         if not all(math.isfinite(v) for v in (x, y, z)):
             raise ValueError(f"line {n}: position not finite")
+        if not (0 <= frame <= 255 and 0 <= command <= 65535 and 0 <= autocontinue <= 255):
+            raise ValueError(f"line {n}: frame, command or autocontinue out of range")
+        if any(abs(v) > FLOAT32_MAX for v in (p1, p2, p3, p4, z)):
+            raise ValueError(f"line {n}: a parameter or z beyond float32")
         s = xy_scale(frame)
+        if max(abs(x * s), abs(y * s)) > INT32_MAX:
+            raise ValueError(f"line {n}: position out of range for frame {frame}")
         items.append(Item(frame, command, p1, p2, p3, p4, round(x * s), round(y * s), z, autocontinue))
     return items
 

@@ -21,8 +21,9 @@ import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.net import port_refusal
 from sim.plant import INTEGRATORS, Plant, PlantState
-from sim.process import main_loop
+from sim.process import main_loop, run_main
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
 from sim.steplog import THRUST_COLUMNS, StepLog
 from sim.truth import TruthPublisher
@@ -186,7 +187,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    return run_main("tidehold-sim", run, parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
     try:
         scenario, integrator = choose_scenario(args.vehicle, args.scenario, args.seed)
     except ValueError as error:
@@ -194,6 +198,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
+    refusal = port_refusal("--port", port, args.instance if args.port is None else 0)
+    if refusal:
+        print(f"tidehold-sim: {refusal}", file=sys.stderr)
+        return 2
+    if args.log is not None:
+        try:
+            args.log.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            print(f"tidehold-sim: --log {args.log}: not a directory ({error.strerror})", file=sys.stderr)
+            return 2
     noise = (
         SensorNoise(**{**vars(TYPICAL_SENSOR_NOISE), "seed": args.seed})
         if args.sensor_noise
@@ -216,7 +230,6 @@ def main(argv: list[str] | None = None) -> int:
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]
     if args.log is not None:
-        args.log.mkdir(parents=True, exist_ok=True)
         observers.append(TruthLog(args.log / "plant.csv"))
     host, bound_port = link.address
     pace = "max" if args.speedup is None else f"{args.speedup:g}×"

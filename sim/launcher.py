@@ -19,6 +19,7 @@ from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments
 from gcs.web.guard import TOKEN_ENV, new_token
 from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
+from sim.net import port_refusal, sysid_refusal
 
 WEB_PORT = 8080
 WEB_MAVLINK_PORT = 14551  # the web GCS's (ArduPilot's second output): clear of 14540/14550 + 10·N
@@ -79,8 +80,23 @@ def port(value: int | None, default: int, instance: int) -> int:
 
 
 def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
-    """The command line of each child process, by name."""
+    """The command line of each child process, by name; ValueError for an id or port out of range."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
+    n = args.instance
+    refusal = sysid_refusal(n + 1 if args.sysid is None else args.sysid, n if args.sysid is None else 0)
+    for flag, value, default in (
+        ("--sim-port", args.sim_port, HIL_PORT),
+        ("--gcs-port", args.gcs_port, GCS_PORT),
+        ("--api-port", args.api_port, API_PORT),
+        ("--web-port", args.web_port, WEB_PORT),
+        ("--web-mavlink-port", args.web_mavlink_port, WEB_MAVLINK_PORT),
+        ("--zenoh-port", args.zenoh_port, ZENOH_PORT),
+    ):
+        refusal = refusal or port_refusal(flag, port(value, default, n), n if value is None else 0)
+    if args.log is not None and args.log.exists() and not args.log.is_dir():
+        refusal = refusal or f"--log {args.log}: not a directory"
+    if refusal:
+        raise ValueError(refusal)
     default_pace = PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0
     pace = repr(default_pace) if args.speedup is None else args.speedup
     sim_port = port(args.sim_port, HIL_PORT, args.instance)

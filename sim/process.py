@@ -3,6 +3,7 @@
 import contextlib
 import gc
 import signal
+import sys
 
 
 @contextlib.contextmanager
@@ -24,3 +25,12 @@ def main_loop():
         pass
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_main(prog: str, run, args) -> int:
+    """`run(args)`; Ctrl-C during start-up (before `main_loop`) ends it as quietly as afterwards: exit 130."""
+    try:
+        return run(args)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted during start-up", file=sys.stderr)
+        return 130

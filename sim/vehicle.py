@@ -126,14 +126,29 @@ def preset_names() -> list[str]:
 
 
 def load_vehicle(name_or_path: str | Path) -> Vehicle:
-    """Load a preset by name (`paper-auv`, `bluerov2-heavy`) or from a TOML file path."""
+    """Load a preset by name (`paper-auv`, `bluerov2-heavy`) or from a TOML file path.
+
+    ValueError, naming the file, when it is missing, unreadable, not TOML or lacks a field.
+    """
     path = Path(name_or_path)
     if not path.suffix:
         path = PRESET_DIR / f"{name_or_path}.toml"
         if not path.exists():
             raise ValueError(f"unknown vehicle {name_or_path!r}; presets: {', '.join(preset_names())}")
-    with path.open("rb") as f:
-        data = tomllib.load(f)
+    try:
+        with path.open("rb") as f:
+            return _vehicle(tomllib.load(f), path)
+    except OSError as error:
+        raise ValueError(f"vehicle {path}: {error.strerror or error}") from error
+    except tomllib.TOMLDecodeError as error:
+        raise ValueError(f"vehicle {path}: not TOML ({error})") from error
+    except KeyError as error:
+        raise ValueError(f"vehicle {path}: missing {error.args[0]!r}") from error
+    except (TypeError, ValueError, IndexError) as error:
+        raise ValueError(f"vehicle {path}: malformed ({error})") from error
+
+
+def _vehicle(data: dict, path: Path) -> Vehicle:
     rb, hydro = data["rigid_body"], data["hydrodynamics"]
     return Vehicle(
         name=data["name"],

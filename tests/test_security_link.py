@@ -1,5 +1,5 @@
-"""The MAVLink ground-station link against an attacker on the same machine or network: a real autopilot process
-(no sim needed: a disarm is always accepted, so its COMMAND_ACK tells whether a command got through).
+"""The MAVLink ground-station link against an attacker on the same machine or network: a real autopilot
+process (no sim needed: a disarm is always accepted, so its COMMAND_ACK tells whether a command got through).
 
 * not answered on this machine's LAN address unless bound there on purpose (and then it warns);
 * one packet signed with a wrong key and a maximal timestamp does not lock the ground station out;

@@ -22,9 +22,11 @@ from autopilot.app import Component
 from autopilot.core import Mode, Target
 from autopilot.gcs_link import commands, setpoints, signing, streams
 from autopilot.gcs_link.battery import Battery
+from autopilot.gcs_link.failsafe import GcsFailsafe
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission import MissionProtocol
+from autopilot.gcs_link.mission import MissionProtocol, waypoint
+from autopilot.gcs_link.mission_store import MissionStore
 from autopilot.params import Params, apply_params
 from sim.hil import parse_datagram
 
@@ -46,6 +48,8 @@ FTP_NAK, FTP_FILE_NOT_FOUND = 129, 10
 STATUSTEXT_BYTES = 50
 FTP_PAYLOAD_BYTES = 251
 WARNING, NOTICE = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_NOTICE
+CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+PILOT_LOSS_DISARM = 2  # FS_PILOT_INPUT: 0 disabled, 1 warn only, 2 disarm (ArduSub's values)
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,8 @@ class GcsLink(Component):
         self.signing = signing.Signing(config.signing_key, config.state_dir)
         warning = self.signing.load()
         self.warnings = [] if warning is None else [warning]  # for the process to print
+        self.mission_store = MissionStore(config.state_dir)
+        self._restore_mission()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.sock.bind(config.listen)
@@ -112,6 +118,7 @@ class GcsLink(Component):
         self._last_usec: int | None = None  # sim time of the last velocity-target move
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
+        self.gcs_failsafe = GcsFailsafe()
         self._notice_s: dict = {}
         self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
@@ -135,6 +142,7 @@ class GcsLink(Component):
             "PING": self._on_ping,
             "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SETUP_SIGNING": self._on_setup_signing,
+            "HEARTBEAT": self._on_heartbeat,
         }
 
     # ---- the component interface ------------------------------------------------------------------------
@@ -144,7 +152,9 @@ class GcsLink(Component):
 
     def close(self) -> None:
         self.sock.close()
-        self.signing.save(clean=True)
+        problem = self.signing.save(clean=True)
+        if problem:
+            log.warning(problem)
 
     @property
     def dropped(self) -> int:
@@ -195,13 +205,19 @@ class GcsLink(Component):
             self._refresh_peers(now_s)
         if now_s >= self._next_save_s:
             self._next_save_s = now_s + signing.SAVE_PERIOD_S
-            self.signing.save()
+            problem = self.signing.save()
+            if problem:
+                self.refuse(problem[-STATUSTEXT_BYTES:], now_s)
         self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
         self._send_streams(now_s)
         for addr, msg in self.mission.on_timer(now_s):
             if addr in self._peers:
                 self._send(self._peers[addr], msg)
         self._check_pilot(now_s)
+        v = self.params.value
+        lost = self.gcs_failsafe.check(self.core, int(v("FS_GCS_ENABLE")), v("FS_GCS_TIMEOUT"), now_s)
+        if lost:
+            self._statustext(CRITICAL, lost)
         self._move_velocity_target(now_s)
         self._tell_changes(now_s)
 
@@ -408,15 +424,36 @@ class GcsLink(Component):
         for reply in replies:
             self._send(peer, reply)
 
+    def _restore_mission(self) -> None:
+        items, warning = self.mission_store.load()
+        if warning:
+            self.warnings.append(warning)
+        if items and self.core.set_mission([waypoint(item, self.origin) for item in items]).ok:
+            self.mission.items = items
+            self.warnings.append(f"mission of {len(items)} items restored; holding, AUTO not resumed")
+        elif items:
+            self.warnings.append(f"saved mission refused now ({self.core.events[-1][1]}): not loaded")
+
+    def _kept(self, before: list) -> None:
+        """Save the mission when a request changed it: before the MISSION_ACK, so that accepted is kept."""
+        if self.mission.items is not before:
+            problem = self.mission_store.save(self.mission.items)
+            if problem:
+                self.refuse(problem)
+
     def _on_mission_count(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(
-                peer, self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
-            )
+            before = self.mission.items
+            replies = self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
+            self._kept(before)
+            self._reply(peer, replies)
 
     def _on_mission_item(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
+            before = self.mission.items
+            replies = self.mission.on_item(peer.addr, msg, self.origin, now_s)
+            self._kept(before)
+            self._reply(peer, replies)
 
     def _on_mission_request_list(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -430,7 +467,10 @@ class GcsLink(Component):
 
     def _on_mission_clear_all(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, [self.mission.clear(self._source(msg), msg.mission_type)])
+            before = self.mission.items
+            reply = self.mission.clear(self._source(msg), msg.mission_type)
+            self._kept(before)
+            self._reply(peer, [reply])
 
     def _on_mission_set_current(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -457,8 +497,8 @@ class GcsLink(Component):
         if command.pos_ned_m is not None:
             self._velocity = None
             core.set_target(Target(command.pos_ned_m, yaw))
-        else:
-            self._velocity = (command.vel_ned_m_s, now_s + VELOCITY_TIMEOUT_S)
+        else:  # clamped to WPNAV_SPEED
+            self._velocity = (core.limits.clamp_velocity(command.vel_ned_m_s), now_s + VELOCITY_TIMEOUT_S)
             core.set_target(Target(core.target.pos_ned_m, yaw))
 
     def _on_manual_control(self, peer, msg, now_s):
@@ -478,7 +518,8 @@ class GcsLink(Component):
             self._velocity = None
         if self._velocity is not None and self._last_usec is not None:
             dt_s = max(core.time_usec - self._last_usec, 0) * 1e-6
-            core.set_target(Target(core.target.pos_ned_m + self._velocity[0] * dt_s, core.target.yaw_rad))
+            moved = core.limits.inside(core.target.pos_ned_m + self._velocity[0] * dt_s)  # stops at a limit
+            core.set_target(Target(moved, core.target.yaw_rad))
         self._last_usec = core.time_usec
 
     def _check_pilot(self, now_s: float) -> None:
@@ -486,11 +527,22 @@ class GcsLink(Component):
         if self._pilot_heard_s is None or now_s - self._pilot_heard_s <= self.params.value("FS_PILOT_TMO_S"):
             return
         self._pilot_heard_s = None
+        action = int(self.params.value("FS_PILOT_INPUT"))
+        if action == PILOT_LOSS_DISARM and self.core.armed:
+            self.core.disarm()
+            self._statustext(CRITICAL, "Pilot input lost: disarmed")
         if np.any(self.core.manual_input):
             self.core.set_manual_input(0.0, 0.0, 0.0, 0.0)
-            self._statustext(WARNING, "Pilot input lost: sticks neutral")
+            if action:
+                self._statustext(WARNING, "Pilot input lost: sticks neutral")
 
     # ---- time, ping, file transfer, signing ---------------------------------------------------------------
+
+    def _on_heartbeat(self, peer, msg, now_s):
+        if msg.type == mavlink.MAV_TYPE_GCS:
+            back = self.gcs_failsafe.heard(now_s)
+            if back:
+                self._statustext(NOTICE, back)
 
     def _on_timesync(self, peer, msg, now_s):
         if msg.tc1 == 0:  # a request: answer with our clock, the sim's (never 0: that would be a request)
@@ -542,5 +594,7 @@ class GcsLink(Component):
         self.signing.timestamp = max(self.signing.timestamp, msg.initial_timestamp)
         for p in self._peers.values():
             self.signing.attach(p.mav, p.mav.signing.link_id or 1)
-        self.signing.save()
+        problem = self.signing.save()
+        if problem:
+            self.refuse(problem[-STATUSTEXT_BYTES:])
         self._statustext(NOTICE, "Signing on" if self.signing.on else "Signing off")

@@ -112,6 +112,11 @@ class MissionProtocol:
         if result != mavlink.MAV_MISSION_ACCEPTED:
             del self._uploads[peer]
             return [self._ack(upload.target, result)]
+        if msg.seq >= self.seq_offset:
+            refusal = self.core.limits.position_refusal(waypoint(item, origin).pos_ned_m)
+            if refusal is not None:
+                del self._uploads[peer]
+                return self._limit_refusal(upload, msg.seq, refusal)
         upload.items.append(item)
         upload.deadline_s, upload.retries = now_s + REQUEST_TIMEOUT_S, 0
         if len(upload.items) < upload.count:
@@ -122,6 +127,16 @@ class MissionProtocol:
             return [self._ack(upload.target, mavlink.MAV_MISSION_DENIED)]
         self.items = items
         return [self._ack(upload.target, mavlink.MAV_MISSION_ACCEPTED)]
+
+    def _limit_refusal(self, upload: _Upload, seq: int, refusal: str) -> list:
+        """An item outside the limits: MISSION_ACK naming the coordinate, STATUSTEXT naming the limit."""
+        vertical = "DEPTH" in refusal or "ALT" in refusal
+        code = mavlink.MAV_MISSION_INVALID_PARAM7 if vertical else mavlink.MAV_MISSION_INVALID_PARAM5_X
+        text = f"Mission item {seq}: {refusal}".encode()[:50]
+        return [
+            mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text, 0, 0),
+            self._ack(upload.target, code),
+        ]
 
     def on_timer(self, now_s: float) -> list:
         """(peer, message): re-requests of overdue items, and the cancel of uploads that stopped."""

@@ -10,7 +10,7 @@ from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.link import GcsLink, LinkConfig
 from autopilot.gcs_link.signing import key_from_args
 from autopilot.params import Params, definitions, params_for_core
-from sim.net import is_loopback
+from sim.net import is_loopback, port_refusal
 from sim.vehicle import Vehicle
 
 __all__ = [
@@ -88,7 +88,7 @@ def add_vehicle_arguments(group) -> None:
         "--state-dir",
         type=Path,
         default=None,
-        help="keep the signing key and replay state here across restarts (default: not kept)",
+        help="keep the signing key and replay state and the mission here across restarts (default: not)",
     )
 
 
@@ -123,6 +123,15 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
         )
     gcs_port = GCS_PORT + 10 * instance if args.gcs_port is None else args.gcs_port
     api_port = API_PORT + 10 * instance if args.api_port is None else args.api_port
+    for flag, port, moved in (
+        ("--gcs-port", gcs_port, args.gcs_port is None),
+        ("--api-port", api_port, args.api_port is None),
+        *(("--extra-port", p, False) for p in args.extra_port),
+        ("--gcs-listen-port", args.gcs_listen_port, False),
+    ):
+        refusal = port_refusal(flag, port, instance if moved else 0, zero_ok=True)  # 0: none, or any free
+        if refusal:
+            raise ValueError(refusal)
     ports = dict.fromkeys((gcs_port, api_port, *args.extra_port))
     targets = tuple((args.gcs_host, port) for port in ports if port > 0)
     params, warnings = params_for_core(core, args.param_file)

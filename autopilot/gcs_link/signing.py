@@ -135,19 +135,25 @@ class Signing:
         self.timestamp = max(self.timestamp, self.floor)
         return None
 
-    def save(self, clean: bool = False) -> None:
-        """Write the state file if the state changed since the last save (clean: at a clean stop)."""
+    def save(self, clean: bool = False) -> str | None:
+        """Write the state file if the state changed since the last save (clean: at a clean stop); why it
+        could not be written, or None."""
         if self._path is None:
-            return
+            return None
         data = {
             "key": self.key.hex() if self.key else "",
             "timestamp": self.timestamp,
             "streams": sorted([*k, t] for k, t in self.streams.items()),
             "clean": clean,
         }
-        if data != self._saved:
+        if data == self._saved:
+            return None
+        try:
             write_json(self._path, data, private=True)
-            self._saved = data
+        except OSError as error:
+            return f"{self._path}: signing state not saved ({error.strerror or error})"
+        self._saved = data
+        return None
 
     # ---- checking and signing ------------------------------------------------------------------------------
 

@@ -1,0 +1,55 @@
+"""The ground-station failsafe, as ArduSub's (`ArduSub/failsafe.cpp`, `failsafe_gcs_check`): once a ground
+station has been heard, FS_GCS_TIMEOUT seconds without a GCS heartbeat while armed runs FS_GCS_ENABLE's action
+once (0 disabled, 1 warn only, 2 disarm, 3 depth hold, 4 surface), and says so; a heartbeat ends it, and the
+returning ground station sees the state the action left (disarmed, or the mode) and takes over from there.
+
+Differences from ArduSub: any MAV_TYPE_GCS heartbeat counts (ArduSub: only SYSID_MYGCS's), and "surface" is
+GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub: its SURFACE mode, which Tidehold has not).
+"""
+
+import numpy as np
+
+from autopilot.core import Mode, Target
+
+__all__ = ["ACTIONS", "GcsFailsafe"]
+
+DISABLED, WARN, DISARM, DEPTH_HOLD, SURFACE = range(5)
+ACTIONS = {DISABLED: "off", WARN: "warn only", DISARM: "disarm", DEPTH_HOLD: "depth hold", SURFACE: "surface"}
+
+
+class GcsFailsafe:
+    """Heartbeats and the action: the link calls `heard` on each GCS heartbeat and `check` on its timer."""
+
+    def __init__(self):
+        self.last_heartbeat_s: float | None = None  # None: no ground station heard yet
+        self.active = False
+
+    def heard(self, now_s: float) -> str | None:
+        """A GCS heartbeat; the text to tell when it ends a failsafe."""
+        self.last_heartbeat_s = now_s
+        if not self.active:
+            return None
+        self.active = False
+        return "GCS failsafe cleared: ground station back"
+
+    def check(self, core, action: int, timeout_s: float, now_s: float) -> str | None:
+        """Run `action` on `core` once the silence passes timeout_s while armed; the text to tell, or None."""
+        if (
+            action == DISABLED
+            or self.active
+            or self.last_heartbeat_s is None
+            or now_s - self.last_heartbeat_s <= timeout_s
+            or not core.armed
+        ):
+            return None
+        self.active = True
+        if action == DISARM:
+            core.disarm()
+        elif action == DEPTH_HOLD:
+            core.set_mode(Mode.DEPTH_HOLD)
+        elif action == SURFACE:
+            core.set_mode(Mode.GUIDED)
+            here = np.array(core.x12[:3], float)
+            up = np.array([here[0], here[1], core.limits.surface_depth_m])
+            core.set_target(Target(up, core.target.yaw_rad))
+        return f"GCS failsafe: no heartbeat for {timeout_s:g} s, {ACTIONS.get(action, 'warn only')}"

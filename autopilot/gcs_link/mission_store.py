@@ -1,0 +1,50 @@
+"""The mission kept across restarts: the items as uploaded, in `<state dir>/mission.json`, written
+atomically after every accepted upload or clear (`autopilot.state_file`). A restarted autopilot loads them
+into its core again (checked as an upload is: an item it would refuse now, e.g. outside a fence made
+smaller, drops the whole mission) and holds where it is: it never resumes AUTO by itself."""
+
+import dataclasses
+from pathlib import Path
+
+from autopilot.gcs_link.mission_items import Item
+from autopilot.state_file import StateFileError, read_json, write_json
+
+__all__ = ["MissionStore"]
+
+FILE_NAME = "mission.json"
+
+
+class MissionStore:
+    """Where one vehicle's mission is kept (state_dir None: not kept)."""
+
+    def __init__(self, state_dir: Path | None):
+        self.path = None if state_dir is None else Path(state_dir) / FILE_NAME
+
+    def save(self, items: list[Item]) -> str | None:
+        """Keep `items`; why they could not be kept, or None."""
+        if self.path is None:
+            return None
+        try:
+            write_json(self.path, [dataclasses.astuple(item) for item in items])
+        except OSError as error:
+            return f"mission not kept: {error.strerror or error}"
+        return None
+
+    def load(self) -> tuple[list[Item], str | None]:
+        """The saved items ([] when none), and a warning naming the file when it was unusable."""
+        if self.path is None:
+            return [], None
+        try:
+            data = read_json(self.path)
+        except StateFileError as error:
+            return [], f"{error}; no mission loaded"
+        if data is None:
+            return [], None
+        try:
+            items = [
+                Item(int(f), int(c), *map(float, p), int(x), int(y), float(z), int(a))
+                for f, c, *p, x, y, z, a in data
+            ]
+        except (TypeError, ValueError):
+            return [], f"{self.path}: malformed mission, not loaded"
+        return items, None

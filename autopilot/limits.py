@@ -1,0 +1,104 @@
+"""The limits a vehicle keeps, whoever asks: depth between the surface and a maximum, a horizontal fence round
+home, a largest jump per setpoint, a largest commanded speed. Pure functions of numbers (world NED, SI).
+
+ArduSub's names and meanings (AC_Fence, ArduSub Parameters.cpp) where they exist: FENCE_ENABLE, FENCE_ALT_MIN
+(the deepest the vehicle may go, as a negative altitude: -300 m is 300 m deep), FENCE_RADIUS (m from home),
+FENCE_ACTION, SURFACE_DEPTH (cm, negative: the depth reading at the surface; the vehicle never targets above
+it), WPNAV_SPEED (cm/s). SETPT_MAX_DIST_M has no ArduSub counterpart. Deliberate differences: the fence is on
+by default with ArduPilot's 300 m radius and a 300 m depth (ArduSub: off, 10 m), so that a fresh vehicle
+refuses 1e30 m; and FENCE_ACTION's values are Tidehold's (below), not ArduPilot's flight-mode actions.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["FENCE_ACTIONS", "Limits"]
+
+FLOAT32_MAX = 3.4e38
+# FENCE_ACTION: what a breach while armed does
+REPORT, HOLD, SURFACE, DISARM = 0, 1, 2, 3
+FENCE_ACTIONS = {REPORT: "report only", HOLD: "hold at the fence", SURFACE: "surface", DISARM: "disarm"}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The vehicle's limits; `enabled` False leaves only the float32 range (what MAVLink can carry).
+
+    max_depth_m : deepest target [m, NED z]; surface_depth_m : shallowest target [m] (ArduSub SURFACE_DEPTH);
+    fence_radius_m : horizontal distance from home [m]; max_setpoint_m : largest distance of a new target
+    from the vehicle [m] (0: none); max_speed_m_s : velocity setpoints are clamped to this;
+    action : FENCE_ACTION
+    """
+
+    enabled: bool = True
+    max_depth_m: float = 300.0
+    surface_depth_m: float = 0.0
+    fence_radius_m: float = 300.0
+    max_setpoint_m: float = 500.0
+    max_speed_m_s: float = 1.0
+    action: int = HOLD
+    home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def position_refusal(self, pos_ned_m: np.ndarray) -> str | None:
+        """Why a target at `pos_ned_m` is refused (naming the limit), or None."""
+        pos = np.asarray(pos_ned_m, float)
+        if not np.all(np.abs(pos) < FLOAT32_MAX):
+            return "beyond float32"
+        if not self.enabled:
+            return None
+        if pos[2] > self.max_depth_m:
+            return f"deeper than FENCE_ALT_MIN {-self.max_depth_m:g} m"
+        if pos[2] < self.surface_depth_m:
+            return f"above SURFACE_DEPTH {-self.surface_depth_m * 100:g} cm"
+        if self.horizontal_m(pos) > self.fence_radius_m:
+            return f"outside FENCE_RADIUS {self.fence_radius_m:g} m"
+        return None
+
+    def setpoint_refusal(self, pos_ned_m: np.ndarray, vehicle_ned_m: np.ndarray) -> str | None:
+        """`position_refusal`, and a jump from the vehicle larger than SETPT_MAX_DIST_M."""
+        reason = self.position_refusal(pos_ned_m)
+        if reason is not None or not self.enabled or not self.max_setpoint_m:
+            return reason
+        here = np.asarray(vehicle_ned_m, float)
+        if np.all(np.isfinite(here)) and np.linalg.norm(np.asarray(pos_ned_m) - here) > self.max_setpoint_m:
+            return f"farther than SETPT_MAX_DIST_M {self.max_setpoint_m:g} m"
+        return None
+
+    def horizontal_m(self, pos_ned_m: np.ndarray) -> float:
+        return math.hypot(pos_ned_m[0] - self.home_ned_m[0], pos_ned_m[1] - self.home_ned_m[1])
+
+    def inside(self, pos_ned_m: np.ndarray) -> np.ndarray:
+        """The point of the allowed volume nearest `pos_ned_m` (itself when inside)."""
+        pos = np.clip(np.asarray(pos_ned_m, float), -FLOAT32_MAX / 2, FLOAT32_MAX / 2)
+        if not self.enabled:
+            return pos
+        out = pos.copy()
+        out[2] = min(max(out[2], self.surface_depth_m), self.max_depth_m)
+        r = self.horizontal_m(out)
+        if r > self.fence_radius_m:
+            home = np.array(self.home_ned_m[:2])
+            out[:2] = home + (out[:2] - home) * (self.fence_radius_m / r)
+        return out
+
+    def breach(self, pos_ned_m: np.ndarray) -> str | None:
+        """Which limit the vehicle at `pos_ned_m` is outside (None: inside, or limits off)."""
+        if not self.enabled or not np.all(np.isfinite(pos_ned_m)):
+            return None
+        if pos_ned_m[2] > self.max_depth_m:
+            return "max depth"
+        if self.horizontal_m(pos_ned_m) > self.fence_radius_m:
+            return "fence radius"
+        return None
+
+    def clamp_velocity(self, vel_ned_m_s: np.ndarray) -> np.ndarray:
+        """A velocity setpoint no faster than max_speed_m_s, same direction."""
+        vel = np.asarray(vel_ned_m_s, float)
+        scale = float(np.max(np.abs(vel)))  # the norm of 3e38 overflows; of vel / scale it does not
+        speed = scale * float(np.linalg.norm(vel / scale)) if scale > 0 else 0.0
+        return vel * (self.max_speed_m_s / speed) if speed > self.max_speed_m_s else vel
+
+    def depth_inside(self, depth_m: float) -> float:
+        """A target depth kept between the surface and the maximum depth."""
+        return min(max(depth_m, self.surface_depth_m), self.max_depth_m) if self.enabled else depth_m

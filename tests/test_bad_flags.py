@@ -1,0 +1,77 @@
+"""Bad flags and files: one line naming the problem and a non-zero exit, never a traceback or a hang; Ctrl-C
+during start-up as clean as afterwards. Real processes, as a user would run them."""
+
+import signal
+import subprocess
+import sys
+
+import pytest
+from sitl_support import ROOT, free_udp_port
+
+TIMEOUT_S = 60
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", *args], cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT_S
+    )
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bad")
+    (d / "incomplete.toml").write_text('name = "half"\nsource = "nowhere"\n')
+    (d / "garbled.toml").write_text("name = \n[[[")
+    (d / "a-file").write_text("not a directory\n")
+    (d / "far.waypoints").write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t1e12\t8\t0\t1\n")
+    (d / "frame.waypoints").write_text("QGC WPL 110\n0\t1\t300\t16\t0\t0\t0\t0\t47\t8\t0\t1\n")
+    (d / "binary.waypoints").write_bytes(b"\xff\xfe\x00junk")
+    (d / "dir.waypoints").mkdir()
+    return d
+
+
+CASES = [
+    (("autopilot", "--sysid", "300"), "system ids are 1..255"),
+    (("autopilot", "--sysid", "0"), "system ids are 1..255"),
+    (("autopilot", "--instance", "7000"), "--instance 7000"),
+    (("autopilot", "--sim-port", "70000"), "ports are 1..65535"),
+    (("autopilot", "--gcs-port", "-1"), "--gcs-port -1"),
+    (("autopilot", "--log", "{d}/a-file"), "not a directory"),
+    (("autopilot", "--param-file", "{d}"), "unreadable"),
+    (("autopilot", "--vehicle", "{d}/incomplete.toml"), "missing 'rigid_body'"),
+    (("autopilot", "--vehicle", "{d}/garbled.toml"), "not TOML"),
+    (("autopilot", "--vehicle", "{d}/absent.toml"), "No such file"),
+    (("sim", "--port", "70000"), "ports are 1..65535"),
+    (("sim", "--instance", "7000"), "moved by --instance 7000"),
+    (("sim", "--log", "{d}/a-file"), "not a directory"),
+    (("sim", "--vehicle", "{d}/incomplete.toml"), "missing"),
+    (("sim.launcher", "--sysid", "300"), "system ids are 1..255"),
+    (("sim.launcher", "--instance", "7000"), "--instance 7000"),
+    (("sim.launcher", "--web-port", "65536"), "ports are 1..65535"),
+    (("sim.launcher", "--log", "{d}/a-file"), "not a directory"),
+    (("gcs", "mission", "upload", "{d}/far.waypoints"), "out of range"),
+    (("gcs", "mission", "upload", "{d}/frame.waypoints"), "out of range"),
+    (("gcs", "mission", "upload", "{d}/binary.waypoints"), "not text"),
+    (("gcs", "mission", "upload", "{d}/dir.waypoints"), "directory"),
+]
+
+
+@pytest.mark.parametrize(("args", "says"), CASES, ids=[" ".join(a) for a, _ in CASES])
+def test_a_bad_flag_or_file_gives_one_line_and_a_non_zero_exit(files, args, says):
+    done = run(*(a.format(d=files) for a in args))
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert len(lines) == 1 and says in lines[0], done.stderr
+
+
+@pytest.mark.parametrize("module", ["autopilot", "sim"])
+def test_ctrl_c_during_start_up_is_clean(module):
+    port = str(free_udp_port())
+    autopilot = ["--sim-port", port, "--gcs-port", "0", "--api-port", "0"]
+    ports = ["--port", port] if module == "sim" else autopilot
+    process = subprocess.Popen(
+        [sys.executable, "-m", module, *ports], cwd=ROOT, stderr=subprocess.PIPE, text=True
+    )
+    process.send_signal(signal.SIGINT)  # at once: somewhere in the imports and set-up
+    _, err = process.communicate(timeout=TIMEOUT_S)
+    assert "Traceback" not in err and process.returncode in (0, 130, -signal.SIGINT), err

@@ -1,0 +1,93 @@
+"""The limits on the wire, as a new user or a hostile script meets them: a real SITL (sim and autopilot), a
+pymavlink ground station. Far, shallow and deep setpoints are refused with a STATUSTEXT naming the limit and
+the target stays; vx = 3e38 is clamped to WPNAV_SPEED and telemetry goes on; a mission item 1,000 km away gets
+MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters are ordinary parameters."""
+
+import math
+
+import pytest
+from gcs_support import Client, Sitl, mavlink
+
+GUIDED = 4  # ArduSub custom mode
+MASK_POSITION_YAW, MASK_VELOCITY = 0x9F8, 0x1C0 | 0x7 | 0x400
+
+
+@pytest.fixture(scope="module")
+def gcs():
+    with Sitl(autopilot_args=("--controller", "lqr")) as sitl:
+        c = Client(sitl.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+            yield c
+        finally:
+            c.close()
+
+
+def setpoint(c: Client, mask: int, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0) -> None:
+    c.statustexts.clear()
+    c.mav.set_position_target_local_ned_send(
+        0, c.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0, 0, 0, 0, 0
+    )
+
+
+def target(c: Client) -> tuple[float, float, float]:
+    m = c.wait("POSITION_TARGET_LOCAL_NED")
+    return m.x, m.y, m.z
+
+
+@pytest.mark.parametrize(
+    ("pos", "limit"),
+    [
+        ((1e30, 0.0, 10.0), "FENCE_RADIUS"),
+        ((0.0, 0.0, -5.0), "SURFACE_DEPTH"),
+        ((0.0, 0.0, 1e4), "FENCE_ALT_MIN"),
+    ],
+)
+def test_a_setpoint_outside_the_limits_is_refused_and_the_target_stays(gcs, pos, limit):
+    before = target(gcs)
+    setpoint(gcs, MASK_POSITION_YAW, *pos)
+    assert limit in gcs.wait_text("Target refused")
+    assert math.dist(target(gcs), before) < 1e-3
+
+
+def test_an_extreme_velocity_is_clamped_and_telemetry_goes_on(gcs):
+    start = target(gcs)
+    setpoint(gcs, MASK_VELOCITY, vx=3e38)
+    first = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.x > start[0] + 0.05, 5)
+    later = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > first.time_boot_ms + 1000, 10)
+    speed = (later.x - first.x) / ((later.time_boot_ms - first.time_boot_ms) * 1e-3)
+    assert speed == pytest.approx(1.0, rel=0.1)  # WPNAV_SPEED 100 cm/s
+    setpoint(gcs, MASK_POSITION_YAW, *start)  # stop it
+    gcs.wait("LOCAL_POSITION_NED")
+    gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: math.dist((m.x, m.y, m.z), start) < 1e-3, 5)
+
+
+def test_a_mission_item_1000_km_away_is_refused_with_its_code(gcs):
+    gcs.statustexts.clear()
+    gcs.mav.mission_count_send(gcs.sysid, 1, 2, 0)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
+    home = mavlink.MAVLink_mission_item_int_message(
+        gcs.sysid, 1, 0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+    gcs.mav.send(home)
+    gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
+    far = mavlink.MAVLink_mission_item_int_message(  # 9° north of the origin (47°, 8°), 10 m deep
+        gcs.sysid, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0,
+        0, 0, 56 * 10**7, 8 * 10**7, -10.0, 0,
+    )
+    gcs.mav.send(far)
+    assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_PARAM5_X
+    assert "FENCE_RADIUS" in gcs.wait_text("Mission item 1")
+    gcs.mav.mission_request_list_send(gcs.sysid, 1, 0)
+    assert gcs.wait("MISSION_COUNT").count == 1  # the home item alone: nothing stored
+
+
+def test_the_limits_are_parameters(gcs):
+    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_RADIUS", 40.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_RADIUS").param_value == 40.0
+    setpoint(gcs, MASK_POSITION_YAW, 0.0, 45.0, 10.0)
+    assert "FENCE_RADIUS 40 m" in gcs.wait_text("Target refused")
+    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_ALT_MIN", 5.0, mavlink.MAV_PARAM_TYPE_REAL32)  # > 0: refused
+    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ALT_MIN").param_value == -300.0

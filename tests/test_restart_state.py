@@ -1,0 +1,82 @@
+"""What a restarted autopilot keeps with `--state-dir`: the mission (written atomically on every accepted
+upload, read back at start, the vehicle holding rather than resuming AUTO), and a corrupt state file is
+reported with its path while the vehicle starts on defaults. Real autopilot processes."""
+
+from gcs_support import Client, Sitl, mavlink
+
+WAYPOINTS = [(2.0, 0.0, 10.0), (2.0, 3.0, 12.0)]
+
+
+def mission_items(c: Client) -> list:
+    home = mavlink.MAVLink_mission_item_int_message(
+        c.sysid, 1, 0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+    return [home] + [
+        mavlink.MAVLink_mission_item_int_message(
+            c.sysid, 1, seq, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0.5, 0, 0,
+            round(n * 1e4), round(e * 1e4), d, 0,
+        )
+        for seq, (n, e, d) in enumerate(WAYPOINTS, 1)
+    ]
+
+
+def upload(c: Client, items: list) -> int:
+    c.mav.mission_count_send(c.sysid, 1, len(items), 0)
+    while True:
+        m = c.wait("MISSION_REQUEST_INT") if not items else c.recv(5)
+        assert m is not None, "upload stalled"
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        if m.get_type() == "MISSION_REQUEST_INT":
+            c.mav.send(items[m.seq])
+
+
+def download(c: Client) -> list[tuple[float, float, float]]:
+    c.mav.mission_request_list_send(c.sysid, 1, 0)
+    count = c.wait("MISSION_COUNT").count
+    out = []
+    for seq in range(1, count):
+        c.mav.mission_request_int_send(c.sysid, 1, seq, 0)
+        m = c.wait("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s)
+        out.append((m.x / 1e4, m.y / 1e4, m.z))
+    return out
+
+
+def test_the_mission_survives_a_restart_and_the_vehicle_holds(tmp_path):
+    sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        assert upload(c, mission_items(c)) == mavlink.MAV_MISSION_ACCEPTED
+    finally:
+        c.close()
+        err = sitl.stop_autopilot()
+    assert (tmp_path / "mission.json").exists(), err
+    assert not (tmp_path / ".mission.json.tmp").exists()
+
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        assert download(c) == WAYPOINTS
+        assert c.heartbeat.custom_mode != 3  # not AUTO: it holds
+    finally:
+        c.close()
+        err = sitl.stop_autopilot()
+    assert "mission of 2 items restored; holding, AUTO not resumed" in err
+
+
+def test_a_corrupt_state_file_is_reported_with_its_path_and_the_vehicle_starts_on_defaults(tmp_path):
+    (tmp_path / "mission.json").write_bytes(b"\x00\x01 not json")
+    (tmp_path / "signing.json").mkdir()  # not even a file
+    sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        assert download(c) == []
+        assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        c.close()
+        err = sitl.stop_autopilot()
+    assert f"{tmp_path / 'mission.json'}: not valid JSON" in err
+    assert f"{tmp_path / 'signing.json'}: unreadable" in err
+    assert "Traceback" not in err
