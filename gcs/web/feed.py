@@ -2,9 +2,12 @@
 
 Subscribes to `tidehold/*/autopilot/control`, `.../autopilot/status` and `tidehold/*/sim/truth`. The Zenoh
 callbacks only decode and append (a few µs); the page's update loop reads the results. A payload that does not
-decode is counted and dropped.
+decode, or is not well formed (`well_formed`: a system id 1..255 agreeing with its key, a shipped preset as
+its vehicle, arrays of the schema's lengths, a finite pose), is counted and dropped: the bus is open to
+anyone who can reach it, and a sample naming a file as its vehicle must not make the page read that file.
 """
 
+import math
 import threading
 from collections import deque
 from dataclasses import dataclass, field
@@ -18,10 +21,39 @@ from gcs.bus_tools import decode_sample
 from sim.bus import key, sysid_of
 from sim.kinematics import quat_from_euler
 from sim.truth import TRUTH_TOPIC, TruthSample
+from sim.vehicle import preset_names
 
-__all__ = ["BusFeed", "VehicleFeed"]
+__all__ = ["BusFeed", "VehicleFeed", "well_formed"]
 
 HISTORY = 600  # control samples kept per vehicle for the plots
+PRESETS = frozenset(preset_names())
+MAX_THRUSTERS = 8  # HIL_ACTUATOR_CONTROLS carries the thrusters in 16 channels; the presets have 8
+
+
+def _lengths_ok(*pairs) -> bool:
+    return all(len(values) == n for values, n in pairs)
+
+
+def well_formed(sysid: int | None, sample) -> bool:
+    """Whether a decoded sample on key `tidehold/<sysid>/...` is one the page can draw."""
+    if sysid is None or not 1 <= sysid <= 255:
+        return False
+    if isinstance(sample, StatusSample):
+        return sample.sysid == sysid and sample.vehicle in PRESETS and len(sample.thrust_rating_n) <= 16
+    if isinstance(sample, ControlSample):
+        s = sample
+        return _lengths_ok(
+            (s.x12, 12), (s.target_ned_m, 3), (s.error, 12), (s.x_delta, 12), (s.x_eps, 12), (s.tau, 6),
+            (s.tau_delta, 6), (s.tau_eps, 6),
+        ) and len(s.thrust_n) <= MAX_THRUSTERS
+    if isinstance(sample, TruthSample):
+        s = sample
+        return (
+            _lengths_ok((s.pos_ned_m, 3), (s.quat, 4), (s.nu_body, 6), (s.current_ned_m_s, 3))
+            and all(map(math.isfinite, [*s.pos_ned_m, *s.quat]))
+            and len(s.thrust_n) <= MAX_THRUSTERS
+        )
+    return False
 
 
 @dataclass
@@ -72,7 +104,7 @@ class BusFeed:
         except msgspec.MsgspecError:
             self.bad_payloads += 1
             return
-        if sysid is None:
+        if not well_formed(sysid, decoded):
             self.bad_payloads += 1
             return
         with self._lock:
