@@ -155,6 +155,23 @@ class Launched:
         stop(self.process, timeout_s=20.0)
 
 
+def acks(sock: socket.socket, timeout_s: float = 2.0, enough: int | None = None) -> list:
+    """COMMAND_ACKs arriving on a raw socket within timeout_s, or as soon as there are `enough` (an unkeyed
+    parser reads signed frames)."""
+    parser = mavlink.MAVLink(None)
+    parser.robust_parsing = True
+    sock.settimeout(0.2)
+    found = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and (enough is None or len(found) < enough):
+        try:
+            data = sock.recv(4096)
+        except (TimeoutError, ConnectionRefusedError):  # refused: an ICMP answer to an earlier send
+            continue
+        found += [m for m in parser.parse_buffer(data) or [] if m.get_type() == "COMMAND_ACK"]
+    return found
+
+
 def spawn(command: list[str]) -> subprocess.Popen:
     """Start a child in the project root; its stderr goes to a file (`.log`): a pipe nobody reads could fill
     and block it."""

@@ -2,10 +2,9 @@
 and replayed commands are dropped and counted, and SETUP_SIGNING turns it on and off."""
 
 import socket
-import time
 
 import pytest
-from gcs_support import Client, MavProxy, Sitl, mavlink
+from gcs_support import Client, MavProxy, Sitl, acks, mavlink
 from pymavlink.dialects.v20 import common
 
 from autopilot.gcs_link.signing import key_from_passphrase
@@ -17,23 +16,6 @@ def arm_command(sysid: int, arm: int) -> common.MAVLink_command_long_message:
     return common.MAVLink_command_long_message(
         sysid, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, arm, 0, 0, 0, 0, 0, 0
     )
-
-
-def acks(sock: socket.socket, timeout_s: float = 2.0, enough: int | None = None) -> list:
-    """COMMAND_ACKs arriving on a raw socket within timeout_s, or as soon as there are `enough` (an unkeyed
-    parser reads signed frames)."""
-    parser = common.MAVLink(None)
-    parser.robust_parsing = True
-    sock.settimeout(0.2)
-    found = []
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and (enough is None or len(found) < enough):
-        try:
-            data = sock.recv(4096)
-        except TimeoutError:
-            continue
-        found += [m for m in parser.parse_buffer(data) or [] if m.get_type() == "COMMAND_ACK"]
-    return found
 
 
 @pytest.fixture(scope="module")

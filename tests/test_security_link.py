@@ -8,10 +8,9 @@ process (no sim needed: a disarm is always accepted, so its COMMAND_ACK tells wh
 """
 
 import socket
-import time
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, acks, mavlink
 from pymavlink.dialects.v20 import common
 from sitl_support import start, stop
 
@@ -21,22 +20,6 @@ DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
 def disarm(sysid: int) -> common.MAVLink_command_long_message:
     return common.MAVLink_command_long_message(sysid, 1, DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
-
-
-def acks(sock: socket.socket, timeout_s: float = 2.0, enough: int | None = None) -> list:
-    """COMMAND_ACKs arriving on a raw socket within timeout_s, or as soon as there are `enough`."""
-    parser = common.MAVLink(None)
-    parser.robust_parsing = True
-    sock.settimeout(0.2)
-    found = []
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and (enough is None or len(found) < enough):
-        try:
-            data = sock.recv(4096)
-        except (TimeoutError, ConnectionRefusedError):
-            continue
-        found += [m for m in parser.parse_buffer(data) or [] if m.get_type() == "COMMAND_ACK"]
-    return found
 
 
 def lan_address() -> str | None:
