@@ -83,12 +83,14 @@ class Limits:
         return out
 
     def breach(self, pos_ned_m: np.ndarray) -> str | None:
-        """Which limit the vehicle at `pos_ned_m` is outside (None: inside, or limits off)."""
-        if not self.enabled or not np.all(np.isfinite(pos_ned_m)):
+        """Which limit the vehicle at `pos_ned_m` is outside (None: inside, not finite, or limits off).
+        In floats: it runs every control step."""
+        if not self.enabled:
             return None
-        if pos_ned_m[2] > self.max_depth_m:
+        x, y, z = np.asarray(pos_ned_m, float).tolist()
+        if z > self.max_depth_m:  # nan compares False: a non-finite state is not a breach
             return "max depth"
-        if self.horizontal_m(pos_ned_m) > self.fence_radius_m:
+        if math.hypot(x - self.home_ned_m[0], y - self.home_ned_m[1]) > self.fence_radius_m:
             return "fence radius"
         return None
 

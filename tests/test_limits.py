@@ -139,3 +139,44 @@ def test_any_target_is_taken_exactly_within_the_limits_or_refused_with_nothing_c
 
 
 CORE = armed_core()
+
+
+waypoint = st.builds(
+    Waypoint,
+    st.tuples(anything, anything, anything).map(np.array),
+    anything,
+    st.one_of(finite, anything),
+    st.one_of(finite, anything),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(waypoints=st.lists(waypoint, max_size=4))
+def test_any_mission_is_stored_as_given_within_the_limits_or_refused_with_the_old_one_kept(waypoints):
+    core = CORE
+    assert core.set_mission([Waypoint(np.array([1.0, 1.0, 10.0]), 0.0)]).ok
+    result = core.set_mission(waypoints)
+    if result.ok:
+        assert len(core.mission) == len(waypoints)
+        for stored, asked in zip(core.mission, waypoints, strict=True):
+            assert stored.pos_ned_m.tolist() == asked.pos_ned_m.tolist()
+            assert core.limits.position_refusal(stored.pos_ned_m) is None
+    else:
+        assert [w.pos_ned_m.tolist() for w in core.mission] == [[1.0, 1.0, 10.0]]
+        assert core.events[-1] == (WARNING, result.reason)
+
+
+PARAMS = Params(definitions(CORE.settings, CORE.controller_name))
+
+
+@settings(max_examples=300, deadline=None)
+@given(name=st.sampled_from([d.name for d in PARAMS.defs] + ["NOT_A_PARAM", ""]), value=anything)
+def test_any_parameter_value_is_stored_exactly_within_its_bounds_or_refused_unchanged(name, value):
+    before = PARAMS.value(name) if name in PARAMS else None
+    reason = PARAMS.set(name, value)
+    if not reason:
+        d = PARAMS.defs[PARAMS.index(name)]
+        assert PARAMS.value(name) == value and d.min <= value <= d.max
+        PARAMS.set(name, before)
+    else:
+        assert name not in PARAMS or PARAMS.value(name) == before
