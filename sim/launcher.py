@@ -19,6 +19,7 @@ from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments
 from gcs.web.guard import TOKEN_ENV, new_token
 from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
+from sim.impair import ImpairedRelay, Impairment
 from sim.net import port_refusal, sysid_refusal
 
 WEB_PORT = 8080
@@ -71,6 +72,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)",
     )
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
+    p.add_argument(
+        "--impair-hil",
+        metavar="SPEC",
+        default=None,
+        help="relay the HIL link through an impaired one, e.g. loss=0.1,jitter_ms=5,dup=0.03 (sim/impair.py)",
+    )
     add_vehicle_arguments(p.add_argument_group("ground stations (MAVLink)"))
     return p.parse_args(argv)
 
@@ -79,8 +86,9 @@ def port(value: int | None, default: int, instance: int) -> int:
     return default + 10 * instance if value is None else value
 
 
-def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
-    """The command line of each child process, by name; ValueError for an id or port out of range."""
+def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> dict[str, list[str]]:
+    """The command line of each child process, by name (the autopilot sends to relay_port, an impaired relay
+    to the sim, when given); ValueError for an id or port out of range."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
     n = args.instance
     refusal = sysid_refusal(n + 1 if args.sysid is None else args.sysid, n if args.sysid is None else 0)
@@ -130,7 +138,7 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         "--controller",
         args.controller,
         "--sim-port",
-        str(sim_port),
+        str(relay_port or sim_port),
         "--gcs-port",
         str(port(args.gcs_port, GCS_PORT, args.instance)),
         "--api-port",
@@ -209,8 +217,13 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    relay = None
     try:
-        commands = child_commands(args)
+        commands = child_commands(args)  # checks the flags before anything starts
+        if args.impair_hil is not None:
+            impairment = Impairment.parse(args.impair_hil)
+            relay = ImpairedRelay(("127.0.0.1", port(args.sim_port, HIL_PORT, args.instance)), impairment)
+            commands = child_commands(args, relay.port)
     except ValueError as error:
         print(f"tidehold-sitl: {error}", file=sys.stderr)
         return 2
@@ -236,6 +249,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         stop(children)
+        if relay is not None:
+            relay.close()
+            print(
+                f"tidehold-sitl: impaired HIL relay: {relay.forwarded} forwarded, {relay.dropped} dropped, "
+                f"{relay.duplicated} duplicated",
+                file=sys.stderr,
+            )
 
 
 if __name__ == "__main__":

@@ -49,6 +49,8 @@ CASES = [
     (("sim.launcher", "--instance", "7000"), "--instance 7000"),
     (("sim.launcher", "--web-port", "65536"), "ports are 1..65535"),
     (("sim.launcher", "--log", "{d}/a-file"), "not a directory"),
+    (("sim.launcher", "--impair-hil", "loss=2"), "a probability"),
+    (("sim.launcher", "--impair-hil", "lag=5"), "known are"),
     (("gcs", "mission", "upload", "{d}/far.waypoints"), "out of range"),
     (("gcs", "mission", "upload", "{d}/frame.waypoints"), "out of range"),
     (("gcs", "mission", "upload", "{d}/binary.waypoints"), "not text"),
