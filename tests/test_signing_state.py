@@ -3,9 +3,12 @@ is checked before a timestamp is stored, refusals are counted by reason, and the
 restart (clean, or a crash after the last periodic save, with the margin); a corrupt state file is reported.
 """
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs_link.signing import SAVE_PERIOD_S, TICKS_PER_S, Signing, now_timestamp
+from sim.hil import parse_datagram
 
 KEY = bytes(range(32))
 
@@ -25,7 +28,7 @@ def receiver(signing: Signing) -> mavlink.MAVLink:
 
 
 def accepted(parser: mavlink.MAVLink, data: bytes) -> bool:
-    return any(not isinstance(m, mavlink.MAVLink_bad_data) for m in parser.parse_buffer(data) or [])
+    return bool(parse_datagram(parser, data))  # as the links parse: bad data and unknown ids dropped
 
 
 def ping(mav: mavlink.MAVLink) -> bytes:
@@ -80,3 +83,27 @@ def test_a_corrupt_state_file_is_reported_with_its_path_and_ignored(tmp_path):
     (tmp_path / "signing.json").unlink()
     (tmp_path / "signing.json").mkdir()
     assert "unreadable" in Signing(None, tmp_path).load()
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    key=st.sampled_from([KEY, bytes(32), bytes(range(1, 33))]),
+    link_id=st.integers(0, 255),
+    offset_s=st.integers(-120, 10**6),
+    flip=st.one_of(st.none(), st.integers(0, 40)),
+)
+def test_any_packet_moves_the_replay_state_only_when_it_verifies_and_is_newer(key, link_id, offset_s, flip):
+    signing = Signing(KEY)
+    parser = receiver(signing)
+    assert accepted(parser, ping(sender(KEY, now_timestamp(), link_id=5)))
+    before = (dict(signing.streams), signing.timestamp)
+    data = bytearray(ping(sender(key, now_timestamp() + offset_s * TICKS_PER_S, link_id)))
+    if flip is not None:
+        data[flip % len(data)] ^= 0x40
+    ok = accepted(parser, bytes(data))
+    genuine = key == KEY and flip is None and offset_s > -60
+    if ok:
+        assert genuine and signing.streams[(link_id, 255, 190)] > before[0].get((link_id, 255, 190), 0)
+    else:
+        assert (dict(signing.streams), signing.timestamp) == before
+        assert not genuine or offset_s <= -59  # a genuine one is refused only when older than the window
