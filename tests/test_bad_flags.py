@@ -11,10 +11,6 @@ from sitl_support import ROOT, free_udp_port
 TIMEOUT_S = 60
 
 
-def run(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", *args], cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT_S
-    )
 
 
 @pytest.fixture(scope="module")
@@ -58,12 +54,32 @@ CASES = [
 ]
 
 
+@pytest.fixture(scope="module")
+def outcomes(files) -> dict:
+    """Every case's (exit code, stderr), the processes run side by side (each is mostly its imports)."""
+    running = {
+        args: subprocess.Popen(
+            [sys.executable, "-m", *(a.format(d=files) for a in args)],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for args, _ in CASES
+    }
+    done = {}
+    for args, p in running.items():
+        err = p.communicate(timeout=TIMEOUT_S)[1]
+        done[args] = (p.returncode, err)
+    return done
+
+
 @pytest.mark.parametrize(("args", "says"), CASES, ids=[" ".join(a) for a, _ in CASES])
-def test_a_bad_flag_or_file_gives_one_line_and_a_non_zero_exit(files, args, says):
-    done = run(*(a.format(d=files) for a in args))
-    lines = done.stderr.strip().splitlines()
-    assert done.returncode != 0 and "Traceback" not in done.stderr
-    assert len(lines) == 1 and says in lines[0], done.stderr
+def test_a_bad_flag_or_file_gives_one_line_and_a_non_zero_exit(outcomes, args, says):
+    code, err = outcomes[args]
+    lines = err.strip().splitlines()
+    assert code != 0 and "Traceback" not in err
+    assert len(lines) == 1 and says in lines[0], err
 
 
 @pytest.mark.parametrize("module", ["autopilot", "sim"])
