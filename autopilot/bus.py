@@ -15,7 +15,7 @@ import zenoh
 
 from autopilot.app import Component
 from autopilot.telemetry import CONTROL_TOPIC, STATUS_TOPIC, StatusSample, control_sample
-from sim.bus import BusError, encode, endpoints_from_args, key, open_session
+from sim.bus import BusError, encode, endpoints_from_args, exposure_warning, key, open_session
 
 __all__ = ["STATUS_PERIOD_S", "BusPublisher", "open_bus"]
 
@@ -97,6 +97,9 @@ def open_bus(args, core, sysid: int) -> BusPublisher | None:
     cannot open raises BusError.
     """
     endpoints = endpoints_from_args(args, "autopilot", args.instance)
+    warning = exposure_warning(endpoints)
+    if warning:
+        print(f"tidehold-autopilot: {warning}", file=sys.stderr)
     try:
         session = open_session(endpoints)
     except BusError as error:

@@ -21,7 +21,7 @@ import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
-from sim.net import port_refusal
+from sim.net import is_loopback, port_refusal
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.process import main_loop, run_main
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
-    refusal = port_refusal("--port", port, args.instance if args.port is None else 0)
+    refusal = port_refusal("--port", port, args.instance if args.port is None else 0, zero_ok=True)
     if refusal:
         print(f"tidehold-sim: {refusal}", file=sys.stderr)
         return 2
@@ -232,6 +232,12 @@ def run(args: argparse.Namespace) -> int:
     if args.log is not None:
         observers.append(TruthLog(args.log / "plant.csv"))
     host, bound_port = link.address
+    if not is_loopback(host):
+        print(
+            f"tidehold-sim: WARNING: the HIL link (udp {host}:{bound_port}) is open beyond this machine: "
+            "anyone who reaches it can say hello as the autopilot once it falls silent",
+            file=sys.stderr,
+        )
     pace = "max" if args.speedup is None else f"{args.speedup:g}×"
     print(
         f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), "

@@ -23,6 +23,8 @@ from typing import Union
 import msgspec
 import zenoh
 
+from sim.net import is_loopback
+
 __all__ = [
     "DEFAULT_PORT",
     "KEY_ROOT",
@@ -33,6 +35,7 @@ __all__ = [
     "decoder_for",
     "encode",
     "endpoints_from_args",
+    "exposure_warning",
     "key",
     "loopback_endpoint",
     "open_session",
@@ -88,6 +91,18 @@ class ZenohEndpoints:
     listen: tuple[str, ...] | None = None
     connect: tuple[str, ...] | None = None
     config_file: Path | None = None
+
+
+def exposure_warning(endpoints: ZenohEndpoints) -> str | None:
+    """What listening beyond loopback opens, to be told at start (None: nothing beyond loopback)."""
+    hosts = {e: e.partition("/")[2].rpartition(":")[0].strip("[]") for e in endpoints.listen or ()}
+    wide = [e for e, host in hosts.items() if not is_loopback(host)]
+    if not wide:
+        return None
+    return (
+        f"WARNING: the Zenoh state bus ({', '.join(wide)}) is open beyond this machine, unauthenticated: "
+        "anyone who reaches it reads the telemetry and can publish samples (docs/bus.md)"
+    )
 
 
 def loopback_endpoint(instance: int = 0) -> str:

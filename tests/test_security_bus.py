@@ -9,7 +9,7 @@ from sitl_support import free_tcp_port
 
 from autopilot.telemetry import ControlSample, StatusSample
 from gcs.web.feed import BusFeed
-from sim.bus import ZenohEndpoints, encode, key, open_session
+from sim.bus import ZenohEndpoints, encode, exposure_warning, key, open_session
 from sim.truth import TruthSample
 
 Z12, Z6 = [0.0] * 12, [0.0] * 6
@@ -82,3 +82,9 @@ def test_a_well_formed_sample_is_kept(bus):
     router, feed = bus
     put_until(router, feed, 3, "autopilot/status", status(3), lambda: 3 in feed.vehicles)
     assert feed.vehicles[3].status.vehicle == "bluerov2-heavy" and feed.bad_payloads == 0
+
+
+def test_listening_beyond_loopback_is_warned_about():
+    assert exposure_warning(ZenohEndpoints(listen=("tcp/127.0.0.1:7447", "tcp/[::1]:7447"))) is None
+    warning = exposure_warning(ZenohEndpoints(listen=("tcp/127.0.0.1:7447", "tcp/0.0.0.0:7447")))
+    assert "tcp/0.0.0.0:7447" in warning and "127.0.0.1" not in warning and "unauthenticated" in warning
