@@ -3,8 +3,9 @@ station has been heard, FS_GCS_TIMEOUT seconds without a GCS heartbeat while arm
 once (0 disabled, 1 warn only, 2 disarm, 3 depth hold, 4 surface), and says so; a heartbeat ends it, and the
 returning ground station sees the state the action left (disarmed, or the mode) and takes over from there.
 
-Differences from ArduSub: any MAV_TYPE_GCS heartbeat counts (ArduSub: only SYSID_MYGCS's), and "surface" is
-GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub: its SURFACE mode, which Tidehold has not).
+Only heartbeats of MAV_TYPE_GCS from system SYSID_MYGCS (default 255: MAVProxy, QGroundControl, the web GCS)
+count, as in ArduSub. Difference: "surface" is GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub:
+its SURFACE mode, which Tidehold has not).
 """
 
 import numpy as np

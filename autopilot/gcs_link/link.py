@@ -539,7 +539,7 @@ class GcsLink(Component):
     # ---- time, ping, file transfer, signing ---------------------------------------------------------------
 
     def _on_heartbeat(self, peer, msg, now_s):
-        if msg.type == mavlink.MAV_TYPE_GCS:
+        if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() == self.params.value("SYSID_MYGCS"):
             back = self.gcs_failsafe.heard(now_s)
             if back:
                 self._statustext(NOTICE, back)
