@@ -3,7 +3,7 @@ sim time (4.32 M steps), the processes' memory and the step rate sampled as it r
 
     python benchmarks/bench_soak.py [--sim-hours 24]   (with the project installed; hours of wall time)
 
-Prints the step rate and each process's VmRSS over the first and the last fifth of the run, their change,
+Prints the step rate over steps 10-30 % and 80-100 % of the run, each process's VmRSS then, the change,
 and the hover error at the end and its worst over the last half. Pass: memory growth < 10 MB, no fall in the
 step rate beyond the machine's noise, the hover held. tests/test_soak.py is the 10-minute version.
 """
@@ -28,7 +28,7 @@ def main() -> None:
     first, last = r.window(first=True), r.window(first=False)
     print(f"{r.steps:,} steps ({args.sim_hours:g} h of sim time)\n")
     print("| | steps/s | autopilot RSS MB | sim RSS MB |\n|---|---|---|---|")
-    for name, (rate, autopilot_kb, sim_kb) in (("first fifth", first), ("last fifth", last)):
+    for name, (rate, autopilot_kb, sim_kb) in (("steps 10-30 %", first), ("steps 80-100 %", last)):
         print(f"| {name} | {rate:,.0f} | {autopilot_kb / 1024:.1f} | {sim_kb / 1024:.1f} |")
     growth_mb = [(b - a) / 1024 for a, b in zip(first[1:], last[1:], strict=True)]
     print(f"| change | {last[0] / first[0]:.2f}× | {growth_mb[0]:+.1f} | {growth_mb[1]:+.1f} |")

@@ -32,12 +32,14 @@ class SoakResult:
     final_error_m: float = math.nan  # distance from the target at the end
     max_error_late_m: float = math.nan  # largest distance over the last half
 
-    def window(self, first: bool, fraction: float = 0.2) -> tuple[float, int, int]:
-        """(steps/s, autopilot RSS kB, sim RSS kB) over the first or last `fraction` of the samples."""
-        n = max(2, int(len(self.samples) * fraction))
-        part = self.samples[:n] if first else self.samples[-n:]
-        (t0, s0, *_), (t1, s1, a1, m1) = part[0], part[-1]
-        return (s1 - s0) / (t1 - t0), a1, m1
+    def window(self, first: bool) -> tuple[float, int, int]:
+        """(steps/s, autopilot RSS kB, sim RSS kB) over steps 10-30 % (warm: start-up's imports are done) or
+        80-100 % of the run; the memory at the window's start or end."""
+        low, high = (0.1, 0.3) if first else (0.8, 1.0)
+        part = [x for x in self.samples if low * self.steps <= x[1] <= high * self.steps]
+        assert len(part) >= 2, "too few samples: a longer run, or a faster machine's sampling"
+        (t0, s0, a0, m0), (t1, s1, a1, m1) = part[0], part[-1]
+        return (s1 - s0) / (t1 - t0), *((a0, m0) if first else (a1, m1))
 
 
 def rss_kb(pid: int) -> int:

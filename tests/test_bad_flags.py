@@ -37,7 +37,7 @@ CASES = [
     (("autopilot", "--vehicle", "{d}/incomplete.toml"), "missing 'rigid_body'"),
     (("autopilot", "--vehicle", "{d}/garbled.toml"), "not TOML"),
     (("autopilot", "--vehicle", "{d}/absent.toml"), "No such file"),
-    (("sim", "--port", "70000"), "ports are 1..65535"),
+    (("sim", "--port", "70000"), "ports are 0..65535"),
     (("sim", "--instance", "7000"), "moved by --instance 7000"),
     (("sim", "--log", "{d}/a-file"), "not a directory"),
     (("sim", "--vehicle", "{d}/incomplete.toml"), "missing"),
