@@ -5,6 +5,7 @@ reported with its path while the vehicle starts on defaults. Real autopilot proc
 from gcs_support import Client, Sitl, mavlink
 
 WAYPOINTS = [(2.0, 0.0, 10.0), (2.0, 3.0, 12.0)]
+AUTO = 3  # ArduSub custom mode
 
 
 def mission_items(c: Client) -> list:
@@ -58,7 +59,7 @@ def test_the_mission_survives_a_restart_and_the_vehicle_holds(tmp_path):
     c = Client(sitl.gcs_port)
     try:
         assert download(c) == WAYPOINTS
-        assert c.heartbeat.custom_mode != 3  # not AUTO: it holds
+        assert c.heartbeat.custom_mode != AUTO  # it holds
     finally:
         c.close()
         err = sitl.stop_autopilot()
@@ -80,3 +81,34 @@ def test_a_corrupt_state_file_is_reported_with_its_path_and_the_vehicle_starts_o
     assert f"{tmp_path / 'mission.json'}: not valid JSON" in err
     assert f"{tmp_path / 'signing.json'}: unreadable" in err
     assert "Traceback" not in err
+
+
+def test_a_vehicle_restarted_in_auto_resumes_only_when_auto_resume_says_so(tmp_path):
+    for resume in (0, 1):
+        state = tmp_path / f"resume-{resume}"
+        state.mkdir()
+        (state / "params.parm").write_text(f"AUTO_RESUME {resume}\n")
+        flags = ("--state-dir", str(state), "--param-file", str(state / "params.parm"), "--controller", "lqr")
+        with Sitl(autopilot_args=flags) as sitl:
+            c = Client(sitl.gcs_port)
+            try:
+                c.wait("LOCAL_POSITION_NED", timeout_s=30)
+                assert upload(c, mission_items(c)) == mavlink.MAV_MISSION_ACCEPTED
+                assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO).result == mavlink.MAV_RESULT_ACCEPTED
+                c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == AUTO, 5)
+            finally:
+                c.close()
+                sitl.stop_autopilot()
+            sitl.start_autopilot()
+            c = Client(sitl.gcs_port)
+            try:
+                c.wait("LOCAL_POSITION_NED", timeout_s=30)
+                c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, 5)
+                c.drain()
+                mode = c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, 5).custom_mode
+            finally:
+                c.close()
+                err = sitl.stop_autopilot()
+        assert (mode == AUTO) == bool(resume)
+        said = "resuming AUTO at item 1" if resume else "holding, AUTO not resumed"
+        assert said in err

@@ -103,6 +103,7 @@ class GcsLink(Component):
         warning = self.signing.load()
         self.warnings = [] if warning is None else [warning]  # for the process to print
         self.mission_store = MissionStore(config.state_dir)
+        self._resume_at: int | None = None  # waypoint to resume AUTO at on the first state frame
         self._restore_mission()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
@@ -214,6 +215,7 @@ class GcsLink(Component):
             if addr in self._peers:
                 self._send(self._peers[addr], msg)
         self._check_pilot(now_s)
+        self._resume_auto()
         v = self.params.value
         lost = self.gcs_failsafe.check(self.core, int(v("FS_GCS_ENABLE")), v("FS_GCS_TIMEOUT"), now_s)
         if lost:
@@ -319,6 +321,9 @@ class GcsLink(Component):
         if core.mission_current != self._shown_mission_current:
             self._shown_mission_current = core.mission_current
             self._broadcast(streams.mission_current(self))
+        problem = self.mission_store.save_progress(core.mode is Mode.AUTO, core.mission_current)
+        if problem:
+            self.refuse(problem, now_s)
         shown = (core.armed, core.mode, core.failsafe)
         if shown != self._shown:
             self._shown = shown
@@ -430,9 +435,23 @@ class GcsLink(Component):
             self.warnings.append(warning)
         if items and self.core.set_mission([waypoint(item, self.origin) for item in items]).ok:
             self.mission.items = items
-            self.warnings.append(f"mission of {len(items)} items restored; holding, AUTO not resumed")
+            auto, current = self.mission_store.load_progress()
+            if auto and self.params.value("AUTO_RESUME") and 0 <= current < len(items):
+                self._resume_at = current
+                item = current + self.mission_seq_offset
+                self.warnings.append(f"mission of {len(items)} items restored; resuming AUTO at item {item}")
+            else:
+                self.warnings.append(f"mission of {len(items)} items restored; holding, AUTO not resumed")
         elif items:
             self.warnings.append(f"saved mission refused now ({self.core.events[-1][1]}): not loaded")
+
+    def _resume_auto(self) -> None:
+        """AUTO_RESUME after a restart: back to AUTO at the saved waypoint once state frames arrive."""
+        if self._resume_at is None or not np.all(np.isfinite(self.core.x12)):
+            return
+        seq, self._resume_at = self._resume_at, None
+        if self.core.set_mission_current(seq).ok and self.core.set_mode(Mode.AUTO).ok:
+            self._statustext(NOTICE, f"Restarted: AUTO resumed at item {seq + self.mission_seq_offset}")
 
     def _kept(self, before: list) -> None:
         """Save the mission when a request changed it: before the MISSION_ACK, so that accepted is kept."""

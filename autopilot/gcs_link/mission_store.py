@@ -1,7 +1,9 @@
 """The mission kept across restarts: the items as uploaded, in `<state dir>/mission.json`, written
 atomically after every accepted upload or clear (`autopilot.state_file`). A restarted autopilot loads them
 into its core again (checked as an upload is: an item it would refuse now, e.g. outside a fence made
-smaller, drops the whole mission) and holds where it is: it never resumes AUTO by itself."""
+smaller, drops the whole mission) and holds where it is, unless it was flying it in AUTO and AUTO_RESUME is
+1: then it enters AUTO again at the waypoint it was flying to (`progress.json`, written on every mode or
+waypoint change), still disarmed unless armed otherwise."""
 
 import dataclasses
 from pathlib import Path
@@ -12,6 +14,7 @@ from autopilot.state_file import StateFileError, read_json, write_json
 __all__ = ["MissionStore"]
 
 FILE_NAME = "mission.json"
+PROGRESS_FILE_NAME = "progress.json"
 
 
 class MissionStore:
@@ -19,6 +22,8 @@ class MissionStore:
 
     def __init__(self, state_dir: Path | None):
         self.path = None if state_dir is None else Path(state_dir) / FILE_NAME
+        self.progress_path = None if state_dir is None else Path(state_dir) / PROGRESS_FILE_NAME
+        self._progress = None
 
     def save(self, items: list[Item]) -> str | None:
         """Keep `items`; why they could not be kept, or None."""
@@ -29,6 +34,27 @@ class MissionStore:
         except OSError as error:
             return f"mission not kept: {error.strerror or error}"
         return None
+
+    def save_progress(self, auto: bool, current: int) -> str | None:
+        """Keep whether the mission is being flown in AUTO and its current waypoint; why not, or None."""
+        if self.progress_path is None or (auto, current) == self._progress:
+            return None
+        try:
+            write_json(self.progress_path, {"auto": auto, "current": current})
+        except OSError as error:
+            return f"mission progress not kept: {error.strerror or error}"
+        self._progress = (auto, current)
+        return None
+
+    def load_progress(self) -> tuple[bool, int]:
+        """(was in AUTO, current waypoint) as saved; (False, 0) when none or unusable."""
+        if self.progress_path is None:
+            return False, 0
+        try:
+            data = read_json(self.progress_path) or {}
+            return bool(data.get("auto", False)), int(data.get("current", 0))
+        except (StateFileError, AttributeError, TypeError, ValueError):
+            return False, 0
 
     def load(self) -> tuple[list[Item], str | None]:
         """The saved items ([] when none), and a warning naming the file when it was unusable."""
