@@ -9,12 +9,13 @@ absent ground station cannot slow the control loop (benchmarks/bench_bus.py meas
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import zenoh
 
 from autopilot.app import Component
 from autopilot.telemetry import CONTROL_TOPIC, STATUS_TOPIC, StatusSample, control_sample
-from sim.bus import BusError, encode, endpoints_from_args, key, open_session
+from sim.bus import BusError, encode, endpoints_from_args, exposure_warning, key, open_session
 
 __all__ = ["STATUS_PERIOD_S", "BusPublisher", "open_bus"]
 
@@ -41,6 +42,7 @@ class BusPublisher(Component):
         self.seq = 0
         self._last_frame_s: float | None = None
         self._next_status_s = -math.inf
+        self.refused: Callable[[], dict[str, int]] = dict  # refused packets by reason (the GCS link's)
 
     def after_control_step(self, now_s: float) -> None:
         period_us = 0.0 if self._last_frame_s is None else (now_s - self._last_frame_s) * 1e6
@@ -78,6 +80,7 @@ class BusPublisher(Component):
                 "COC_DET_LOG10": math.log10(s.coc_det_threshold),
                 "CTRL_BLEND_S": core.blend_s,
             },
+            refused=self.refused(),
         )
 
     def close(self) -> None:
@@ -94,6 +97,9 @@ def open_bus(args, core, sysid: int) -> BusPublisher | None:
     cannot open raises BusError.
     """
     endpoints = endpoints_from_args(args, "autopilot", args.instance)
+    warning = exposure_warning(endpoints)
+    if warning:
+        print(f"tidehold-autopilot: {warning}", file=sys.stderr)
     try:
         session = open_session(endpoints)
     except BusError as error:

@@ -21,8 +21,9 @@ import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.hil import FAST_STEPS_S, SPIN_S, SimLink, StateFrameEncoder
+from sim.net import is_loopback, port_refusal
 from sim.plant import INTEGRATORS, Plant, PlantState
-from sim.process import main_loop
+from sim.process import main_loop, run_main
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
 from sim.sensor_noise import SensorNoise
 from sim.steplog import THRUST_COLUMNS, StepLog
@@ -216,7 +217,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = parse_args(argv)
+    return run_main("tidehold-sim", run, parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
     try:
         scenario, integrator = choose_scenario(args.vehicle, args.scenario, args.seed)
     except ValueError as error:
@@ -224,6 +228,16 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     integrator = args.integrator or integrator
     port = HIL_PORT + 10 * args.instance if args.port is None else args.port
+    refusal = port_refusal("--port", port, args.instance if args.port is None else 0, zero_ok=True)
+    if refusal:
+        print(f"tidehold-sim: {refusal}", file=sys.stderr)
+        return 2
+    if args.log is not None:
+        try:
+            args.log.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            print(f"tidehold-sim: --log {args.log}: not a directory ({error.strerror})", file=sys.stderr)
+            return 2
     spec = scenario.vehicle.sensor_noise
     sensors = None  # the truth, bit for bit (a preset without noise too)
     if args.sensor_noise == "preset" and not spec.is_zero:
@@ -245,9 +259,14 @@ def main(argv: list[str] | None = None) -> int:
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]
     if args.log is not None:
-        args.log.mkdir(parents=True, exist_ok=True)
         observers.append(TruthLog(args.log / "plant.csv"))
     host, bound_port = link.address
+    if not is_loopback(host):
+        print(
+            f"tidehold-sim: WARNING: the HIL link (udp {host}:{bound_port}) is open beyond this machine: "
+            "anyone who reaches it can say hello as the autopilot once it falls silent",
+            file=sys.stderr,
+        )
     pace = "max" if args.speedup is None else f"{args.speedup:g}×"
     print(
         f"tidehold-sim: {scenario.vehicle.name}, {scenario.name} ({integrator}), "

@@ -16,8 +16,11 @@ import sys
 from pathlib import Path
 
 from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
+from gcs.web.guard import TOKEN_ENV, new_token
 from sim.__main__ import HIL_PORT, SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
+from sim.impair import ImpairedRelay, Impairment
+from sim.net import port_refusal, sysid_refusal
 
 WEB_PORT = 8080
 WEB_MAVLINK_PORT = 14551  # the web GCS's (ArduPilot's second output): clear of 14540/14550 + 10·N
@@ -75,6 +78,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)",
     )
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
+    p.add_argument(
+        "--impair-hil",
+        metavar="SPEC",
+        default=None,
+        help="relay the HIL link through an impaired one, e.g. loss=0.1,jitter_ms=5,dup=0.03 (sim/impair.py)",
+    )
     add_vehicle_arguments(p.add_argument_group("ground stations (MAVLink)"))
     return p.parse_args(argv)
 
@@ -83,9 +92,25 @@ def port(value: int | None, default: int, instance: int) -> int:
     return default + 10 * instance if value is None else value
 
 
-def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
-    """The command line of each child process, by name."""
+def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> dict[str, list[str]]:
+    """The command line of each child process, by name (the autopilot sends to relay_port, an impaired relay
+    to the sim, when given); ValueError for an id or port out of range."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
+    n = args.instance
+    refusal = sysid_refusal(n + 1 if args.sysid is None else args.sysid, n if args.sysid is None else 0)
+    for flag, value, default in (
+        ("--sim-port", args.sim_port, HIL_PORT),
+        ("--gcs-port", args.gcs_port, GCS_PORT),
+        ("--api-port", args.api_port, API_PORT),
+        ("--web-port", args.web_port, WEB_PORT),
+        ("--web-mavlink-port", args.web_mavlink_port, WEB_MAVLINK_PORT),
+        ("--zenoh-port", args.zenoh_port, ZENOH_PORT),
+    ):
+        refusal = refusal or port_refusal(flag, port(value, default, n), n if value is None else 0)
+    if args.log is not None and args.log.exists() and not args.log.is_dir():
+        refusal = refusal or f"--log {args.log}: not a directory"
+    if refusal:
+        raise ValueError(refusal)
     default_pace = PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0
     pace = repr(default_pace) if args.speedup is None else args.speedup
     sim_port = port(args.sim_port, HIL_PORT, args.instance)
@@ -121,7 +146,7 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
         "--controller",
         args.controller,
         "--sim-port",
-        str(sim_port),
+        str(relay_port or sim_port),
         "--gcs-port",
         str(port(args.gcs_port, GCS_PORT, args.instance)),
         "--api-port",
@@ -147,12 +172,18 @@ def child_commands(args: argparse.Namespace) -> dict[str, list[str]]:
 
 def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     """The web ground station's command line (`python -m gcs web`)."""
+    signing = []
+    if args.signing_key_file is not None:
+        signing = ["--signing-key-file", str(args.signing_key_file)]
+    elif args.signing_passphrase is not None:
+        signing = ["--signing-passphrase", args.signing_passphrase]
     return [
         sys.executable,
         "-m",
         "gcs",
         "--instance",
         str(args.instance),
+        *signing,
         "web",
         "--port",
         str(port(args.web_port, WEB_PORT, args.instance)),
@@ -163,7 +194,7 @@ def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
     ]
 
 
-def where_to_connect(args: argparse.Namespace) -> str:
+def where_to_connect(args: argparse.Namespace, web_token: str) -> str:
     gcs, api = port(args.gcs_port, GCS_PORT, args.instance), port(args.api_port, API_PORT, args.instance)
     lines = [
         f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
@@ -173,6 +204,7 @@ def where_to_connect(args: argparse.Namespace) -> str:
     if not args.headless:
         lines.append(
             f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}"
+            f"/?token={web_token}"
         )
     return "\n".join(lines)
 
@@ -193,18 +225,25 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    relay = None
     try:
-        commands = child_commands(args)
+        commands = child_commands(args)  # checks the flags before anything starts
+        if args.impair_hil is not None:
+            impairment = Impairment.parse(args.impair_hil)
+            relay = ImpairedRelay(("127.0.0.1", port(args.sim_port, HIL_PORT, args.instance)), impairment)
+            commands = child_commands(args, relay.port)
     except ValueError as error:
         print(f"tidehold-sitl: {error}", file=sys.stderr)
         return 2
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.default_int_handler)
     children: dict[str, subprocess.Popen] = {}
+    web_token = new_token()  # handed over in the environment: a command line is world-readable
+    env = {**os.environ, TOKEN_ENV: web_token}
     try:
         for name, command in commands.items():
-            children[name] = subprocess.Popen(command)
-        print(where_to_connect(args), file=sys.stderr, flush=True)
+            children[name] = subprocess.Popen(command, env=env)
+        print(where_to_connect(args, web_token), file=sys.stderr, flush=True)
         pid, status = os.wait()  # until a child ends (or Ctrl-C)
         name = next(n for n, c in children.items() if c.pid == pid)
         code = os.waitstatus_to_exitcode(status)
@@ -218,6 +257,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         stop(children)
+        if relay is not None:
+            relay.close()
+            print(
+                f"tidehold-sitl: impaired HIL relay: {relay.forwarded} forwarded, {relay.dropped} dropped, "
+                f"{relay.duplicated} duplicated",
+                file=sys.stderr,
+            )
 
 
 if __name__ == "__main__":

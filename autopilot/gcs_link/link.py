@@ -13,6 +13,7 @@ import math
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -21,9 +22,11 @@ from autopilot.app import Component
 from autopilot.core import Mode, Target
 from autopilot.gcs_link import commands, setpoints, signing, streams
 from autopilot.gcs_link.battery import Battery
+from autopilot.gcs_link.failsafe import GcsFailsafe
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission import MissionProtocol
+from autopilot.gcs_link.mission import MissionProtocol, waypoint
+from autopilot.gcs_link.mission_store import MissionStore
 from autopilot.params import Params, apply_params
 from sim.hil import parse_datagram
 
@@ -45,22 +48,28 @@ FTP_NAK, FTP_FILE_NOT_FOUND = 129, 10
 STATUSTEXT_BYTES = 50
 FTP_PAYLOAD_BYTES = 251
 WARNING, NOTICE = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_NOTICE
+CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+PILOT_LOSS_DISARM = 2  # FS_PILOT_INPUT: 0 disabled, 1 warn only, 2 disarm (ArduSub's values)
 
 
 @dataclass(frozen=True)
 class LinkConfig:
     """How the link presents itself and where it talks.
 
-    sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one);
-    targets : where to stream before anyone writes; identity : "ardusub" or "px4";
-    signing_key : 32-byte MAVLink 2 signing key (None: unsigned)
+    sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one; loopback by
+    default: nobody else on the network can talk to it); targets : where to stream before anyone writes;
+    identity : "ardusub" or "px4"; signing_key : 32-byte MAVLink 2 signing key (None: unsigned, unless
+    state_dir holds one); state_dir : where the signing state is kept across restarts (None: not kept);
+    signing_required : signing cannot be turned off (SETUP_SIGNING with a zero key is refused)
     """
 
     sysid: int = 1
-    listen: tuple[str, int] = ("0.0.0.0", 0)
+    listen: tuple[str, int] = ("127.0.0.1", 0)
     targets: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
     identity: str = "ardusub"
     signing_key: bytes | None = None
+    state_dir: Path | None = None
+    signing_required: bool = False
 
 
 class Peer:
@@ -90,12 +99,16 @@ class GcsLink(Component):
         self.sysid = config.sysid
         self.battery = Battery()
         self.mission = MissionProtocol(core, self.identity.home_item)
-        self.dropped = 0  # messages refused by signing
+        self.signing = signing.Signing(config.signing_key, config.state_dir)
+        warning = self.signing.load()
+        self.warnings = [] if warning is None else [warning]  # for the process to print
+        self.mission_store = MissionStore(config.state_dir)
+        self._resume_at: int | None = None  # waypoint to resume AUTO at on the first state frame
+        self._restore_mission()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.sock.bind(config.listen)
-        self._key = config.signing_key
-        self._stream_timestamps: dict = {}
+        self._next_save_s = now_s + signing.SAVE_PERIOD_S
         self._peers: dict = {}
         self._link_ids = 0
         for addr in config.targets:
@@ -106,6 +119,7 @@ class GcsLink(Component):
         self._last_usec: int | None = None  # sim time of the last velocity-target move
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
+        self.gcs_failsafe = GcsFailsafe()
         self._notice_s: dict = {}
         self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
@@ -129,6 +143,7 @@ class GcsLink(Component):
             "PING": self._on_ping,
             "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SETUP_SIGNING": self._on_setup_signing,
+            "HEARTBEAT": self._on_heartbeat,
         }
 
     # ---- the component interface ------------------------------------------------------------------------
@@ -138,6 +153,19 @@ class GcsLink(Component):
 
     def close(self) -> None:
         self.sock.close()
+        problem = self.signing.save(clean=True)
+        if problem:
+            log.warning(problem)
+
+    @property
+    def dropped(self) -> int:
+        """Messages refused by signing (SYS_STATUS errors_comm)."""
+        return sum(self.signing.refused.values())
+
+    @property
+    def refused(self) -> dict[str, int]:
+        """Refused packets by reason, for telemetry."""
+        return {f"signing: {reason}": n for reason, n in self.signing.refused.items()}
 
     @property
     def port(self) -> int:
@@ -148,13 +176,11 @@ class GcsLink(Component):
         """Parse a datagram from `addr` with that peer's parser and act on each message."""
         known = addr in self._peers
         peer = self._peers[addr] if known else self._add_peer(addr, now_s, static=False)
-        rejected = []
         try:
-            valid = parse_datagram(peer.mav, data, rejected)
+            valid = parse_datagram(peer.mav, data)
         except Exception:  # the parser must never take the process down, whatever arrives
             log.debug("unparsable datagram from %s", addr, exc_info=True)
             valid = []
-        self.dropped += sum(1 for m in rejected if "signature" in m.reason)
         if not valid:
             if not known:  # garbage does not make a peer
                 del self._peers[addr]
@@ -178,12 +204,22 @@ class GcsLink(Component):
             self._broadcast(streams.heartbeat(self))
             self._next_heartbeat_s = max(self._next_heartbeat_s + HEARTBEAT_PERIOD_S, now_s)
             self._refresh_peers(now_s)
+        if now_s >= self._next_save_s:
+            self._next_save_s = now_s + signing.SAVE_PERIOD_S
+            problem = self.signing.save()
+            if problem:
+                self.refuse(problem[-STATUSTEXT_BYTES:], now_s)
         self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
         self._send_streams(now_s)
         for addr, msg in self.mission.on_timer(now_s):
             if addr in self._peers:
                 self._send(self._peers[addr], msg)
         self._check_pilot(now_s)
+        self._resume_auto()
+        v = self.params.value
+        lost = self.gcs_failsafe.check(self.core, int(v("FS_GCS_ENABLE")), v("FS_GCS_TIMEOUT"), now_s)
+        if lost:
+            self._statustext(CRITICAL, lost)
         self._move_velocity_target(now_s)
         self._tell_changes(now_s)
 
@@ -230,7 +266,7 @@ class GcsLink(Component):
         mav = mavlink.MAVLink(None, self.sysid, COMPONENT_ID)
         mav.robust_parsing = True
         self._link_ids += 1
-        signing.setup(mav, self._key, self._link_ids, self._stream_timestamps)
+        self.signing.attach(mav, self._link_ids)
         peer = Peer(addr, mav, now_s, static)
         self._peers[addr] = peer
         return peer
@@ -240,8 +276,8 @@ class GcsLink(Component):
         for addr, peer in list(self._peers.items()):
             if not peer.static and now_s - peer.last_rx_s > PEER_TIMEOUT_S:
                 del self._peers[addr]
-            elif self._key is not None:
-                peer.mav.signing.timestamp = max(peer.mav.signing.timestamp, signing.now_timestamp())
+            else:
+                self.signing.tick(peer.mav)
 
     def _send(self, peer: Peer, msg) -> None:
         try:
@@ -285,6 +321,9 @@ class GcsLink(Component):
         if core.mission_current != self._shown_mission_current:
             self._shown_mission_current = core.mission_current
             self._broadcast(streams.mission_current(self))
+        problem = self.mission_store.save_progress(core.mode is Mode.AUTO, core.mission_current)
+        if problem:
+            self.refuse(problem, now_s)
         shown = (core.armed, core.mode, core.failsafe)
         if shown != self._shown:
             self._shown = shown
@@ -390,15 +429,50 @@ class GcsLink(Component):
         for reply in replies:
             self._send(peer, reply)
 
+    def _restore_mission(self) -> None:
+        items, warning = self.mission_store.load()
+        if warning:
+            self.warnings.append(warning)
+        if items and self.core.set_mission([waypoint(item, self.origin) for item in items]).ok:
+            self.mission.items = items
+            auto, current = self.mission_store.load_progress()
+            if auto and self.params.value("AUTO_RESUME") and 0 <= current < len(items):
+                self._resume_at = current
+                item = current + self.mission_seq_offset
+                self.warnings.append(f"mission of {len(items)} items restored; resuming AUTO at item {item}")
+            else:
+                self.warnings.append(f"mission of {len(items)} items restored; holding, AUTO not resumed")
+        elif items:
+            self.warnings.append(f"saved mission refused now ({self.core.events[-1][1]}): not loaded")
+
+    def _resume_auto(self) -> None:
+        """AUTO_RESUME after a restart: back to AUTO at the saved waypoint once state frames arrive."""
+        if self._resume_at is None or not np.all(np.isfinite(self.core.x12)):
+            return
+        seq, self._resume_at = self._resume_at, None
+        if self.core.set_mission_current(seq).ok and self.core.set_mode(Mode.AUTO).ok:
+            self._statustext(NOTICE, f"Restarted: AUTO resumed at item {seq + self.mission_seq_offset}")
+
+    def _kept(self, before: list) -> None:
+        """Save the mission when a request changed it: before the MISSION_ACK, so that accepted is kept."""
+        if self.mission.items is not before:
+            problem = self.mission_store.save(self.mission.items)
+            if problem:
+                self.refuse(problem)
+
     def _on_mission_count(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(
-                peer, self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
-            )
+            before = self.mission.items
+            replies = self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
+            self._kept(before)
+            self._reply(peer, replies)
 
     def _on_mission_item(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
+            before = self.mission.items
+            replies = self.mission.on_item(peer.addr, msg, self.origin, now_s)
+            self._kept(before)
+            self._reply(peer, replies)
 
     def _on_mission_request_list(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -412,7 +486,10 @@ class GcsLink(Component):
 
     def _on_mission_clear_all(self, peer, msg, now_s):
         if self._for_us(msg):
-            self._reply(peer, [self.mission.clear(self._source(msg), msg.mission_type)])
+            before = self.mission.items
+            reply = self.mission.clear(self._source(msg), msg.mission_type)
+            self._kept(before)
+            self._reply(peer, [reply])
 
     def _on_mission_set_current(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -439,8 +516,8 @@ class GcsLink(Component):
         if command.pos_ned_m is not None:
             self._velocity = None
             core.set_target(Target(command.pos_ned_m, yaw))
-        else:
-            self._velocity = (command.vel_ned_m_s, now_s + VELOCITY_TIMEOUT_S)
+        else:  # clamped to WPNAV_SPEED
+            self._velocity = (core.limits.clamp_velocity(command.vel_ned_m_s), now_s + VELOCITY_TIMEOUT_S)
             core.set_target(Target(core.target.pos_ned_m, yaw))
 
     def _on_manual_control(self, peer, msg, now_s):
@@ -460,7 +537,8 @@ class GcsLink(Component):
             self._velocity = None
         if self._velocity is not None and self._last_usec is not None:
             dt_s = max(core.time_usec - self._last_usec, 0) * 1e-6
-            core.set_target(Target(core.target.pos_ned_m + self._velocity[0] * dt_s, core.target.yaw_rad))
+            moved = core.limits.inside(core.target.pos_ned_m + self._velocity[0] * dt_s)  # stops at a limit
+            core.set_target(Target(moved, core.target.yaw_rad))
         self._last_usec = core.time_usec
 
     def _check_pilot(self, now_s: float) -> None:
@@ -468,11 +546,22 @@ class GcsLink(Component):
         if self._pilot_heard_s is None or now_s - self._pilot_heard_s <= self.params.value("FS_PILOT_TMO_S"):
             return
         self._pilot_heard_s = None
+        action = int(self.params.value("FS_PILOT_INPUT"))
+        if action == PILOT_LOSS_DISARM and self.core.armed:
+            self.core.disarm()
+            self._statustext(CRITICAL, "Pilot input lost: disarmed")
         if np.any(self.core.manual_input):
             self.core.set_manual_input(0.0, 0.0, 0.0, 0.0)
-            self._statustext(WARNING, "Pilot input lost: sticks neutral")
+            if action:
+                self._statustext(WARNING, "Pilot input lost: sticks neutral")
 
     # ---- time, ping, file transfer, signing ---------------------------------------------------------------
+
+    def _on_heartbeat(self, peer, msg, now_s):
+        if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() == self.params.value("SYSID_MYGCS"):
+            back = self.gcs_failsafe.heard(now_s)
+            if back:
+                self._statustext(NOTICE, back)
 
     def _on_timesync(self, peer, msg, now_s):
         if msg.tc1 == 0:  # a request: answer with our clock, the sim's (never 0: that would be a request)
@@ -511,13 +600,20 @@ class GcsLink(Component):
         )
 
     def _on_setup_signing(self, peer, msg, now_s):
-        """SETUP_SIGNING: a new key for every peer (all zero: signing off). With a key already set, only a
-        correctly signed message gets this far."""
+        """SETUP_SIGNING: a new key for every peer (all zero: signing off, refused when signing is required).
+        With a key already set, only a correctly signed message gets this far; without one, anyone on the link
+        can set one (as on ArduPilot): start with a key, or --signing-required, to close that."""
         if msg.target_system != self.sysid:
             return
         key = bytes(msg.secret_key)
-        self._key = None if not any(key) else key
+        if not any(key) and self.config.signing_required:
+            self.refuse("Signing off refused: signing required")
+            return
+        self.signing.key = key if any(key) else None
+        self.signing.timestamp = max(self.signing.timestamp, msg.initial_timestamp)
         for p in self._peers.values():
-            signing.setup(p.mav, self._key, p.mav.signing.link_id or 1, self._stream_timestamps)
-            p.mav.signing.timestamp = max(p.mav.signing.timestamp, msg.initial_timestamp)
-        self._statustext(NOTICE, "Signing on" if self._key else "Signing off")
+            self.signing.attach(p.mav, p.mav.signing.link_id or 1)
+        problem = self.signing.save()
+        if problem:
+            self.refuse(problem[-STATUSTEXT_BYTES:])
+        self._statustext(NOTICE, "Signing on" if self.signing.on else "Signing off")
