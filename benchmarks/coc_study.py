@@ -7,7 +7,8 @@
    of H = -2G⁻¹BᵀP, so half of the singular values are rounding noise and so is det(L_win).
 2. The sensitivity of coc-paper and coc to a 1e-9 m perturbation of the start.
 3. The ablation: LQR, LQR + coc's estimate without the split (COC_SPLIT 0), and coc, per vehicle × scenario,
-   medians over seeds of the RMS position error and log10 cost after onset (iterations n ≥ 1000).
+   medians over seeds of the RMS of the true position error and log10 cost after onset (iterations n ≥ 1000),
+   each vehicle with the campaign's integrator.
 """
 
 import os
@@ -22,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from autopilot.control import ControlSettings, make_controller
+from sim.experiment.campaign import integrator_for
 from sim.experiment.run import run
 from sim.plant import PlantState
 from sim.scenario import paper_scenario
@@ -71,8 +73,8 @@ def one_run(vehicle: str, kind: str, seed: int, variant: str) -> tuple[float, fl
     controller, overrides = VARIANTS[variant]
     scenario = paper_scenario(kind, seed=seed, vehicle=vehicle)
     scenario.control_overrides = {**scenario.control_overrides, **overrides}
-    r = run(scenario, controller)
-    e = r.columns(["e_x", "e_y", "e_z"])[ONSET_ROW:]
+    r = run(scenario, controller, integrator_for(vehicle))
+    e = r.true_x12[ONSET_ROW:, :3] - scenario.target_pose[:3]
     return math.sqrt((e**2).sum(axis=1).mean()), cost_after_onset(r)
 
 

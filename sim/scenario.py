@@ -15,10 +15,13 @@ from sim import disturbances as dist
 from sim.plant import Environment, PlantState
 from sim.vehicle import Vehicle, load_vehicle
 
-PAPER_KINDS = ("current", "increasing", "load-change", "ocean-current", "constant", "gauss-markov")
+PAPER_KINDS = (
+    "current", "increasing", "load-change", "ocean-current", "constant", "gauss-markov", "gauss-markov-strong",
+)
 PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
 PAPER_CURRENT_ONSET_STEP = 999  # the drag is applied for MATLAB index i > 999 (GRM:229-237)
+GAUSS_MARKOV_STD_M_S = {"gauss-markov": 0.3, "gauss-markov-strong": 0.8}  # the current's σ about its mean
 HOVER_KINDS = ("hover", "hover-current", "hover-gauss-markov")
 HOVER_TARGET = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # 10 m deep, heading north [m, rad]
 HOVER_START_OFFSET_M = np.array([0.0, 1.0, 1.0])  # start 1 m east of and 1 m below the target
@@ -83,7 +86,8 @@ def paper_scenario(
     from `current_file`), on from step 999; increasing: the [INC] variant (R = 1e-3, zero-thrust warm-up);
     ocean-current: supplementary S.4; load-change: S.6 (mass ramp 4825 → 2665 kg, small uniform current from
     the first step); constant: 0.5 m/s along [1, 1, 1]/√3 from step 999; gauss-markov: a Gauss–Markov
-    current about that mean (σ 0.3 m/s, T 100 s) from step 999.
+    current about that mean (σ 0.3 m/s, T 100 s) from step 999; gauss-markov-strong: the same with σ 0.8 m/s,
+    which holds bluerov2-heavy's thrusters at their limits for much of the run (a saturating case).
     """
     if kind not in PAPER_KINDS:
         raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(PAPER_KINDS)}")
@@ -113,7 +117,8 @@ def paper_scenario(
     elif kind == "constant":
         current = dist.ConstantCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION)
     else:
-        current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, 0.3, 100.0, dt_s, seed)
+        std = GAUSS_MARKOV_STD_M_S[kind]
+        current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, std, 100.0, dt_s, seed)
     if current_file is not None:
         current = dist.RecordedCurrent(current_file)
     noise = dist.ThrusterNoise(vehicle.thrusters.count, thrust_noise_std_n, seed + 1) if thrust_noise_std_n else None

@@ -192,9 +192,12 @@ def test_a_small_campaign_writes_the_summary_with_its_targets_table(tmp_path):
     for cell in grouped:
         assert f"| {cell[0]} × {cell[1]}, sensor noise {cell[2]} |" in summary
         assert (tmp_path / "box_{}_{}_{}.png".format(*cell)).stat().st_size > 10_000
-    # The checks read real numbers: for coc-paper (coc is not on this branch) no run diverged.
+    # The checks read real numbers: coc meets targets 1 (accuracy), 2 (cheaper than SMC) and 4 (no divergence)
+    # in every cell, with and without sensor noise.
     for cell, by_controller in grouped.items():
-        verdicts = targets(cell, by_controller, candidate="coc-paper")
+        verdicts = targets(cell, by_controller)
+        assert verdicts[0].startswith("pass ("), (cell, verdicts[0])
+        assert verdicts[1].startswith("pass ("), (cell, verdicts[1])
         assert verdicts[3] == "pass (0 diverged, 0 failed of 2)"
         assert all(v.startswith(("pass (", "**fail** (")) for v in verdicts)
 

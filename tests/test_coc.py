@@ -90,7 +90,7 @@ def test_steady_thrust_does_not_chatter():
     scenario = paper_scenario("constant", vehicle="bluerov2-heavy")
     variation = {}
     for name in ("lqr", "coc"):
-        thrust = run(scenario, name).columns([f"F{i}" for i in range(1, 9)])[-500:]
+        thrust = run(scenario, name, "nonlinear").columns([f"F{i}" for i in range(1, 9)])[-500:]
         variation[name] = np.abs(np.diff(thrust, axis=0)).sum()
     assert variation["coc"] <= 2.0 * variation["lqr"] + 1.0  # [N over 500 steps]
 
@@ -169,3 +169,16 @@ def test_frames_without_a_step_do_not_make_a_residual():
     assert all(estimates[n] is None for n in range(301, 311))
     np.testing.assert_array_equal(estimates[311], estimates[300])  # the first step after: nothing learnt
     assert np.any(estimates[312] != estimates[311])  # then it learns again
+
+
+def test_a_current_that_saturates_the_thrusters_does_not_sweep_it_away():
+    """bluerov2-heavy in the strong Gauss–Markov current: the thrusters at their limits for much of the run,
+    and coc still holds within a few metres (diverged = more than 10 m off after onset)."""
+    scenario = paper_scenario("gauss-markov-strong", seed=1, vehicle="bluerov2-heavy")
+    r = run(scenario, "coc", "nonlinear")
+    thrust = r.columns([f"F{i}" for i in range(1, 9)])[ONSET_ROW:]
+    limits = scenario.vehicle.thrusters
+    saturated = ((thrust <= limits.min_thrust_n + 1e-6) | (thrust >= limits.max_thrust_n - 1e-6)).any(axis=1)
+    assert saturated.mean() > 0.5
+    error_m = np.linalg.norm(r.true_x12[ONSET_ROW:, :3] - scenario.target_pose[:3], axis=1)
+    assert error_m.max() < 5.0
