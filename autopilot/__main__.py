@@ -22,6 +22,7 @@ from autopilot.gcs_link import options as gcs_options
 from autopilot.hil import HilLink
 from autopilot.tlog import RecordingSocket, Tlog
 from sim.bus import BusError, add_zenoh_arguments
+from sim.lockstep_wait import PollBudget
 from sim.process import main_loop
 from sim.steplog import COLUMNS, StepLog
 from sim.vehicle import load_vehicle
@@ -133,6 +134,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="directory for steps.csv (one row per control step) and gcs.tlog (the GCS link's traffic)",
     )
+    p.add_argument(
+        "--no-poll",
+        action="store_true",
+        help="always block while waiting for the sim, never poll (see docs/sitl.md, Cost of a step)",
+    )
     gcs_options.add_arguments(p)
     add_zenoh_arguments(p)
     return p.parse_args(argv)
@@ -149,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     sysid = args.instance + 1 if args.sysid is None else args.sysid
     sim_port = HIL_PORT + 10 * args.instance if args.sim_port is None else args.sim_port
     core = AutopilotCore(vehicle, args.controller)
-    app = App()
+    app = App(poll=PollBudget(enabled=not args.no_poll))
     mode = None if args.mode is None else Mode[args.mode]
     try:
         gcs, warnings = gcs_options.gcs_link(core, args, sysid, args.instance)
@@ -197,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
         app.close()
         print(
             f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "
-            f"{hil.resent_answers} answers resent; {hil.timing.summary()}",
+            f"{hil.resent_answers} answers resent; {app.poll.catches} of {app.poll.polls} polls caught "
+            f"the state; {hil.timing.summary()}",
             file=sys.stderr,
             flush=True,
         )

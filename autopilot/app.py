@@ -3,8 +3,8 @@
 A component owns non-blocking sockets and reacts to their datagrams, to a wall-clock timer and to each control
 step (docs/internals.md, "The autopilot process loop"). The HIL link drives the control steps and calls
 `App.after_control_step` after each; the GCS link and the bus publisher read the core there. No asyncio: a
-lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep (steps less than
-FAST_STEPS_S apart) the loop polls for up to SPIN_S after each step rather than sleep, as the sim does.
+lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep the loop polls
+for the next state after each step while polling pays (`sim.lockstep_wait`), as the sim does for answers.
 """
 
 import logging
@@ -13,7 +13,7 @@ import selectors
 import socket
 import time
 
-from sim.hil import FAST_STEPS_S, SPIN_S
+from sim.lockstep_wait import PollBudget
 
 TIMER_PERIOD_S = 0.01  # on_timer runs at least this often [s of wall time]
 MAX_DATAGRAM_BYTES = 65535
@@ -49,14 +49,14 @@ class App:
     """The loop: dispatches datagrams to the component owning the socket, and runs the timers.
 
     A component that raises is logged and the loop carries on: one part's bug must not take the autopilot
-    down.
+    down. poll: how long to poll for the next state after a control step (default: while it pays).
     """
 
-    def __init__(self, components: list[Component] = ()):
+    def __init__(self, components: list[Component] = (), poll: PollBudget | None = None):
         self._selector = selectors.DefaultSelector()
         self.components: list[Component] = []
-        self._last_step_s = -math.inf
-        self._spin_until_s = -math.inf
+        self.poll = PollBudget() if poll is None else poll
+        self._poll_until_s = -math.inf
         for component in components:
             self.add(component)
 
@@ -67,19 +67,19 @@ class App:
             self._selector.register(sock, selectors.EVENT_READ, component)
 
     def after_control_step(self, now_s: float) -> None:
-        """Tell every component that a control step just happened (the HIL link calls this)."""
+        """Tell every component that a control step just happened (the HIL link calls this with the time its
+        state frame arrived)."""
+        self.poll.end(now_s)
         for component in self.components:
             self._call(component.after_control_step, now_s)
-        if now_s - self._last_step_s < FAST_STEPS_S:
-            self._spin_until_s = time.monotonic() + SPIN_S
-        self._last_step_s = now_s
+        self._poll_until_s = self.poll.start(time.monotonic())
 
     def run(self, until=None) -> None:
         """Serve until KeyboardInterrupt, or until `until()` is true (checked with the timers)."""
         next_timer_s = time.monotonic()
         while True:
             now_s = time.monotonic()
-            timeout_s = 0.0 if now_s < self._spin_until_s else max(next_timer_s - now_s, 0.0)
+            timeout_s = 0.0 if now_s < self._poll_until_s else max(next_timer_s - now_s, 0.0)
             for key, _ in self._selector.select(timeout_s):
                 try:
                     data, addr = key.fileobj.recvfrom(MAX_DATAGRAM_BYTES)

@@ -1,18 +1,23 @@
-"""Benchmark of the SITL: lockstep closed-loop steps per second across two processes, real-time jitter.
+"""Benchmark of the SITL: lockstep closed-loop steps per second across two processes, idle and beside busy
+processes, and real-time jitter.
 
-    python benchmarks/bench_sitl.py [--realtime-s 60] [--repeats 3]   (with the project installed)
+    python benchmarks/bench_sitl.py [--realtime-s 60] [--repeats 3] [--loads 0,1,2]   (project installed)
 
 Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
 (HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed by pymavlink every time, both
 sides blocking), what a straightforward lockstep over this link costs. Every measurement is taken right
 after a ping-pong and its ratio to that one, so each ratio sees one load of this shared machine. The closed
 loops are the real `tidehold-sim` and `tidehold-autopilot` processes (COC, armed in GUIDED), timed by the sim
-from its first answered step, each beside the same work done in one process without sockets (the sim's and
+from its first answered step, idle beside the same work done in one process without sockets (the sim's and
 the autopilot's work in sequence: the two processes beat it by overlapping them). They go past the
-ping-pong because the per-step messages take `sim.wire`'s direct path and both sides poll instead of
-sleeping (docs/sitl.md, "Cost of a step"). The real-time runs pace bluerov2-heavy at 50 Hz; the autopilot
-reports its control-period jitter (|period − mean period|) and its CPU share; medians of the runs. Targets:
-closed loop ≥ half the ping-pong rate and ≥ 3,000 steps/s; real-time jitter p99 < 2 ms.
+ping-pong because the per-step messages take `sim.wire`'s direct path and both sides poll while polling
+pays (`sim.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside one and
+two busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with
+polling off (`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy
+at 50 Hz, idle and beside one busy process; the autopilot reports its control-period jitter
+(|period − mean period|) and its CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong
+idle, ≥ 0.6× beside one busy process, ≥ 0.4× and not below the blocking-only loop beside two; real-time
+jitter p99 < 2 ms and autopilot CPU share ≤ 10 % beside one busy process.
 """
 
 import os
@@ -20,6 +25,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: BLAS threads only contend on tiny matrices
 
 import argparse
+import contextlib
 import functools
 import platform
 import re
@@ -42,8 +48,10 @@ from sim.wire import ACTUATOR_CONTROLS, HIL_ACTUATOR_CONTROLS, ODOMETRY
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000
 CLOSED_LOOPS = (("paper-auv", 1999.0), ("bluerov2-heavy", 60.0))  # vehicle, sim seconds (1999 and 3000 steps)
-TARGET_STEPS_PER_S = 3000.0
+BUSY_PROGRAM = "while 1: pass"
+TARGET_RATIO = {0: 1.0, 1: 0.6, 2: 0.4}  # closed loop / ping-pong, by busy processes in the background
 TARGET_JITTER_P99_MS = 2.0
+TARGET_CPU_SHARE_PERCENT = 10.0
 
 
 def free_udp_port() -> int:
@@ -143,8 +151,22 @@ def one_process(vehicle: str, steps: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
-    """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr."""
+@contextlib.contextmanager
+def busy_processes(count: int):
+    """`count` processes spinning a core each for as long as the block runs."""
+    busy = [subprocess.Popen([sys.executable, "-c", BUSY_PROGRAM]) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait()
+
+
+def run_sitl(vehicle: str, duration_s: float, speedup: str, poll: bool = True) -> tuple[str, str]:
+    """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr.
+    poll False: both with `--no-poll`."""
+    no_poll = [] if poll else ["--no-poll"]
     sim_port = free_udp_port()
     target = ["50", "50", "100"] if vehicle == "paper-auv" else ["0", "0", "10"]
     sim = subprocess.Popen(
@@ -160,6 +182,7 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
             speedup,
             "--duration",
             str(duration_s),
+            *no_poll,
         ],
         cwd=ROOT,
         stderr=subprocess.PIPE,
@@ -183,6 +206,7 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
             "GUIDED",
             "--target",
             *target,
+            *no_poll,
         ],
         cwd=ROOT,
         stderr=subprocess.PIPE,
@@ -194,9 +218,9 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str) -> tuple[str, str]:
     return sim_err, autopilot_err
 
 
-def closed_loop(vehicle: str, duration_s: float) -> float:
+def closed_loop(vehicle: str, duration_s: float, poll: bool = True) -> float:
     """Lockstep steps per second of the two processes, as the sim counts them from its first answer."""
-    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max")[0])
+    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max", poll)[0])
 
 
 def paired(measure, repeats: int, floors: list[float]) -> tuple[float, float]:
@@ -214,39 +238,43 @@ def number(pattern: str, text: str) -> float:
     return float(match.group(1))
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument(
-        "--realtime-s", type=float, default=60.0, help="sim seconds of the real-time run (default 60)"
-    )
-    p.add_argument("--repeats", type=int, default=3, help="repetitions of each throughput measurement")
-    p.add_argument("--pong", nargs=2, type=int, help=argparse.SUPPRESS)
-    args = p.parse_args()
-    if args.pong:
-        pong(*args.pong)
-        return
-    print(
-        f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
-        f"{os.cpu_count()} CPUs, medians of {args.repeats})\n"
-    )
+def throughput_rows(busy: int, repeats: int) -> list[str]:
+    """The closed-loop rows beside `busy` busy processes (idle: and the one-process comparison)."""
+    condition = "idle" if busy == 0 else f"{busy} busy"
     rows, floors = [], []
     for vehicle, duration_s in CLOSED_LOOPS:
-        rate, ratio = paired(functools.partial(closed_loop, vehicle, duration_s), args.repeats, floors)
-        ok = ratio >= 0.5 and rate >= TARGET_STEPS_PER_S
+        rate, ratio = paired(functools.partial(closed_loop, vehicle, duration_s), repeats, floors)
+        target = TARGET_RATIO[busy]
+        ok = ratio >= target
+        verdict = f"≥ {target:g}"
+        if busy == 2:
+            blocking_rate, blocking_ratio = paired(
+                functools.partial(closed_loop, vehicle, duration_s, False), repeats, floors
+            )
+            ok = ok and ratio >= blocking_ratio
+            verdict += f" and ≥ blocking-only ({blocking_ratio:.2f})"
         rows.append(
-            f"| closed loop {vehicle}, coc-paper | {rate:,.0f} | {ratio:.2f} | "
-            f"≥ 0.5 and ≥ {TARGET_STEPS_PER_S:,.0f}: {'met' if ok else 'missed'} |"
+            f"| {condition} | closed loop {vehicle}, coc-paper | {rate:,.0f} | {ratio:.2f} | "
+            f"{verdict}: {'met' if ok else 'missed'} |"
         )
-        steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
-        rate, ratio = paired(functools.partial(one_process, vehicle, steps), args.repeats, floors)
-        rows.append(
-            f"| same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | for comparison |"
-        )
-    print("| lockstep, two processes | steps/s | ratio to ping-pong | target |")
-    print("|---|---:|---:|---|")
-    print(f"| pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |")
-    print("\n".join(rows))
-    runs = [run_sitl("bluerov2-heavy", args.realtime_s, "1")[1] for _ in range(args.repeats)]
+        if busy == 2:
+            rows.append(
+                f"| {condition} | closed loop {vehicle}, blocking only (--no-poll) | {blocking_rate:,.0f} | "
+                f"{blocking_ratio:.2f} | for comparison |"
+            )
+        if busy == 0:
+            steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
+            rate, ratio = paired(functools.partial(one_process, vehicle, steps), repeats, floors)
+            rows.append(
+                f"| {condition} | same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | "
+                "for comparison |"
+            )
+    return [f"| {condition} | pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |", *rows]
+
+
+def realtime_rows(busy: int, duration_s: float, repeats: int) -> list[str]:
+    """The real-time rows (bluerov2-heavy at 50 Hz) beside `busy` busy processes."""
+    runs = [run_sitl("bluerov2-heavy", duration_s, "1")[1] for _ in range(repeats)]
     period, p50, p99, cpu = (
         statistics.median(number(pattern, err) for err in runs)
         for pattern in (
@@ -256,15 +284,52 @@ def main() -> None:
             r"\(([\d.]+) %\)",
         )
     )
-    print(f"\n| real time, bluerov2-heavy 50 Hz, {args.realtime_s:g} s | value | target |")
-    print("|---|---:|---|")
-    print(f"| control period mean | {period:.3f} ms | 20 ms |")
-    print(f"| jitter p50 | {p50:.3f} ms | |")
-    print(
-        f"| jitter p99 | {p99:.3f} ms | < {TARGET_JITTER_P99_MS:g} ms: "
-        f"{'met' if p99 < TARGET_JITTER_P99_MS else 'missed'} |"
+    condition = "idle" if busy == 0 else f"{busy} busy"
+    jitter_ok = "met" if p99 < TARGET_JITTER_P99_MS else "missed"
+    cpu_ok = "met" if cpu <= TARGET_CPU_SHARE_PERCENT else "missed"
+    return [
+        f"| {condition} | control period mean | {period:.3f} ms | 20 ms |",
+        f"| {condition} | jitter p50 | {p50:.3f} ms | |",
+        f"| {condition} | jitter p99 | {p99:.3f} ms | < {TARGET_JITTER_P99_MS:g} ms: {jitter_ok} |",
+        f"| {condition} | autopilot CPU share | {cpu:.1f} % | ≤ {TARGET_CPU_SHARE_PERCENT:g} %: {cpu_ok} |",
+    ]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--realtime-s", type=float, default=60.0, help="sim seconds of each real-time run (default 60)"
     )
-    print(f"| autopilot CPU share | {cpu:.1f} % | |")
+    p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement")
+    p.add_argument(
+        "--loads", default="0,1,2", help="numbers of busy background processes to measure beside (default 0,1,2)"
+    )
+    p.add_argument("--pong", nargs=2, type=int, help=argparse.SUPPRESS)
+    args = p.parse_args()
+    if args.pong:
+        pong(*args.pong)
+        return
+    loads = [int(n) for n in args.loads.split(",")]
+    if not set(loads) <= set(TARGET_RATIO):
+        p.error(f"--loads: each of {sorted(TARGET_RATIO)}")
+    print(
+        f"# SITL benchmark ({platform.python_implementation()} {platform.python_version()}, "
+        f"{os.cpu_count()} CPUs, medians of {args.repeats})\n"
+    )
+    rows = []
+    for busy in loads:
+        with busy_processes(busy):
+            rows += throughput_rows(busy, args.repeats)
+    print("| background | lockstep, two processes | steps/s | ratio to ping-pong | target |")
+    print("|---|---|---:|---:|---|")
+    print("\n".join(rows))
+    rows = []
+    for busy in [n for n in loads if n < 2]:
+        with busy_processes(busy):
+            rows += realtime_rows(busy, args.realtime_s, args.repeats)
+    print(f"\n| background | real time, bluerov2-heavy 50 Hz, {args.realtime_s:g} s | value | target |")
+    print("|---|---|---:|---|")
+    print("\n".join(rows))
 
 
 if __name__ == "__main__":

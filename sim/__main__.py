@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
-from sim.hil import FAST_STEPS_S, SPIN_S, TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.hil import TYPICAL_SENSOR_NOISE, SensorNoise, SimLink, StateFrameEncoder
+from sim.lockstep_wait import PollBudget
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.process import main_loop
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
@@ -176,6 +177,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]"
     )
     p.add_argument(
+        "--no-poll",
+        action="store_true",
+        help="always block while waiting for the autopilot, never poll (see docs/sitl.md, Cost of a step)",
+    )
+    p.add_argument(
         "--sensor-noise", action="store_true", help="add typical IMU and pressure noise to HIL_SENSOR"
     )
     p.add_argument(
@@ -207,9 +213,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
     pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
-    fast = pacer.period_wall_s is None or pacer.period_wall_s < FAST_STEPS_S
     link = SimLink(
-        args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000, SPIN_S if fast else 0.0
+        args.host,
+        port,
+        scenario.vehicle.thrusters.count,
+        args.resend_ms / 1000,
+        PollBudget(enabled=not args.no_poll),
     )
     encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2, noise)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
@@ -240,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; "
             f"{c.resent} states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid "
-            "answers dropped",
+            f"answers dropped; {link.poll.catches} of {link.poll.polls} polls caught the answer",
             file=sys.stderr,
             flush=True,
         )

@@ -68,6 +68,12 @@ class FloatMatrix:
 
     __slots__ = ("_diag", "_off")
 
+    @property
+    def parts(self) -> tuple[tuple[float, ...], tuple[tuple[int, int, float], ...]]:
+        """(the diagonal's 6 floats, the off-diagonal non-zeros as (row, column, value)), for kernels that
+        write the product out."""
+        return self._diag, self._off
+
     def __init__(self, matrix: np.ndarray):
         self._diag = tuple(float(x) for x in np.diag(matrix))
         off = matrix - np.diag(np.diag(matrix))
@@ -117,6 +123,12 @@ class VehicleDynamics:
         # Σ r × f of gravity and buoyancy = (W r_g - B r_b) × down_body.
         arm = vehicle.weight_n * vehicle.r_g_m - vehicle.buoyancy_n * vehicle.r_b_m
         self._restoring_arm = tuple(float(x) for x in arm)
+
+    def nu_dot_constants(self) -> tuple:
+        """What `nu_dot` multiplies with, for kernels that write it out (`sim.rigid_body`): the `FloatMatrix`
+        parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3 floats); W - B."""
+        matrices = (self._Ms_rb, self._Ms_a, self._D_lin, self._M_inv, self._M_a_linear)
+        return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n)
 
     def coriolis(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(ν) = C_RB(ν) + C_A(ν_r) [6×6] (`coriolis_from_mass` of each, in float arithmetic); ν_r defaults

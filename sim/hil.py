@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sim.lockstep_wait import PollBudget
 from sim.plant import PlantState
 from sim.wire import (
     ACTUATOR_CONTROLS,
@@ -50,11 +51,6 @@ SENSOR_FIELDS = (
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 MAX_DATAGRAM_BYTES = 2048
-# In a fast lockstep (steps less than FAST_STEPS_S of wall time apart) each side polls for the other's
-# datagram for up to SPIN_S before sleeping: waking a sleeping process costs 40-60 µs a side on a virtual
-# machine, as much as a plant step. Paced real-time runs sleep.
-SPIN_S = 0.002
-FAST_STEPS_S = 0.005
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
 
 
@@ -186,11 +182,16 @@ class SimLink:
     host, port : where to listen (port 0: any free port, see `address`)
     thruster_count : how many of HIL_ACTUATOR_CONTROLS.controls are thruster commands
     resend_timeout_s : wall time after which an unanswered state frame is sent again [s]
-    spin_s : wall time to poll for an answer before sleeping [s] (SPIN_S in a fast lockstep; 0: sleep)
+    poll : how long to poll for an answer before blocking (`sim.lockstep_wait`; default: while it pays)
     """
 
     def __init__(
-        self, host: str, port: int, thruster_count: int, resend_timeout_s: float = 0.02, spin_s: float = 0.0
+        self,
+        host: str,
+        port: int,
+        thruster_count: int,
+        resend_timeout_s: float = 0.02,
+        poll: PollBudget | None = None,
     ):
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((host, port))
@@ -198,7 +199,7 @@ class SimLink:
         self._mav.robust_parsing = True
         self.thruster_count = thruster_count
         self.resend_timeout_s = resend_timeout_s
-        self.spin_s = spin_s
+        self.poll = PollBudget() if poll is None else poll
         self.peer: tuple[str, int] | None = None
         self._peer_heard_s = 0.0  # monotonic time of the peer's last valid MAVLink
         self.counters = LinkCounters()
@@ -224,9 +225,11 @@ class SimLink:
 
     def await_answer(self, time_usec: int) -> ActuatorFrame:
         """Block until the actuator frame stamped time_usec arrives, resending the state frame on timeout."""
-        deadline = time.monotonic() + self.resend_timeout_s
+        now_s = time.monotonic()
+        poll_until_s = self.poll.start(now_s)
+        deadline = now_s + self.resend_timeout_s
         while True:
-            received = self._receive_until(deadline)
+            received = self._receive_until(deadline, poll_until_s)
             if received is None:
                 self.counters.resent += self.peer is not None
                 self._send_frame()
@@ -236,6 +239,7 @@ class SimLink:
             if frame is None:
                 continue
             if frame.time_usec == time_usec:
+                self.poll.end(time.monotonic())
                 self._last_answered_usec = time_usec
                 self.counters.answered += 1
                 if self.counters.first_answer_s is None:
@@ -246,12 +250,12 @@ class SimLink:
             else:
                 self.counters.stale += 1
 
-    def _receive_until(self, deadline_s: float) -> tuple[bytes, tuple] | None:
+    def _receive_until(self, deadline_s: float, poll_until_s: float) -> tuple[bytes, tuple] | None:
         """(data, addr) of the next datagram, or None when none came before the deadline (monotonic s);
-        polls for up to `spin_s` first."""
-        spin_until_s = min(time.monotonic() + self.spin_s, deadline_s)
+        polls until poll_until_s first."""
+        poll_until_s = min(poll_until_s, deadline_s)
         self._sock.setblocking(False)
-        while time.monotonic() < spin_until_s:
+        while time.monotonic() < poll_until_s:
             with contextlib.suppress(BlockingIOError):
                 return self._sock.recvfrom(MAX_DATAGRAM_BYTES)
         left_s = deadline_s - time.monotonic()

@@ -22,6 +22,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from sim.dynamics import VehicleDynamics
+from sim.rigid_body import RigidBody
 from sim.kinematics import (
     down_axis_from_quat,
     euler_floats_from_quat,
@@ -105,55 +106,6 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
 RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (RK4 is stable to 2.78)
 
 
-def _derivative(dyn: VehicleDynamics, q_nu, tau, current_ned) -> list[float]:
-    """ẋ of x = [p_ned (3), q (4), ν (6)] from its q and ν (10 floats: ẋ does not depend on p_ned) in float
-    arithmetic: ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86), ν̇ from `VehicleDynamics.nu_dot`
-    (eq. 10.1) with the current in body axes."""
-    qw, qx, qy, qz, u, v, w, p, q, r = q_nu
-    # R(q) body → NED, row by row
-    r11, r12, r13 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
-    r21, r22, r23 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
-    r31, r32, r33 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
-    cn, ce, cd = current_ned
-    current_body = (
-        r11 * cn + r21 * ce + r31 * cd,
-        r12 * cn + r22 * ce + r32 * cd,
-        r13 * cn + r23 * ce + r33 * cd,
-    )
-    return [
-        r11 * u + r12 * v + r13 * w,
-        r21 * u + r22 * v + r23 * w,
-        r31 * u + r32 * v + r33 * w,
-        0.5 * (-qx * p - qy * q - qz * r),
-        0.5 * (qw * p - qz * q + qy * r),
-        0.5 * (qz * p + qw * q - qx * r),
-        0.5 * (-qy * p + qx * q + qw * r),
-        *dyn.nu_dot((u, v, w, p, q, r), (r31, r32, r33), current_body, tau),
-    ]
-
-
-def _stage(x: list[float], k: list[float], a: float) -> tuple[float, ...]:
-    """q and ν of the RK4 stage x + a k (its position is never needed)."""
-    _, _, _, qw, qx, qy, qz, u, v, w, p, q, r = x
-    _, _, _, kqw, kqx, kqy, kqz, ku, kv, kw, kp, kq, kr = k
-    return (qw + a * kqw, qx + a * kqx, qy + a * kqy, qz + a * kqz,
-            u + a * ku, v + a * kv, w + a * kw, p + a * kp, q + a * kq, r + a * kr)  # fmt: skip
-
-
-def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) -> list[float]:
-    """One classical RK4 step of `_derivative` over h [s], the quaternion renormalised after it."""
-    half = 0.5 * h
-    k1 = _derivative(dyn, x[3:], tau, current_ned)
-    k2 = _derivative(dyn, _stage(x, k1, half), tau, current_ned)
-    k3 = _derivative(dyn, _stage(x, k2, half), tau, current_ned)
-    k4 = _derivative(dyn, _stage(x, k3, h), tau, current_ned)
-    w = h / 6.0
-    x = [xi + w * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
-    n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
-    x[3:7] = [qi / n for qi in x[3:7]]
-    return x
-
-
 class Plant:
     """A vehicle, its thrusters and its state; `step(command, dt, env)` advances it, returns the new state."""
 
@@ -165,6 +117,7 @@ class Plant:
         self.state = state.copy()
         self.thrusters = ThrusterBank(vehicle.thrusters)
         self._dynamics = VehicleDynamics(vehicle)
+        self._body = RigidBody(self._dynamics)  # the float model of _dynamics, for the nonlinear integrator
         self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
         self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
@@ -227,11 +180,11 @@ class Plant:
         s = self.state
         nu = s.nu_body.tolist()
         x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
-        tau, current = tau.tolist(), (0.0, 0.0, 0.0) if current is None else current.tolist()
+        current = None if current is None else current.tolist()
         substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
-        h = dt_s / substeps
-        for _ in range(substeps):
-            x = _rk4_step(dyn, x, tau, current, h)
+        if self._body.dynamics is not dyn:
+            self._body = RigidBody(dyn)
+        x = self._body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
         x = np.array(x)  # one array, three views: a third of the cost of three arrays
         return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 

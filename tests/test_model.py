@@ -18,7 +18,8 @@ from sim.kinematics import (
     rotation_from_quat,
     wrap_angle,
 )
-from sim.plant import Environment, Plant, PlantState, _derivative
+from sim.plant import Environment, Plant, PlantState
+from sim.rigid_body import RigidBody
 from sim.scenario import paper_scenario
 from sim.vehicle import load_vehicle
 
@@ -140,9 +141,25 @@ def test_float_kinematics_equal_the_kinematics_module():
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     nu = rng.normal(size=6)
-    x_dot = _derivative(dyn, [*q, *nu], [0.0] * 6, [0.0, 0.0, 0.0])
+    x_dot = RigidBody(dyn).derivative_function([0.0] * 6, None)(*q, *nu)
     np.testing.assert_allclose(x_dot[:3], rotation_from_quat(q) @ nu[:3], atol=1e-14)
     np.testing.assert_allclose(x_dot[3:7], quat_rate(q, nu[3:]), atol=1e-14)
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_float_model_equals_nu_dot(preset):
+    """The nonlinear integrator's written-out ν̇ is `VehicleDynamics.nu_dot` (paper-auv: off-diagonal M⁻¹,
+    D_L and M_RB; both in a current and in still water)."""
+    dyn = VehicleDynamics(load_vehicle(preset))
+    rng = np.random.default_rng(10)
+    for nu, current in zip(random_nu(rng, 10), rng.normal(size=(10, 3)), strict=True):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R, tau = rotation_from_quat(q), (rng.normal(size=6) * 50).tolist()
+        for c in (current, None):
+            x_dot = RigidBody(dyn).derivative_function(tau, None if c is None else c.tolist())(*q, *nu)
+            expected = dyn.acceleration(nu, R, np.array(tau), c)
+            np.testing.assert_allclose(x_dot[7:], expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
 
 
 @pytest.mark.parametrize("preset", PRESETS)

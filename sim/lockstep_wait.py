@@ -1,0 +1,79 @@
+"""How each side of a fast lockstep waits for the other's next datagram: poll, or block, by measurement.
+
+A blocking wait pays a wake-up when the datagram comes (40-60 µs a side on an idle virtual machine, as much
+as a plant step, and more on a busy one); polling catches the datagram within a few µs but keeps a core
+busy, which on a busy machine is the core the peer needs: with both sides polling for 2 ms beside one busy
+process, the scheduler preempted whoever computed and the other polled through the time slice, and the
+lockstep lost 90 % of its rate. Which one is faster depends on the machine's load of the moment, so each side
+measures it as it runs:
+
+* It keeps a running mean of its waits (from the start of a wait to the awaited datagram) for each way of
+  waiting, and waits the way whose mean is lower; every EXPLORE_EVERY-th wait goes the other way, so both
+  means follow the load.
+* A polling wait polls for at most POLL_FACTOR times the usual time a poll took to catch the datagram plus
+  POLL_MARGIN_S (never longer than POLL_MAX_S), then blocks: a peer that has not answered by then is not
+  running, and the miss counts in polling's mean.
+* Only in a fast lockstep (waits starting less than FAST_STEPS_S apart): paced runs always block.
+
+Timing only: what a side computes never depends on how it waited (docs/sitl.md, "Cost of a step").
+"""
+
+FAST_STEPS_S = 0.005
+POLL_MAX_S = 0.002
+POLL_FACTOR = 2.0
+POLL_MARGIN_S = 50e-6
+EXPLORE_EVERY = 8
+SMOOTHING = 0.1  # weight of the newest wait in the running means
+
+
+def _mean(mean_s: float | None, sample_s: float) -> float:
+    return sample_s if mean_s is None else mean_s + SMOOTHING * (sample_s - mean_s)
+
+
+class PollBudget:
+    """One side's waits: `start` one (until when to poll), `end` it when the awaited datagram is in.
+
+    enabled False: never poll (the blocking-only lockstep, `--no-poll`).
+    """
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+        self.polls = self.catches = 0  # waits that polled, and those whose datagram came while polling
+        self._wait_s: dict[bool, float | None] = {True: None, False: None}  # mean wait, polling or not
+        self._catch_s: float | None = None  # mean time a poll took to catch the datagram
+        self._started_s: float | None = None
+        self._poll_s: float | None = None  # how long the current wait polls (None: a blocking wait)
+        self._waits = 0
+
+    def start(self, now_s: float) -> float:
+        """A wait starts at now_s (monotonic s): until when to poll before blocking (now_s: do not poll)."""
+        fast = self._started_s is not None and now_s - self._started_s < FAST_STEPS_S
+        self._started_s, self._poll_s = now_s, None
+        if not (self.enabled and fast):
+            return now_s
+        self._waits += 1
+        polling, blocking = self._wait_s[True], self._wait_s[False]
+        if polling is None or blocking is None:  # try both first
+            poll = self._waits % 2 == 1
+        else:
+            poll = (polling <= blocking) != (self._waits % EXPLORE_EVERY == 0)
+        if not poll:
+            self._poll_s = 0.0
+            return now_s
+        catch_s = self._catch_s
+        self._poll_s = POLL_MAX_S if catch_s is None else min(POLL_FACTOR * catch_s + POLL_MARGIN_S, POLL_MAX_S)
+        self.polls += 1
+        return now_s + self._poll_s
+
+    def end(self, now_s: float) -> None:
+        """The awaited datagram arrived at now_s (monotonic s)."""
+        poll_s = self._poll_s
+        if poll_s is None:
+            return
+        self._poll_s = None
+        wait_s = now_s - self._started_s
+        polled = poll_s > 0
+        self._wait_s[polled] = _mean(self._wait_s[polled], wait_s)
+        if polled and wait_s <= poll_s:
+            self.catches += 1
+            self._catch_s = _mean(self._catch_s, wait_s)

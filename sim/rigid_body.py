@@ -1,0 +1,186 @@
+"""The nonlinear integrator's model and steps: ẋ of x = [p_ned (3), q (4), ν (6)] and RK4 over it, in floats.
+
+ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86) and ν̇ of `VehicleDynamics.nu_dot` (eq. 10.1)
+with the current in body axes, written out in plain float arithmetic with the vehicle's constants bound once:
+a step makes no lists or arrays per stage, only its floats (numpy's per-call cost on 3- and 6-vectors, and
+Python's on small lists, would dominate). The rounding differs from `nu_dot`'s (other groupings of the same
+sums), nothing else.
+"""
+
+import math
+
+from sim.dynamics import VehicleDynamics
+
+
+def _plus_off(y, off, x) -> list[float]:
+    """y + the off-diagonal part of a `FloatMatrix` times x (6 floats each)."""
+    y = list(y)
+    for i, j, m in off:
+        y[i] += m * x[j]
+    return y
+
+
+class RigidBody:
+    """The float model of one vehicle's dynamics (`derivative`) and its classical RK4 step (`rk4`)."""
+
+    def __init__(self, dyn: VehicleDynamics):
+        self.dynamics = dyn
+        self._bind = _derivative_binder(dyn.nu_dot_constants())
+
+    def rk4(self, x, tau, current_ned, h: float, substeps: int) -> list[float]:
+        """x (13 floats) after `substeps` classical RK4 steps of h [s] under the wrench tau (6 floats, body
+        FRD [N, N·m]) and the current (3 floats, NED [m/s], or None: still water), the quaternion
+        renormalised after each."""
+        f = self.derivative_function(tau, current_ned)
+        px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r = x
+        half, sixth = 0.5 * h, h / 6.0
+        for _ in range(substeps):
+            a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = f(qw, qx, qy, qz, u, v, w, p, q, r)
+            b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13 = f(
+                qw + half * a4, qx + half * a5, qy + half * a6, qz + half * a7, u + half * a8,
+                v + half * a9, w + half * a10, p + half * a11, q + half * a12, r + half * a13,
+            )  # fmt: skip
+            c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = f(
+                qw + half * b4, qx + half * b5, qy + half * b6, qz + half * b7, u + half * b8,
+                v + half * b9, w + half * b10, p + half * b11, q + half * b12, r + half * b13,
+            )  # fmt: skip
+            d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13 = f(
+                qw + h * c4, qx + h * c5, qy + h * c6, qz + h * c7, u + h * c8,
+                v + h * c9, w + h * c10, p + h * c11, q + h * c12, r + h * c13,
+            )  # fmt: skip
+            px += sixth * (a1 + 2.0 * (b1 + c1) + d1)
+            py += sixth * (a2 + 2.0 * (b2 + c2) + d2)
+            pz += sixth * (a3 + 2.0 * (b3 + c3) + d3)
+            qw += sixth * (a4 + 2.0 * (b4 + c4) + d4)
+            qx += sixth * (a5 + 2.0 * (b5 + c5) + d5)
+            qy += sixth * (a6 + 2.0 * (b6 + c6) + d6)
+            qz += sixth * (a7 + 2.0 * (b7 + c7) + d7)
+            u += sixth * (a8 + 2.0 * (b8 + c8) + d8)
+            v += sixth * (a9 + 2.0 * (b9 + c9) + d9)
+            w += sixth * (a10 + 2.0 * (b10 + c10) + d10)
+            p += sixth * (a11 + 2.0 * (b11 + c11) + d11)
+            q += sixth * (a12 + 2.0 * (b12 + c12) + d12)
+            r += sixth * (a13 + 2.0 * (b13 + c13) + d13)
+            n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+        return [px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r]
+
+    def derivative_function(self, tau, current_ned):
+        """f(qw, qx, qy, qz, u, v, w, p, q, r) → ẋ (13 floats) under the held wrench tau (6 floats, body FRD
+        [N, N·m]) and current (3 floats, NED [m/s], or None: still water); ẋ does not depend on p_ned."""
+        return self._bind(tau, current_ned)
+
+
+def _derivative_binder(constants):
+    """bind(tau, current_ned) → the derivative f of `RigidBody.derivative_function`, the vehicle's constants
+    (`VehicleDynamics.nu_dot_constants`) unpacked once."""
+    ms_rb, ms_a, d_lin, m_inv, m_a_linear, d_quad, arm, fw = constants
+    (rb1, rb2, rb3, rb4, rb5, rb6), rb_off = ms_rb
+    (ad1, ad2, ad3, ad4, ad5, ad6), a_off = ms_a
+    (dl1, dl2, dl3, dl4, dl5, dl6), dl_off = d_lin
+    (mi1, mi2, mi3, mi4, mi5, mi6), mi_off = m_inv
+    (ma1, ma2, ma3, _, _, _), ma_off = m_a_linear
+    dq1, dq2, dq3, dq4, dq5, dq6 = d_quad
+    k1, k2, k3 = arm
+
+    def bind(tau, current_ned):
+        t1, t2, t3, t4, t5, t6 = tau
+        still = current_ned is None
+        cn, ce, cd = (0.0, 0.0, 0.0) if still else current_ned
+
+        def f(qw, qx, qy, qz, u, v, w, p, q, r):
+            # R(q) body → NED (Fossen eq. 2.72); its last row is the NED down axis in body axes
+            xx, yy, zz = qx * qx, qy * qy, qz * qz
+            xy, xz, yz, wx, wy, wz = qx * qy, qx * qz, qy * qz, qw * qx, qw * qy, qw * qz
+            r11 = 1 - 2 * (yy + zz)
+            r12 = 2 * (xy - wz)
+            r13 = 2 * (xz + wy)
+            r21 = 2 * (xy + wz)
+            r22 = 1 - 2 * (xx + zz)
+            r23 = 2 * (yz - wx)
+            r31 = 2 * (xz - wy)
+            r32 = 2 * (yz + wx)
+            r33 = 1 - 2 * (xx + yy)
+            if still:
+                ur = u
+                vr = v
+                wr = w
+                m1 = m2 = m3 = m4 = m5 = m6 = 0.0
+            else:
+                uc = r11 * cn + r21 * ce + r31 * cd  # v_c in body axes, Rᵀ v_c
+                vc = r12 * cn + r22 * ce + r32 * cd
+                wc = r13 * cn + r23 * ce + r33 * cd
+                ur = u - uc
+                vr = v - vc
+                wr = w - wc
+                # M_A [v̇_c; 0], v̇_c = v_c × ω (Fossen eq. 10.5)
+                x1 = vc * r - wc * q
+                x2 = wc * p - uc * r
+                x3 = uc * q - vc * p
+                m1 = ma1 * x1
+                m2 = ma2 * x2
+                m3 = ma3 * x3
+                m4 = m5 = m6 = 0.0
+                if ma_off:
+                    m1, m2, m3, m4, m5, m6 = _plus_off((m1, m2, m3, m4, m5, m6), ma_off, (x1, x2, x3, 0, 0, 0))
+            # [a; b] = M_s,RB ν, [c; e] = M_s,A ν_r, s = [a + c; b + e] (Fossen eq. 6.43)
+            a1 = rb1 * u
+            a2 = rb2 * v
+            a3 = rb3 * w
+            b1 = rb4 * p
+            b2 = rb5 * q
+            b3 = rb6 * r
+            if rb_off:
+                a1, a2, a3, b1, b2, b3 = _plus_off((a1, a2, a3, b1, b2, b3), rb_off, (u, v, w, p, q, r))
+            c1 = ad1 * ur
+            c2 = ad2 * vr
+            c3 = ad3 * wr
+            e1 = ad4 * p
+            e2 = ad5 * q
+            e3 = ad6 * r
+            if a_off:
+                c1, c2, c3, e1, e2, e3 = _plus_off((c1, c2, c3, e1, e2, e3), a_off, (ur, vr, wr, p, q, r))
+            s1 = a1 + c1
+            s2 = a2 + c2
+            s3 = a3 + c3
+            s4 = b1 + e1
+            s5 = b2 + e2
+            s6 = b3 + e3
+            l1 = dl1 * ur
+            l2 = dl2 * vr
+            l3 = dl3 * wr
+            l4 = dl4 * p
+            l5 = dl5 * q
+            l6 = dl6 * r
+            if dl_off:
+                l1, l2, l3, l4, l5, l6 = _plus_off((l1, l2, l3, l4, l5, l6), dl_off, (ur, vr, wr, p, q, r))
+            # τ + M_A [v̇_c; 0] - C_RB(ν)ν - C_A(ν_r)ν_r - D(ν_r)ν_r - g(η), with
+            # C(ν)ν = [ω × s; v × a + v_r × c + ω × [b + e]] and g(η) = -[(W - B) d; (W r_g - B r_b) × d]
+            h1 = t1 + m1 - (q * s3 - r * s2) - l1 - dq1 * abs(ur) * ur + fw * r31
+            h2 = t2 + m2 - (r * s1 - p * s3) - l2 - dq2 * abs(vr) * vr + fw * r32
+            h3 = t3 + m3 - (p * s2 - q * s1) - l3 - dq3 * abs(wr) * wr + fw * r33
+            h4 = t4 + m4 - (v * a3 - w * a2 + vr * c3 - wr * c2 + q * s6 - r * s5) - l4 - dq4 * abs(p) * p
+            h5 = t5 + m5 - (w * a1 - u * a3 + wr * c1 - ur * c3 + r * s4 - p * s6) - l5 - dq5 * abs(q) * q
+            h6 = t6 + m6 - (u * a2 - v * a1 + ur * c2 - vr * c1 + p * s5 - q * s4) - l6 - dq6 * abs(r) * r
+            h4 += k2 * r33 - k3 * r32
+            h5 += k3 * r31 - k1 * r33
+            h6 += k1 * r32 - k2 * r31
+            if mi_off:
+                h = h1, h2, h3, h4, h5, h6
+                n1, n2, n3, n4, n5, n6 = _plus_off((mi1 * h1, mi2 * h2, mi3 * h3, mi4 * h4, mi5 * h5, mi6 * h6), mi_off, h)
+            else:
+                n1, n2, n3, n4, n5, n6 = mi1 * h1, mi2 * h2, mi3 * h3, mi4 * h4, mi5 * h5, mi6 * h6
+            return (
+                r11 * u + r12 * v + r13 * w,
+                r21 * u + r22 * v + r23 * w,
+                r31 * u + r32 * v + r33 * w,
+                0.5 * (-qx * p - qy * q - qz * r),
+                0.5 * (qw * p - qz * q + qy * r),
+                0.5 * (qz * p + qw * q - qx * r),
+                0.5 * (-qy * p + qx * q + qw * r),
+                n1, n2, n3, n4, n5, n6,
+            )  # fmt: skip
+
+        return f
+
+    return bind
