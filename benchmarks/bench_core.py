@@ -6,7 +6,7 @@ Every step is timed on a realistic state sequence: the states each controller me
 (and, for the plant, the states and thrusts of a run), replayed in order. The machine may be shared and noisy,
 so the table gives medians and p99, and ratios against a baseline measured in the same run: a bare `K @ e`
 numpy matvec (6×12). Targets: the project's performance goals (the reference spent 62 µs per COC step in
-MATLAB on an i7-13700F).
+MATLAB on an i7-13700F); bluerov2-heavy's nonlinear step ≤ 15 baselines, paper-auv's (exponential, 1 s) < 1 ms.
 """
 
 import os
@@ -30,7 +30,8 @@ from sim.vehicle import preset_names
 PASSES = 3  # replays of each 1999-step sequence
 EXPERIMENT_REPEATS = 3
 CONTROLLERS = ("lqr", "smc", "coc-paper")
-TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "nonlinear": 40.0}
+TARGET_US = {"lqr": 5.0, "smc": 25.0, "coc-paper": 60.0, "nonlinear": 40.0, "nonlinear-stiff": 1000.0}
+TARGET_ROV_STEP_BASELINES = 15.0  # bluerov2-heavy's nonlinear step, in `K @ e` matvecs
 EXPERIMENT_TARGET_S = 10.0
 ROV = "bluerov2-heavy"
 
@@ -141,19 +142,28 @@ def main() -> None:
     rows.append(row("  of which branch off", us[~active], base_us, None))
     rows.append(row("  of which branch on", us[active], base_us, None))
     plants = [("plant step, paper (paper-auv, dt 1 s)", scenario, runs["lqr"], "paper", 1, None)]
-    # RK4 sub-steps the 1 s step for the stiff 259 1/s yaw damping, so it is slow: time every 20th state only.
+    # the 1 s step is stiff for the 259 1/s yaw damping: the exponential integrator's sub-steps
     plants.append(
-        ("plant step, nonlinear (paper-auv, dt 1 s)", scenario, runs["lqr"], "nonlinear", 20, "nonlinear")
+        ("plant step, nonlinear (paper-auv, dt 1 s)", scenario, runs["lqr"], "nonlinear", 1, "nonlinear-stiff")
     )
     if ROV in preset_names():
         rov = paper_scenario("constant", vehicle=ROV)
         name = f"plant step, nonlinear ({ROV}, dt {rov.dt_s:g} s)"
         plants.append((name, rov, run(rov, "lqr", "nonlinear"), "nonlinear", 1, "nonlinear"))
+    rov_baselines = None
     for name, plant_scenario, plant_run, integrator, stride, target in plants:
         step_us, finish_us = time_plant(plant_scenario, plant_run, integrator, stride)
         rows.append(row(name, step_us, base_us, None if target is None else TARGET_US[target]))
         rows.append(row("  of which after the commands (finish)", finish_us, base_us, None))
+        if plant_scenario.vehicle.name == ROV:
+            rov_baselines = float(np.median(step_us)) / base_us
     print_table(rows)
+    if rov_baselines is not None:
+        verdict = "pass" if rov_baselines <= TARGET_ROV_STEP_BASELINES else "FAIL"
+        print(
+            f"\n{ROV} nonlinear plant step = {rov_baselines:.1f} × baseline "
+            f"(target ≤ {TARGET_ROV_STEP_BASELINES:g}: {verdict})"
+        )
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"
     print(
         f"\nwhole paper experiment (lqr, smc, coc-paper; 1999 iterations each, in process, no I/O): "

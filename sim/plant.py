@@ -2,12 +2,15 @@
 
 Two integrators share the same model (`sim.dynamics`):
 
-* ``"nonlinear"``: classical RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage
-  and the quaternion renormalised after each RK4 step (attitude never passes through Euler angles). A step is
-  cut into equal RK4 sub-steps short enough for the fastest damping mode (h·λ ≤ 1), so stiff presets stay
-  stable (paper-auv's yaw damping decays at 259 1/s: 259 sub-steps per 1 s step; bluerov2-heavy at 50 Hz:
-  one). It runs in plain float arithmetic on a flat state: numpy's per-call cost on 3- and 6-vectors would
-  dominate.
+* ``"nonlinear"``: RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and the
+  quaternion renormalised after each sub-step (attitude never passes through Euler angles), `sim.rigid_body`.
+  Where the step is short for the linear damping's fastest mode (dt·λ ≤ 1: bluerov2-heavy at 50 Hz), classical
+  RK4, cut into equal sub-steps short enough for the quadratic damping too (h·λ ≤ 1), in plain float
+  arithmetic. Where it is not (paper-auv's yaw damping decays at 259 1/s, its step is 1 s), RK4 would need
+  259 sub-steps; exponential RK4 (ETDRK4) integrates the linear damping exactly instead, over sub-steps that
+  start short enough to follow its fastest transient (h·λ = EXPONENTIAL_FIRST_H_LAMBDA) and double up to
+  dt / EXPONENTIAL_MIN_SUBSTEPS: 8 sub-steps for paper-auv, 3·10⁻⁵ m and 1·10⁻⁶ in the quaternion from a
+  fine-step reference over each 1 s step (docs/sitl.md).
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
@@ -104,6 +107,22 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
 
 
 RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (RK4 is stable to 2.78)
+EXPONENTIAL_FIRST_H_LAMBDA = 4.0  # the first exponential sub-step, in time constants of the fastest mode
+EXPONENTIAL_MIN_SUBSTEPS = 4  # no exponential sub-step is longer than dt / this
+
+
+def exponential_substeps(dt_s: float, fastest_1_s: float) -> tuple[float, ...]:
+    """The exponential integrator's sub-steps of dt_s [s] for linear damping as fast as fastest_1_s [1/s]:
+    the first h·λ = EXPONENTIAL_FIRST_H_LAMBDA (the thrust changed at the step's start: the fast modes move
+    then), each next twice as long, up to dt_s / EXPONENTIAL_MIN_SUBSTEPS; the last takes what is left."""
+    longest_s = dt_s / EXPONENTIAL_MIN_SUBSTEPS
+    h = min(EXPONENTIAL_FIRST_H_LAMBDA / fastest_1_s, longest_s)
+    steps, left_s = [], dt_s
+    while left_s > 1.5 * h:
+        steps.append(h)
+        left_s -= h
+        h = min(2 * h, longest_s)
+    return (*steps, left_s)
 
 
 class Plant:
@@ -181,10 +200,14 @@ class Plant:
         nu = s.nu_body.tolist()
         x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
         current = None if current is None else current.tolist()
-        substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
         if self._body.dynamics is not dyn:
             self._body = RigidBody(dyn)
-        x = self._body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
+        if dt_s * dyn.linear_stiffness_1_s > RK4_MAX_H_LAMBDA:
+            substeps_s = exponential_substeps(dt_s, dyn.linear_stiffness_1_s)
+            x = self._body.exponential_rk4(x, tau.tolist(), current, substeps_s)
+        else:
+            substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
+            x = self._body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
         x = np.array(x)  # one array, three views: a third of the cost of three arrays
         return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 

@@ -9,7 +9,11 @@ sums), nothing else.
 
 import math
 
+import numpy as np
+from scipy.linalg import expm
+
 from sim.dynamics import VehicleDynamics
+from sim.kinematics import rotation_from_quat
 
 
 def _plus_off(y, off, x) -> list[float]:
@@ -26,6 +30,7 @@ class RigidBody:
     def __init__(self, dyn: VehicleDynamics):
         self.dynamics = dyn
         self._bind = _derivative_binder(dyn.nu_dot_constants())
+        self._exponential: dict[float, _ExponentialOperators] = {}  # by sub-step
 
     def rk4(self, x, tau, current_ned, h: float, substeps: int) -> list[float]:
         """x (13 floats) after `substeps` classical RK4 steps of h [s] under the wrench tau (6 floats, body
@@ -65,10 +70,87 @@ class RigidBody:
             qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
         return [px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r]
 
+    def exponential_rk4(self, x, tau, current_ned, steps_s) -> list[float]:
+        """As `rk4`, with the linear damping integrated exactly: ETDRK4 (Cox & Matthews 2002) on
+        ẋ = L x + N(x), L = [[0, K₀], [0, -M⁻¹D_L]] with K₀ the kinematics [[R(q₀), 0], [0, ½Ξ(q₀)]] at the
+        step's start (q̇ = ½Ξ(q)ω) and N(x) = ẋ - L x the rest, so neither the damping's fast modes nor the
+        position and attitude they move limit h; the quaternion renormalised after each sub-step."""
+        qw, qx, qy, qz = x[3:7]
+        k0 = np.zeros((7, 6))
+        k0[:3, :3] = rotation_from_quat((qw, qx, qy, qz))
+        k0[3:, 3:] = 0.5 * np.array([[-qx, -qy, -qz], [qw, -qz, qy], [qz, qw, -qx], [-qy, qx, qw]])
+        f = self.derivative_function(tau, current_ned)
+        u = np.array(x, float)
+        for h in steps_s:
+            L, E, E2, Q, F1, F2, F3 = self._exponential_operators(h).with_kinematics(k0)
+
+            def rest(u):
+                return np.array(f(*u[3:].tolist())) - L @ u
+
+            n_u = rest(u)
+            e2_u = E2 @ u
+            a = e2_u + Q @ n_u
+            n_a = rest(a)
+            b = e2_u + Q @ n_a
+            n_b = rest(b)
+            c = E2 @ a + Q @ (2.0 * n_b - n_u)
+            n_c = rest(c)
+            u = E @ u + F1 @ n_u + F2 @ (n_a + n_b) + F3 @ n_c
+            u[3:7] /= math.sqrt(u[3:7] @ u[3:7])
+        return u.tolist()
+
+    def _exponential_operators(self, h: float) -> "_ExponentialOperators":
+        ops = self._exponential.get(h)
+        if ops is None:
+            ops = self._exponential[h] = _ExponentialOperators(self.dynamics, h)
+        return ops
+
     def derivative_function(self, tau, current_ned):
         """f(qw, qx, qy, qz, u, v, w, p, q, r) → ẋ (13 floats) under the held wrench tau (6 floats, body FRD
         [N, N·m]) and current (3 floats, NED [m/s], or None: still water); ẋ does not depend on p_ned."""
         return self._bind(tau, current_ned)
+
+
+class _ExponentialOperators:
+    """ETDRK4's operators for the sub-step h: the φ-functions of Z h = -M⁻¹D_L h (6×6), and the 13×13
+    operators on [p, q, ν] they make with the kinematics K₀ (7×6).
+
+    For L = [[0, K₀], [0, Z]], Lⁿ = [[0, K₀Zⁿ⁻¹], [0, Zⁿ]], so φ_k(Lh) = [[I/k!, K₀ h φ_{k+1}(Zh)], [0, φ_k(Zh)]]:
+    the exponentials are taken once per vehicle and sub-step, only K₀ changes per step.
+    """
+
+    def __init__(self, dyn: VehicleDynamics, h: float):
+        z = -dyn.M_inv @ dyn.D_lin
+        p0, p1, p2, p3, p4 = phi_functions(z * h, 4)
+        q0, q1, q2 = phi_functions(z * h / 2, 2)
+        # (top-left scale, top-right 6×6 before K₀, bottom-right 6×6) of L, e^{Lh}, e^{Lh/2}, (h/2)φ₁(Lh/2),
+        # and the weights of N_u, N_a + N_b, N_c: h(φ₁ - 3φ₂ + 4φ₃), 2h(φ₂ - 2φ₃), h(4φ₃ - φ₂) of Lh
+        blocks = [
+            (0.0, np.eye(6), z),
+            (1.0, h * p1, p0),
+            (1.0, h / 2 * q1, q0),
+            (h / 2, (h / 2) ** 2 * q2, h / 2 * q1),
+            (h / 6, h * h * (p2 - 3 * p3 + 4 * p4), h * (p1 - 3 * p2 + 4 * p3)),
+            (h / 3, 2 * h * h * (p3 - 2 * p4), 2 * h * (p2 - 2 * p3)),
+            (h / 6, h * h * (4 * p4 - p3), h * (4 * p3 - p2)),
+        ]
+        self._templates = []
+        for scale, _, bottom in blocks:
+            template = np.zeros((13, 13))
+            template[:7, :7] = scale * np.eye(7)
+            template[7:, 7:] = bottom
+            self._templates.append(template)
+        self._tops = np.hstack([top for _, top, _ in blocks])  # 6 × 42
+
+    def with_kinematics(self, k0: np.ndarray) -> list[np.ndarray]:
+        """L, e^{Lh}, e^{Lh/2}, (h/2)φ₁(Lh/2) and the three weights, for the kinematics K₀ (7×6)."""
+        tops = k0 @ self._tops
+        ops = []
+        for i, template in enumerate(self._templates):
+            op = template.copy()
+            op[:7, 7:] = tops[:, 6 * i : 6 * i + 6]
+            ops.append(op)
+        return ops
 
 
 def _derivative_binder(constants):
@@ -184,3 +266,15 @@ def _derivative_binder(constants):
         return f
 
     return bind
+
+
+def phi_functions(z: np.ndarray, count: int) -> list[np.ndarray]:
+    """φ_0(Z) … φ_count(Z) of a square matrix Z, φ_0 = e^Z and φ_k(Z) = Σ_n Zⁿ / (n + k)!, all from one
+    exponential: expm of [[Z, I, 0 …], [0, 0, I …], …, [0 … 0]] has them as its first block row."""
+    n = len(z)
+    w = np.zeros(((count + 1) * n, (count + 1) * n))
+    w[:n, :n] = z
+    for k in range(count):
+        w[k * n : (k + 1) * n, (k + 1) * n : (k + 2) * n] = np.eye(n)
+    top = expm(w)[:n]
+    return [top[:, k * n : (k + 1) * n] for k in range(count + 1)]
