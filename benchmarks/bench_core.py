@@ -6,7 +6,8 @@ Every step is timed on a realistic state sequence: the states each controller me
 (and, for the plant, the states and thrusts of a run), replayed in order. The machine may be shared and noisy,
 so the table gives medians and p99, and ratios against a baseline measured in the same run: a bare `K @ e`
 numpy matvec (6×12). Targets: the project's performance goals (the reference spent 62 µs per COC step in
-MATLAB on an i7-13700F); bluerov2-heavy's nonlinear step ≤ 15 baselines, paper-auv's (exponential, 1 s) < 1 ms.
+MATLAB on an i7-13700F); bluerov2-heavy's nonlinear step ≤ 15 baselines, paper-auv's (exponential, 1 s)
+< 1 ms.
 """
 
 import os
@@ -144,7 +145,14 @@ def main() -> None:
     plants = [("plant step, paper (paper-auv, dt 1 s)", scenario, runs["lqr"], "paper", 1, None)]
     # the 1 s step is stiff for the 259 1/s yaw damping: the exponential integrator's sub-steps
     plants.append(
-        ("plant step, nonlinear (paper-auv, dt 1 s)", scenario, runs["lqr"], "nonlinear", 1, "nonlinear-stiff")
+        (
+            "plant step, nonlinear (paper-auv, dt 1 s)",
+            scenario,
+            runs["lqr"],
+            "nonlinear",
+            1,
+            "nonlinear-stiff",
+        )
     )
     if ROV in preset_names():
         rov = paper_scenario("constant", vehicle=ROV)

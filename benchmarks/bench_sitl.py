@@ -266,10 +266,13 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
             steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
             rate, ratio = paired(functools.partial(one_process, vehicle, steps), repeats, floors)
             rows.append(
-                f"| {condition} | same work in one process, no link ({vehicle}) | {rate:,.0f} | {ratio:.2f} | "
-                "for comparison |"
+                f"| {condition} | same work in one process, no link ({vehicle}) | {rate:,.0f} | "
+                f"{ratio:.2f} | for comparison |"
             )
-    return [f"| {condition} | pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |", *rows]
+    return [
+        f"| {condition} | pymavlink ping-pong (baseline) | {statistics.median(floors):,.0f} | 1.00 | |",
+        *rows,
+    ]
 
 
 def realtime_rows(busy: int, duration_s: float, repeats: int) -> list[str]:
@@ -302,7 +305,9 @@ def main() -> None:
     )
     p.add_argument("--repeats", type=int, default=3, help="repetitions of each measurement")
     p.add_argument(
-        "--loads", default="0,1,2", help="numbers of busy background processes to measure beside (default 0,1,2)"
+        "--loads",
+        default="0,1,2",
+        help="numbers of busy background processes to measure beside (default 0,1,2)",
     )
     p.add_argument("--pong", nargs=2, type=int, help=argparse.SUPPRESS)
     args = p.parse_args()

@@ -126,7 +126,8 @@ class VehicleDynamics:
 
     def nu_dot_constants(self) -> tuple:
         """What `nu_dot` multiplies with, for kernels that write it out (`sim.rigid_body`): the `FloatMatrix`
-        parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3 floats); W - B."""
+        parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3 floats);
+        W - B."""
         matrices = (self._Ms_rb, self._Ms_a, self._D_lin, self._M_inv, self._M_a_linear)
         return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n)
 

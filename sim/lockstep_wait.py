@@ -8,8 +8,11 @@ lockstep lost 90 % of its rate. Which one is faster depends on the machine's loa
 measures it as it runs:
 
 * It keeps a running mean of its waits (from the start of a wait to the awaited datagram) for each way of
-  waiting, and waits the way whose mean is lower; every EXPLORE_EVERY-th wait goes the other way, so both
-  means follow the load.
+  waiting, and polls when polling's is lower by at least MIN_GAIN_S. Now and then it waits the other way, so
+  both means follow the load: while polling wins, every EXPLORE_EVERY-th wait blocks (that costs one
+  wake-up); while blocking wins, a wait polls after EXPLORE_EVERY waits, then after twice as many each time
+  blocking still wins, up to MAX_POLL_GAP (a poll on a busy machine can cost a whole time slice: a polling
+  process is not woken when its datagram comes, it waits for its turn).
 * A polling wait polls for at most POLL_FACTOR times the usual time a poll took to catch the datagram plus
   POLL_MARGIN_S (never longer than POLL_MAX_S), then blocks: a peer that has not answered by then is not
   running, and the miss counts in polling's mean.
@@ -19,10 +22,12 @@ Timing only: what a side computes never depends on how it waited (docs/sitl.md, 
 """
 
 FAST_STEPS_S = 0.005
-POLL_MAX_S = 0.002
+POLL_MAX_S = 0.0005
 POLL_FACTOR = 2.0
 POLL_MARGIN_S = 50e-6
-EXPLORE_EVERY = 8
+EXPLORE_EVERY = 16
+MAX_POLL_GAP = 1024
+MIN_GAIN_S = 10e-6  # polling wins only by this much: less is noise, and a polling core is taken from others
 SMOOTHING = 0.1  # weight of the newest wait in the running means
 
 
@@ -44,6 +49,8 @@ class PollBudget:
         self._started_s: float | None = None
         self._poll_s: float | None = None  # how long the current wait polls (None: a blocking wait)
         self._waits = 0
+        self._until_explore = EXPLORE_EVERY  # waits until the next one goes the other way
+        self._poll_gap = EXPLORE_EVERY  # waits between polls while blocking wins
 
     def start(self, now_s: float) -> float:
         """A wait starts at now_s (monotonic s): until when to poll before blocking (now_s: do not poll)."""
@@ -56,12 +63,22 @@ class PollBudget:
         if polling is None or blocking is None:  # try both first
             poll = self._waits % 2 == 1
         else:
-            poll = (polling <= blocking) != (self._waits % EXPLORE_EVERY == 0)
+            poll = polling + MIN_GAIN_S < blocking
+            if poll:
+                self._poll_gap = EXPLORE_EVERY
+            self._until_explore -= 1
+            if self._until_explore <= 0:
+                self._until_explore = EXPLORE_EVERY if poll else self._poll_gap
+                if not poll:
+                    self._poll_gap = min(2 * self._poll_gap, MAX_POLL_GAP)
+                poll = not poll
         if not poll:
             self._poll_s = 0.0
             return now_s
         catch_s = self._catch_s
-        self._poll_s = POLL_MAX_S if catch_s is None else min(POLL_FACTOR * catch_s + POLL_MARGIN_S, POLL_MAX_S)
+        self._poll_s = (
+            POLL_MAX_S if catch_s is None else min(POLL_FACTOR * catch_s + POLL_MARGIN_S, POLL_MAX_S)
+        )
         self.polls += 1
         return now_s + self._poll_s
 

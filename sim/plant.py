@@ -25,7 +25,6 @@ import numpy as np
 from scipy.linalg import expm
 
 from sim.dynamics import VehicleDynamics
-from sim.rigid_body import RigidBody
 from sim.kinematics import (
     down_axis_from_quat,
     euler_floats_from_quat,
@@ -34,6 +33,7 @@ from sim.kinematics import (
     quat_from_euler,
     rotation_from_quat,
 )
+from sim.rigid_body import RigidBody
 from sim.thrusters import ThrusterBank
 from sim.vehicle import Vehicle
 

@@ -80,21 +80,21 @@ class RigidBody:
         k0[:3, :3] = rotation_from_quat((qw, qx, qy, qz))
         k0[3:, 3:] = 0.5 * np.array([[-qx, -qy, -qz], [qw, -qz, qy], [qz, qw, -qx], [-qy, qx, qw]])
         f = self.derivative_function(tau, current_ned)
+
+        def rest(u, L):
+            return np.array(f(*u[3:].tolist())) - L @ u
+
         u = np.array(x, float)
         for h in steps_s:
             L, E, E2, Q, F1, F2, F3 = self._exponential_operators(h).with_kinematics(k0)
-
-            def rest(u):
-                return np.array(f(*u[3:].tolist())) - L @ u
-
-            n_u = rest(u)
+            n_u = rest(u, L)
             e2_u = E2 @ u
             a = e2_u + Q @ n_u
-            n_a = rest(a)
+            n_a = rest(a, L)
             b = e2_u + Q @ n_a
-            n_b = rest(b)
+            n_b = rest(b, L)
             c = E2 @ a + Q @ (2.0 * n_b - n_u)
-            n_c = rest(c)
+            n_c = rest(c, L)
             u = E @ u + F1 @ n_u + F2 @ (n_a + n_b) + F3 @ n_c
             u[3:7] /= math.sqrt(u[3:7] @ u[3:7])
         return u.tolist()
@@ -115,8 +115,9 @@ class _ExponentialOperators:
     """ETDRK4's operators for the sub-step h: the φ-functions of Z h = -M⁻¹D_L h (6×6), and the 13×13
     operators on [p, q, ν] they make with the kinematics K₀ (7×6).
 
-    For L = [[0, K₀], [0, Z]], Lⁿ = [[0, K₀Zⁿ⁻¹], [0, Zⁿ]], so φ_k(Lh) = [[I/k!, K₀ h φ_{k+1}(Zh)], [0, φ_k(Zh)]]:
-    the exponentials are taken once per vehicle and sub-step, only K₀ changes per step.
+    For L = [[0, K₀], [0, Z]], Lⁿ = [[0, K₀Zⁿ⁻¹], [0, Zⁿ]], so
+    φ_k(Lh) = [[I/k!, K₀ h φ_{k+1}(Zh)], [0, φ_k(Zh)]]: the exponentials are taken once per vehicle and
+    sub-step, only K₀ changes per step.
     """
 
     def __init__(self, dyn: VehicleDynamics, h: float):
@@ -204,7 +205,9 @@ def _derivative_binder(constants):
                 m3 = ma3 * x3
                 m4 = m5 = m6 = 0.0
                 if ma_off:
-                    m1, m2, m3, m4, m5, m6 = _plus_off((m1, m2, m3, m4, m5, m6), ma_off, (x1, x2, x3, 0, 0, 0))
+                    m1, m2, m3, m4, m5, m6 = _plus_off(
+                        (m1, m2, m3, m4, m5, m6), ma_off, (x1, x2, x3, 0, 0, 0)
+                    )
             # [a; b] = M_s,RB ν, [c; e] = M_s,A ν_r, s = [a + c; b + e] (Fossen eq. 6.43)
             a1 = rb1 * u
             a2 = rb2 * v
@@ -249,7 +252,9 @@ def _derivative_binder(constants):
             h6 += k1 * r32 - k2 * r31
             if mi_off:
                 h = h1, h2, h3, h4, h5, h6
-                n1, n2, n3, n4, n5, n6 = _plus_off((mi1 * h1, mi2 * h2, mi3 * h3, mi4 * h4, mi5 * h5, mi6 * h6), mi_off, h)
+                n1, n2, n3, n4, n5, n6 = _plus_off(
+                    (mi1 * h1, mi2 * h2, mi3 * h3, mi4 * h4, mi5 * h5, mi6 * h6), mi_off, h
+                )
             else:
                 n1, n2, n3, n4, n5, n6 = mi1 * h1, mi2 * h2, mi3 * h3, mi4 * h4, mi5 * h5, mi6 * h6
             return (

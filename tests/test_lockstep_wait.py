@@ -1,0 +1,47 @@
+"""The lockstep's choice between polling and blocking (`sim.lockstep_wait.PollBudget`), on synthetic waits."""
+
+from sim.lockstep_wait import FAST_STEPS_S, MAX_POLL_GAP, POLL_MAX_S, PollBudget
+
+STEP_S = 0.001  # waits start this far apart: a fast lockstep
+
+
+def simulate(budget: PollBudget, waits: int, answer_s: float, wake_s: float) -> list[bool]:
+    """Run `waits` waits whose datagram comes answer_s after the start; a blocking wait (or a poll that has
+    run out) sees it wake_s later. Whether each wait polled."""
+    polled, now_s = [], 0.0
+    for _ in range(waits):
+        poll_until_s = budget.start(now_s)
+        poll = poll_until_s > now_s
+        arrival_s = now_s + answer_s
+        budget.end(arrival_s if poll and arrival_s <= poll_until_s else arrival_s + wake_s)
+        polled.append(poll)
+        now_s += STEP_S
+    return polled
+
+
+def test_polls_while_polling_catches_the_answer_sooner():
+    """Idle machine: the answer comes in 100 µs, a wake-up costs 60 µs more: nearly every wait polls, and the
+    polls catch."""
+    budget = PollBudget()
+    polled = simulate(budget, 2000, answer_s=100e-6, wake_s=60e-6)
+    assert sum(polled[100:]) > 0.9 * len(polled[100:])
+    assert budget.catches > 0.95 * budget.polls
+
+
+def test_blocks_while_polls_miss():
+    """Busy machine: the answer takes 3 ms, beyond any poll: polls become rare, at most one per
+    MAX_POLL_GAP waits once the gap has grown."""
+    budget = PollBudget()
+    polled = simulate(budget, 4000, answer_s=0.003, wake_s=50e-6)
+    assert 3 * POLL_MAX_S < 0.003 + 50e-6
+    assert budget.catches == 0
+    assert sum(polled[2000:]) <= 2000 // MAX_POLL_GAP + 1
+
+
+def test_never_polls_when_disabled_or_paced():
+    assert not any(simulate(PollBudget(enabled=False), 100, answer_s=100e-6, wake_s=60e-6))
+    budget, now_s = PollBudget(), 0.0
+    for _ in range(100):  # waits starting 20 ms apart: a real-time run
+        assert budget.start(now_s) == now_s
+        budget.end(now_s + 100e-6)
+        now_s += 4 * FAST_STEPS_S
