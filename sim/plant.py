@@ -9,7 +9,7 @@ Two integrators share the same model (`sim.dynamics`):
   arithmetic. Where it is not (paper-auv's yaw damping decays at 259 1/s, its step is 1 s), RK4 would need
   259 sub-steps; exponential RK4 (ETDRK4) integrates the linear damping exactly instead, over sub-steps that
   start short enough to follow its fastest transient (h·λ = EXPONENTIAL_FIRST_H_LAMBDA) and double up to
-  dt / EXPONENTIAL_MIN_SUBSTEPS: 7 sub-steps for paper-auv, 4·10⁻⁵ m and 1·10⁻⁶ in the quaternion from a
+  dt / EXPONENTIAL_MIN_SUBSTEPS: 7 sub-steps for paper-auv, 4·10⁻⁵ m and 6·10⁻⁷ in the quaternion from a
   fine-step reference over each 1 s step (docs/internals.md).
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE

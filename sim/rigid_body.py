@@ -71,21 +71,21 @@ class RigidBody:
         return [px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r]
 
     def exponential_rk4(self, x, tau, current_ned, steps_s) -> list[float]:
-        """As `rk4`, with the linear damping integrated exactly: ETDRK4 (Cox & Matthews 2002) on
-        ẋ = L x + N(x), L = [[0, K₀], [0, -M⁻¹D_L]] with K₀ the kinematics [[R(q₀), 0], [0, ½Ξ(q₀)]] at the
-        step's start (q̇ = ½Ξ(q)ω) and N(x) = ẋ - L x the rest, so neither the damping's fast modes nor the
-        position and attitude they move limit h; the quaternion renormalised after each sub-step."""
-        qw, qx, qy, qz = x[3:7]
-        k0 = np.zeros((7, 6))
-        k0[:3, :3] = rotation_from_quat((qw, qx, qy, qz))
-        k0[3:, 3:] = 0.5 * np.array([[-qx, -qy, -qz], [qw, -qz, qy], [qz, qw, -qx], [-qy, qx, qw]])
+        """x (13 floats) after sub-steps of steps_s [s] as `rk4` takes them, with the linear damping integrated
+        exactly: ETDRK4 (Cox & Matthews 2002) on ẋ = L x + N(x), L = [[0, K₀], [0, -M⁻¹D_L]] with K₀ the
+        kinematics [[R(q₀), 0], [0, ½Ξ(q₀)]] at the sub-step's start (q̇ = ½Ξ(q)ω) and N(x) = ẋ - L x the
+        rest, so neither the damping's fast modes nor the position and attitude they move limit h."""
         f = self.derivative_function(tau, current_ned)
 
         def rest(u, L):
             return np.array(f(*u[3:].tolist())) - L @ u
 
         u = np.array(x, float)
+        k0 = np.zeros((7, 6))
         for h in steps_s:
+            qw, qx, qy, qz = u[3:7].tolist()
+            k0[:3, :3] = rotation_from_quat((qw, qx, qy, qz))
+            k0[3:, 3:] = 0.5 * np.array([[-qx, -qy, -qz], [qw, -qz, qy], [qz, qw, -qx], [-qy, qx, qw]])
             L, E, E2, Q, F1, F2, F3 = self._exponential_operators(h).with_kinematics(k0)
             n_u = rest(u, L)
             e2_u = E2 @ u
