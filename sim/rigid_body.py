@@ -71,10 +71,10 @@ class RigidBody:
         return [px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r]
 
     def exponential_rk4(self, x, tau, current_ned, steps_s) -> list[float]:
-        """x (13 floats) after sub-steps of steps_s [s] as `rk4` takes them, with the linear damping integrated
-        exactly: ETDRK4 (Cox & Matthews 2002) on ẋ = L x + N(x), L = [[0, K₀], [0, -M⁻¹D_L]] with K₀ the
-        kinematics [[R(q₀), 0], [0, ½Ξ(q₀)]] at the sub-step's start (q̇ = ½Ξ(q)ω) and N(x) = ẋ - L x the
-        rest, so neither the damping's fast modes nor the position and attitude they move limit h."""
+        """x (13 floats) after sub-steps of steps_s [s] as `rk4` takes them, with the linear damping
+        integrated exactly: ETDRK4 (Cox & Matthews 2002) on ẋ = L x + N(x), L = [[0, K₀], [0, -M⁻¹D_L]] with
+        K₀ the kinematics [[R(q₀), 0], [0, ½Ξ(q₀)]] at the sub-step's start (q̇ = ½Ξ(q)ω) and N(x) = ẋ - L x
+        the rest, so neither the damping's fast modes nor the position and attitude they move limit h."""
         f = self.derivative_function(tau, current_ned)
 
         def rest(u, L):
