@@ -1,4 +1,4 @@
-"""The nonlinear integrator's model and steps: ẋ of x = [p_ned (3), q (4), ν (6)] and RK4 over it, in floats.
+"""The nonlinear integrator's model and steps: ẋ of x = [p_ned (3), q (4), ν (6)], RK4 and exponential RK4.
 
 ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86) and ν̇ of `VehicleDynamics.nu_dot` (eq. 10.1)
 with the current in body axes, written out in plain float arithmetic with the vehicle's constants bound once:
@@ -25,7 +25,8 @@ def _plus_off(y, off, x) -> list[float]:
 
 
 class RigidBody:
-    """The float model of one vehicle's dynamics (`derivative`) and its classical RK4 step (`rk4`)."""
+    """The float model of one vehicle's dynamics (`derivative_function`), its classical RK4 step (`rk4`) and
+    its exponential RK4 step for stiff linear damping (`exponential_rk4`)."""
 
     def __init__(self, dyn: VehicleDynamics):
         self.dynamics = dyn
@@ -117,7 +118,7 @@ class _ExponentialOperators:
 
     For L = [[0, K₀], [0, Z]], Lⁿ = [[0, K₀Zⁿ⁻¹], [0, Zⁿ]], so
     φ_k(Lh) = [[I/k!, K₀ h φ_{k+1}(Zh)], [0, φ_k(Zh)]]: the exponentials are taken once per vehicle and
-    sub-step, only K₀ changes per step.
+    sub-step, only K₀ changes from sub-step to sub-step.
     """
 
     def __init__(self, dyn: VehicleDynamics, h: float):
