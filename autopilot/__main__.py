@@ -22,6 +22,7 @@ from autopilot.gcs_link import options as gcs_options
 from autopilot.hil import HilLink
 from autopilot.tlog import RecordingSocket, Tlog
 from sim.bus import BusError, add_zenoh_arguments
+from sim.lockstep_wait import PollBudget
 from sim.net import port_refusal, sysid_refusal
 from sim.process import main_loop, run_main
 from sim.steplog import COLUMNS, StepLog, step_row
@@ -118,6 +119,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="directory for steps.csv (one row per control step) and gcs.tlog (the GCS link's traffic)",
     )
+    p.add_argument(
+        "--no-poll",
+        action="store_true",
+        help="always block while waiting for the sim, never poll (see docs/sitl.md, Cost of a step)",
+    )
     gcs_options.add_arguments(p)
     add_zenoh_arguments(p)
     return p.parse_args(argv)
@@ -149,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"tidehold-autopilot: {error}", file=sys.stderr)
         return 2
     core = AutopilotCore(vehicle, args.controller)
-    app = App()
+    app = App(poll=PollBudget(enabled=not args.no_poll))
     mode = None if args.mode is None else Mode[args.mode]
     try:
         gcs, warnings = gcs_options.gcs_link(core, args, sysid, args.instance)
@@ -198,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "
             f"{hil.resent_answers} answers resent, {hil.stale_frames} stale frames dropped; "
-            f"{hil.timing.summary()}",
+            f"{app.poll.catches} of {app.poll.polls} polls caught the state; {hil.timing.summary()}",
             file=sys.stderr,
             flush=True,
         )

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
-from sim.hil import FAST_STEPS_S, SPIN_S, SimLink, StateFrameEncoder
+from sim.hil import SimLink, StateFrameEncoder
+from sim.lockstep_wait import PollBudget
 from sim.net import is_loopback, port_refusal
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.process import main_loop, run_main
@@ -203,6 +204,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]"
     )
     p.add_argument(
+        "--no-poll",
+        action="store_true",
+        help="always block while waiting for the autopilot, never poll (see docs/sitl.md, Cost of a step)",
+    )
+    p.add_argument(
         "--sensor-noise",
         choices=SENSOR_NOISE_CHOICES,
         default="off",
@@ -250,9 +256,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
     pacer = Pacer(None if args.speedup is None else scenario.dt_s / args.speedup)
-    fast = pacer.period_wall_s is None or pacer.period_wall_s < FAST_STEPS_S
     link = SimLink(
-        args.host, port, scenario.vehicle.thrusters.count, args.resend_ms / 1000, SPIN_S if fast else 0.0
+        args.host,
+        port,
+        scenario.vehicle.thrusters.count,
+        args.resend_ms / 1000,
+        PollBudget(enabled=not args.no_poll),
     )
     encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
@@ -288,7 +297,7 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; "
             f"{c.resent} states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid "
-            "answers dropped",
+            f"answers dropped; {link.poll.catches} of {link.poll.polls} polls caught the answer",
             file=sys.stderr,
             flush=True,
         )

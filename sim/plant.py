@@ -2,12 +2,15 @@
 
 Two integrators share the same model (`sim.dynamics`):
 
-* ``"nonlinear"``: classical RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage
-  and the quaternion renormalised after each RK4 step (attitude never passes through Euler angles). A step is
-  cut into equal RK4 sub-steps short enough for the fastest damping mode (h·λ ≤ 1), so stiff presets stay
-  stable (paper-auv's yaw damping decays at 259 1/s: 259 sub-steps per 1 s step; bluerov2-heavy at 50 Hz:
-  one). It runs in plain float arithmetic on a flat state: numpy's per-call cost on 3- and 6-vectors would
-  dominate.
+* ``"nonlinear"``: RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and the
+  quaternion renormalised after each sub-step (attitude never passes through Euler angles), `sim.rigid_body`.
+  Where the step is short for the linear damping's fastest mode (dt·λ ≤ 1: bluerov2-heavy at 50 Hz), classical
+  RK4, cut into equal sub-steps short enough for the quadratic damping too (h·λ ≤ 1), in plain float
+  arithmetic. Where it is not (paper-auv's yaw damping decays at 259 1/s, its step is 1 s), RK4 would need
+  259 sub-steps; exponential RK4 (ETDRK4) integrates the linear damping exactly instead, over sub-steps that
+  start short enough to follow its fastest transient (h·λ = EXPONENTIAL_FIRST_H_LAMBDA) and double up to
+  dt / EXPONENTIAL_MIN_SUBSTEPS: 7 sub-steps for paper-auv, 4·10⁻⁵ m and 6·10⁻⁷ in the quaternion from a
+  fine-step reference over each 1 s step (docs/internals.md).
 * ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
   freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
@@ -30,6 +33,7 @@ from sim.kinematics import (
     quat_from_euler,
     rotation_from_quat,
 )
+from sim.rigid_body import RigidBody
 from sim.thrusters import ThrusterBank
 from sim.vehicle import Vehicle
 
@@ -103,55 +107,22 @@ def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) ->
 
 
 RK4_MAX_H_LAMBDA = 1.0  # largest h·λ of the fastest damping mode per RK4 sub-step (RK4 is stable to 2.78)
+EXPONENTIAL_FIRST_H_LAMBDA = 4.0  # the first exponential sub-step, in time constants of the fastest mode
+EXPONENTIAL_MIN_SUBSTEPS = 4  # no exponential sub-step is longer than dt / this
 
 
-def _derivative(dyn: VehicleDynamics, q_nu, tau, current_ned) -> list[float]:
-    """ẋ of x = [p_ned (3), q (4), ν (6)] from its q and ν (10 floats: ẋ does not depend on p_ned) in float
-    arithmetic: ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86), ν̇ from `VehicleDynamics.nu_dot`
-    (eq. 10.1) with the current in body axes."""
-    qw, qx, qy, qz, u, v, w, p, q, r = q_nu
-    # R(q) body → NED, row by row
-    r11, r12, r13 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qz * qw), 2 * (qx * qz + qy * qw)
-    r21, r22, r23 = 2 * (qx * qy + qz * qw), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qx * qw)
-    r31, r32, r33 = 2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw), 1 - 2 * (qx * qx + qy * qy)
-    cn, ce, cd = current_ned
-    current_body = (
-        r11 * cn + r21 * ce + r31 * cd,
-        r12 * cn + r22 * ce + r32 * cd,
-        r13 * cn + r23 * ce + r33 * cd,
-    )
-    return [
-        r11 * u + r12 * v + r13 * w,
-        r21 * u + r22 * v + r23 * w,
-        r31 * u + r32 * v + r33 * w,
-        0.5 * (-qx * p - qy * q - qz * r),
-        0.5 * (qw * p - qz * q + qy * r),
-        0.5 * (qz * p + qw * q - qx * r),
-        0.5 * (-qy * p + qx * q + qw * r),
-        *dyn.nu_dot((u, v, w, p, q, r), (r31, r32, r33), current_body, tau),
-    ]
-
-
-def _stage(x: list[float], k: list[float], a: float) -> tuple[float, ...]:
-    """q and ν of the RK4 stage x + a k (its position is never needed)."""
-    _, _, _, qw, qx, qy, qz, u, v, w, p, q, r = x
-    _, _, _, kqw, kqx, kqy, kqz, ku, kv, kw, kp, kq, kr = k
-    return (qw + a * kqw, qx + a * kqx, qy + a * kqy, qz + a * kqz,
-            u + a * ku, v + a * kv, w + a * kw, p + a * kp, q + a * kq, r + a * kr)  # fmt: skip
-
-
-def _rk4_step(dyn: VehicleDynamics, x: list[float], tau, current_ned, h: float) -> list[float]:
-    """One classical RK4 step of `_derivative` over h [s], the quaternion renormalised after it."""
-    half = 0.5 * h
-    k1 = _derivative(dyn, x[3:], tau, current_ned)
-    k2 = _derivative(dyn, _stage(x, k1, half), tau, current_ned)
-    k3 = _derivative(dyn, _stage(x, k2, half), tau, current_ned)
-    k4 = _derivative(dyn, _stage(x, k3, h), tau, current_ned)
-    w = h / 6.0
-    x = [xi + w * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True)]
-    n = math.sqrt(x[3] * x[3] + x[4] * x[4] + x[5] * x[5] + x[6] * x[6])
-    x[3:7] = [qi / n for qi in x[3:7]]
-    return x
+def exponential_substeps(dt_s: float, fastest_1_s: float) -> tuple[float, ...]:
+    """The exponential integrator's sub-steps of dt_s [s] for linear damping as fast as fastest_1_s [1/s]:
+    the first h·λ = EXPONENTIAL_FIRST_H_LAMBDA (the thrust changed at the step's start: the fast modes move
+    then), each next twice as long, up to dt_s / EXPONENTIAL_MIN_SUBSTEPS; the last takes what is left."""
+    longest_s = dt_s / EXPONENTIAL_MIN_SUBSTEPS
+    h = min(EXPONENTIAL_FIRST_H_LAMBDA / fastest_1_s, longest_s)
+    steps, left_s = [], dt_s
+    while left_s > 1.5 * h:
+        steps.append(h)
+        left_s -= h
+        h = min(2 * h, longest_s)
+    return (*steps, left_s)
 
 
 class Plant:
@@ -165,6 +136,7 @@ class Plant:
         self.state = state.copy()
         self.thrusters = ThrusterBank(vehicle.thrusters)
         self._dynamics = VehicleDynamics(vehicle)
+        self._body = RigidBody(self._dynamics)  # the float model of _dynamics, for the nonlinear integrator
         self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
         self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
@@ -227,11 +199,15 @@ class Plant:
         s = self.state
         nu = s.nu_body.tolist()
         x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
-        tau, current = tau.tolist(), (0.0, 0.0, 0.0) if current is None else current.tolist()
-        substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
-        h = dt_s / substeps
-        for _ in range(substeps):
-            x = _rk4_step(dyn, x, tau, current, h)
+        current = None if current is None else current.tolist()
+        if self._body.dynamics is not dyn:
+            self._body = RigidBody(dyn)
+        if dt_s * dyn.linear_stiffness_1_s > RK4_MAX_H_LAMBDA:
+            substeps_s = exponential_substeps(dt_s, dyn.linear_stiffness_1_s)
+            x = self._body.exponential_rk4(x, tau.tolist(), current, substeps_s)
+        else:
+            substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
+            x = self._body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
         x = np.array(x)  # one array, three views: a third of the cost of three arrays
         return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 
