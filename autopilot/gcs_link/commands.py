@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
 from autopilot.core import Mode
-from autopilot.gcs_link import streams
+from autopilot.gcs_link import guided, streams
 from autopilot.gcs_link.identity import STANDARD_MODES
 
 __all__ = ["handle_command"]
@@ -130,12 +130,26 @@ HANDLERS = {
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: autopilot_capabilities,
     mavlink.MAV_CMD_MISSION_START: mission_start,
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: set_mission_current,
+    mavlink.MAV_CMD_CONDITION_YAW: guided.condition_yaw,
+}
+# Commands carrying a location: their handlers take the frame too (COMMAND_INT's x, y degE7).
+LOCATION_HANDLERS = {
+    mavlink.MAV_CMD_DO_REPOSITION: guided.do_reposition,
 }
 
 
-def handle_command(link, peer, command: int, params: tuple[float, ...]) -> tuple[int, list]:
-    """Run `command` with its seven parameters; returns (MAV_RESULT, messages for the requester)."""
+def handle_command(link, peer, command: int, params: tuple[float, ...], frame: int | None = None):
+    """Run `command` with its seven parameters; returns (MAV_RESULT, messages for the requester).
+
+    frame : COMMAND_INT's frame; None for COMMAND_LONG, whose location (params 5, 6 in degrees, 7 AMSL) is
+    read as ArduPilot converts it to COMMAND_INT (MAV_FRAME_GLOBAL, degE7).
+    """
+    p = [float(v) for v in params]
+    if command in LOCATION_HANDLERS:
+        if frame is None:
+            frame, p[4], p[5] = mavlink.MAV_FRAME_GLOBAL, p[4] * 1e7, p[5] * 1e7
+        return LOCATION_HANDLERS[command](link, peer, p, frame)
     handler = HANDLERS.get(command)
     if handler is None:
         return UNSUPPORTED, []
-    return handler(link, peer, [float(v) for v in params])
+    return handler(link, peer, p)

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.core import Mode, Target
-from autopilot.gcs_link import commands, setpoints, signing, streams
+from autopilot.gcs_link import commands, guided, setpoints, signing, streams
 from autopilot.gcs_link.battery import Battery
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
@@ -301,10 +301,10 @@ class GcsLink(Component):
 
     # ---- commands and modes -------------------------------------------------------------------------------
 
-    def _answer_command(self, peer: Peer, msg, params: tuple) -> None:
+    def _answer_command(self, peer: Peer, msg, params: tuple, frame: int | None = None) -> None:
         if not self._for_us(msg):
             return
-        result, replies = commands.handle_command(self, peer, msg.command, params)
+        result, replies = commands.handle_command(self, peer, msg.command, params, frame)
         self._send(peer, mavlink.MAVLink_command_ack_message(msg.command, result, 0, 0, *self._source(msg)))
         for reply in replies:
             self._send(peer, reply)
@@ -315,7 +315,9 @@ class GcsLink(Component):
         )
 
     def _on_command_int(self, peer, msg, now_s):
-        self._answer_command(peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z))
+        self._answer_command(
+            peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z), msg.frame
+        )
 
     def _on_set_mode(self, peer, msg, now_s):
         if msg.target_system != self.sysid:
@@ -397,8 +399,13 @@ class GcsLink(Component):
             )
 
     def _on_mission_item(self, peer, msg, now_s):
-        if self._for_us(msg):
-            self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
+        if not self._for_us(msg):
+            return
+        if guided.is_guided_item(msg):  # a guided request (QGroundControl's "Go to location"), not an upload
+            result = guided.guided_item(self, msg)
+            self._send(peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type))
+            return
+        self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
 
     def _on_mission_request_list(self, peer, msg, now_s):
         if self._for_us(msg):

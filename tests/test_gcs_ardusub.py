@@ -1,0 +1,167 @@
+"""Tidehold driven as ArduSub's own autotest (Tools/autotest/ardusub.py) and QGroundControl drive a sub: one
+real SITL (bluerov2-heavy, ArduSub identity, speed-up max) shared by the module.
+
+Timeouts in sim seconds are ardusub.py's, measured on the vehicle's own clock (time_boot_ms), so the tests
+take a few wall seconds at the SITL's speed-up. Adaptations are noted where they are made.
+"""
+
+import math
+
+import pytest
+from gcs_support import Client, Sitl, mavlink
+
+from autopilot.gcs_link.geodetic import Origin
+
+GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
+ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
+
+
+@pytest.fixture(scope="module")
+def sitl():
+    with Sitl() as s:
+        yield s
+
+
+@pytest.fixture
+def gcs(sitl):
+    c = Client(sitl.gcs_port)
+    c.wait("LOCAL_POSITION_NED", timeout_s=30)
+    yield c
+    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    c.close()
+
+
+def set_mode(c: Client, mode: int) -> None:
+    assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, mode).result == mavlink.MAV_RESULT_ACCEPTED
+    c.wait("HEARTBEAT", lambda m: m.custom_mode == mode, 3)
+
+
+def arm(c: Client) -> None:
+    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def wait_position(c: Client, ned, accuracy_m: float, timeout_sim_s: float):
+    """The first LOCAL_POSITION_NED within accuracy_m of ned, within timeout_sim_s of the vehicle's clock."""
+    start_ms = c.wait("LOCAL_POSITION_NED").time_boot_ms
+
+    def there(m):
+        if (m.time_boot_ms - start_ms) * 1e-3 > timeout_sim_s:
+            raise AssertionError(f"not within {accuracy_m} m of {ned} in {timeout_sim_s} sim s: {m}")
+        return math.dist((m.x, m.y, m.z), ned) <= accuracy_m
+
+    return c.wait("LOCAL_POSITION_NED", there, timeout_s=120)
+
+
+def global_of(ned) -> tuple[int, int]:
+    lat, lon, _ = ORIGIN.to_geodetic(ned)
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def test_do_reposition_as_command_int_flies_there(gcs):
+    """ardusub.py MAV_CMD_DO_REPOSITION (its relative-altitude half; the terrain-frame half needs a
+    rangefinder): 10 m north and east at 25 m depth, reached within wait_location's 5 m in 120 s. Tighter
+    here: within 1 m."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x + 10, p.y + 10, 25.0)
+    lat, lon = global_of(goal)
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+    def reposition(flags):
+        gcs.statustexts.clear()
+        gcs.mav.command_int_send(
+            gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, flags, 0, math.nan, lat, lon, -25.0
+        )
+        return gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION).result
+
+    assert reposition(0) == mavlink.MAV_RESULT_DENIED  # not in GUIDED and no CHANGE_MODE flag: ArduSub's answer
+    gcs.wait_text("not in GUIDED")
+    assert gcs.heartbeat.custom_mode == POSHOLD
+    assert reposition(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED, 3)
+    wait_position(gcs, goal, 1.0, 120)
+
+
+def test_do_reposition_refusals_are_denied(gcs):
+    set_mode(gcs, GUIDED)
+    for x, y, frame in (
+        (0, 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),  # Location::sanitize: 0, 0 is "not given"
+        (91 * 10**7, 0, mavlink.MAV_FRAME_GLOBAL_INT),  # not a latitude
+        (*global_of((1, 1, 1)), mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT),  # no rangefinder for terrain
+    ):
+        gcs.mav.command_int_send(gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, x, y, 5)
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION)
+        assert ack.result == mavlink.MAV_RESULT_DENIED
+
+
+def test_do_reposition_as_command_long_is_read_amsl_in_degrees(gcs):
+    """COMMAND_LONG as ArduPilot converts it: lat/lon degrees, altitude AMSL (MAV_FRAME_GLOBAL)."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x - 4, p.y + 3, p.z + 2)
+    lat, lon, alt = ORIGIN.to_geodetic(goal)
+    ack = gcs.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, lat, lon, alt)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    wait_position(gcs, goal, 1.0, 60)  # float32 degrees: ~1 m resolution at this latitude
+
+
+def guided_item(c: Client, ned, current: int = 2, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT):
+    """QGroundControl's fallback for "Go to location": a MISSION_ITEM (float lat/lon) with current = 2."""
+    lat, lon, _ = ORIGIN.to_geodetic(ned)
+    c.mav.mission_item_send(
+        c.sysid, 1, 0, frame, mavlink.MAV_CMD_NAV_WAYPOINT, current, 1, 0, 0, 0, 0, lat, lon, -ned[2], 0
+    )
+    return c.wait("MISSION_ACK").type
+
+
+def test_guided_mission_item_is_acknowledged_and_flown(gcs):
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x + 6, p.y - 5, 12.0)
+    assert guided_item(gcs, goal) == mavlink.MAV_MISSION_ERROR  # Sub::do_guided: GUIDED only
+    set_mode(gcs, GUIDED)
+    assert guided_item(gcs, goal) == mavlink.MAV_MISSION_ACCEPTED
+    wait_position(gcs, goal, 1.0, 120)
+    # current = 3: only the depth changes
+    assert guided_item(gcs, (0.0, 0.0, 8.0), current=3) == mavlink.MAV_MISSION_ACCEPTED
+    wait_position(gcs, (goal[0], goal[1], 8.0), 1.0, 60)
+    # the guided item is not stored as a mission
+    gcs.mav.mission_request_list_send(gcs.sysid, 1, 0)
+    assert gcs.wait("MISSION_COUNT").count <= 1  # the home item only (or an earlier mission, never this)
+
+
+def test_condition_yaw_turns_to_absolute_and_relative_headings(gcs):
+    """ardusub.py MAV_CMD_CONDITION_YAW, both as COMMAND_LONG and COMMAND_INT: wait_heading's ±5° for 2 s."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+
+    def wait_heading(deg: float, timeout_sim_s: float = 60):
+        start_ms, held_from = gcs.wait("ATTITUDE").time_boot_ms, None
+        while True:
+            m = gcs.wait("ATTITUDE")
+            assert (m.time_boot_ms - start_ms) * 1e-3 < timeout_sim_s, f"heading {deg} not held: {m}"
+            error = (math.degrees(m.yaw) - deg + 180) % 360 - 180
+            if abs(error) > 5:
+                held_from = None
+            elif held_from is None:
+                held_from = m.time_boot_ms
+            elif m.time_boot_ms - held_from >= 2000:
+                return
+
+    for send_int in (False, True):
+        for angle in (5, 30, 60, 10):
+            if send_int:
+                gcs.mav.command_int_send(
+                    gcs.sysid, 1, 0, mavlink.MAV_CMD_CONDITION_YAW, 0, 0, angle, 10, 1, 0, 0, 0, 0
+                )
+                ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_CONDITION_YAW)
+            else:
+                ack = gcs.command(mavlink.MAV_CMD_CONDITION_YAW, angle, 10, 1, 0)
+            assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+            wait_heading(angle)
+    assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 20, 10, 1, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    wait_heading(30)  # 20° clockwise from 10°
+    assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 400, 10, 1, 0).result == mavlink.MAV_RESULT_DENIED
