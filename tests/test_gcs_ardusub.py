@@ -75,7 +75,8 @@ def test_do_reposition_as_command_int_flies_there(gcs):
         )
         return gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION).result
 
-    assert reposition(0) == mavlink.MAV_RESULT_DENIED  # not in GUIDED and no CHANGE_MODE flag: ArduSub's answer
+    # not in GUIDED and no CHANGE_MODE flag: ArduSub denies
+    assert reposition(0) == mavlink.MAV_RESULT_DENIED
     gcs.wait_text("not in GUIDED")
     assert gcs.heartbeat.custom_mode == POSHOLD
     assert reposition(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) == mavlink.MAV_RESULT_ACCEPTED
@@ -90,7 +91,9 @@ def test_do_reposition_refusals_are_denied(gcs):
         (91 * 10**7, 0, mavlink.MAV_FRAME_GLOBAL_INT),  # not a latitude
         (*global_of((1, 1, 1)), mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT),  # no rangefinder for terrain
     ):
-        gcs.mav.command_int_send(gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, x, y, 5)
+        gcs.mav.command_int_send(
+            gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, x, y, 5
+        )
         ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION)
         assert ack.result == mavlink.MAV_RESULT_DENIED
 

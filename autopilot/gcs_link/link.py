@@ -403,7 +403,9 @@ class GcsLink(Component):
             return
         if guided.is_guided_item(msg):  # a guided request (QGroundControl's "Go to location"), not an upload
             result = guided.guided_item(self, msg)
-            self._send(peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type))
+            self._send(
+                peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type)
+            )
             return
         self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
 
