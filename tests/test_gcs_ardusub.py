@@ -6,9 +6,11 @@ take a few wall seconds at the SITL's speed-up. Adaptations are noted where they
 """
 
 import math
+import threading
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, mavlink, stop
+from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
 
@@ -168,3 +170,99 @@ def test_condition_yaw_turns_to_absolute_and_relative_headings(gcs):
     assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 20, 10, 1, 1).result == mavlink.MAV_RESULT_ACCEPTED
     wait_heading(30)  # 20° clockwise from 10°
     assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 400, 10, 1, 0).result == mavlink.MAV_RESULT_DENIED
+
+
+ARDUSUB_STREAMS = {
+    "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+    "VFR_HUD": mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "UNKNOWN_193": 193,  # EKF_STATUS_REPORT: ArduPilot's dialect, unknown to a common-dialect client
+    "RC_CHANNELS": mavlink.MAVLINK_MSG_ID_RC_CHANNELS,
+    "NAV_CONTROLLER_OUTPUT": mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+    "SCALED_PRESSURE2": mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2,
+}
+
+
+def ekf_flags(c: Client) -> int:
+    raw = c.wait("UNKNOWN_193", timeout_s=5)
+    return ardupilotmega.MAVLink(None).decode(bytearray(raw.get_msgbuf())).flags
+
+
+def test_ardusub_streams_arrive_and_answer_interval_and_request(gcs):
+    seen = {}
+    while set(seen) != set(ARDUSUB_STREAMS):
+        m = gcs.recv(5)
+        assert m is not None, f"missing: {set(ARDUSUB_STREAMS) - set(seen)}"
+        if m.get_type() in ARDUSUB_STREAMS:
+            seen[m.get_type()] = m
+    p = gcs.wait("LOCAL_POSITION_NED")
+    assert seen["VFR_HUD"].alt == pytest.approx(-p.z, abs=0.5)  # altitude AMSL = minus the depth
+    assert seen["GPS_RAW_INT"].fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
+    assert seen["SCALED_PRESSURE2"].press_abs > 1013.25
+    assert seen["RC_CHANNELS"].chan5_raw == 1500  # forward stick neutral
+    assert ekf_flags(gcs) & ardupilotmega.EKF_POS_HORIZ_ABS
+    for msg_id in (*ARDUSUB_STREAMS.values(), mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION):
+        ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 250000)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED, msg_id
+        assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id).result == mavlink.MAV_RESULT_ACCEPTED
+    # ardusub.py UTMGlobalPosition: flight state unknown, a UAS id, its flag set
+    utm = gcs.wait("UTM_GLOBAL_POSITION")
+    assert utm.flight_state == mavlink.UTM_FLIGHT_STATE_UNKNOWN and any(utm.uas_id)
+    assert utm.flags & mavlink.UTM_DATA_AVAIL_FLAGS_UAS_ID_AVAILABLE
+    for msg_id in ARDUSUB_STREAMS.values():
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 0).result == 0
+    gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION, -1)
+
+
+def test_pymavlink_location_and_sim_clock_do_not_block(gcs):
+    """pymavlink's `location()` waits for VFR_HUD and a 3D GPS_RAW_INT; autotest's clock is SYSTEM_TIME."""
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(loc=gcs.conn.location()), daemon=True)
+    worker.start()
+    worker.join(10)
+    assert "loc" in result, "mavutil.location() blocked"
+    p = gcs.wait("GLOBAL_POSITION_INT")
+    assert result["loc"].lat == pytest.approx(p.lat * 1e-7, abs=1e-4)
+    t0 = gcs.wait("SYSTEM_TIME")
+    t1 = gcs.wait("SYSTEM_TIME", lambda m: m.time_boot_ms > t0.time_boot_ms)
+    assert t1.time_unix_usec > 1.7e15  # a Unix time in µs, after 2023
+
+
+def test_sys_status_health_bits_and_prearm(gcs):
+    s = gcs.wait("SYS_STATUS")
+    for bit in ("SENSOR_3D_GYRO", "SENSOR_3D_ACCEL", "SENSOR_ABSOLUTE_PRESSURE", "SENSOR_GPS", "AHRS"):
+        flag = getattr(mavlink, f"MAV_SYS_STATUS_{bit}")
+        assert s.onboard_control_sensors_present & flag and s.onboard_control_sensors_health & flag, bit
+    assert s.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_long_statustext_is_chunked_as_mavlink2_defines(gcs):
+    set_mode(gcs, GUIDED)
+    ignore_all_but_acceleration = 0b110000111111 & ~0x1C0
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, ignore_all_but_acceleration, *[0.0] * 11
+    )
+    chunks = []
+    while not chunks or len(chunks[-1].text.encode()) == 50:
+        m = gcs.wait("STATUSTEXT", lambda m: m.id != 0 and (not chunks or m.id == chunks[0].id))
+        chunks.append(m)
+    assert [m.chunk_seq for m in chunks] == list(range(len(chunks)))
+    assert "".join(m.text for m in chunks) == "Setpoint refused: acceleration setpoints unsupported"
+
+
+def test_health_follows_the_sim_link():
+    """Sensors, position fix, estimator and pre-arm healthy while the sim's state flows; all lost with it."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("GPS_RAW_INT", lambda m: m.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX, 30)
+            stop(s.sim)
+            c.wait("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL, 10)
+            status = c.wait("SYS_STATUS")
+            for flag in (mavlink.MAV_SYS_STATUS_SENSOR_GPS, mavlink.MAV_SYS_STATUS_PREARM_CHECK):
+                assert status.onboard_control_sensors_present & flag
+                assert not status.onboard_control_sensors_health & flag
+            assert c.wait("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_NO_FIX
+            assert ekf_flags(c) == ardupilotmega.EKF_UNINITIALIZED
+        finally:
+            c.close()

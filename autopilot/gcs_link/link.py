@@ -63,6 +63,20 @@ class LinkConfig:
     signing_key: bytes | None = None
 
 
+def statustext_chunks(text: str) -> list[bytes]:
+    """`text` as UTF-8 in STATUSTEXT chunks of at most 50 bytes, cut between characters; when the last one
+    is full, an empty chunk follows (a receiver knows the end by a chunk shorter than 50 bytes)."""
+    data, chunks = text.encode(), []
+    while True:
+        chunk = data[:STATUSTEXT_BYTES].decode(errors="ignore").encode()
+        chunks.append(chunk)
+        data = data[len(chunk) :]
+        if len(chunk) < STATUSTEXT_BYTES:
+            return chunks
+        if not data and len(chunks) == 1:  # exactly 50 bytes: one message, no chunking
+            return chunks
+
+
 class Peer:
     """One ground station: its address, parser/packer and the stream schedule it asked for."""
 
@@ -107,6 +121,7 @@ class GcsLink(Component):
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
         self._notice_s: dict = {}
+        self._statustext_id = 0  # of the last chunked STATUSTEXT
         self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
             "COMMAND_LONG": self._on_command_long,
@@ -254,9 +269,15 @@ class GcsLink(Component):
             self._send(peer, msg)
 
     def _statustext(self, severity: int, text: str) -> None:
-        """STATUSTEXT to everyone: at most 50 bytes of UTF-8, never cutting a character in two."""
-        data = text.encode()[:STATUSTEXT_BYTES].decode(errors="ignore").encode()
-        self._broadcast(mavlink.MAVLink_statustext_message(severity, data, 0, 0))
+        """STATUSTEXT to everyone: a text longer than 50 bytes of UTF-8 goes in chunks as MAVLink 2 allows
+        (one `id`, `chunk_seq` 0, 1, …; a chunk shorter than 50 bytes ends it), never cutting a character."""
+        chunks = statustext_chunks(text)
+        chunk_id = 0
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 0xFFFF + 1  # 0 means "the only chunk"
+            chunk_id = self._statustext_id
+        for seq, data in enumerate(chunks):
+            self._broadcast(mavlink.MAVLink_statustext_message(severity, data, chunk_id, seq))
 
     def _send_streams(self, now_s: float) -> None:
         built: dict = {}  # one message per stream and tick, packed for every peer due

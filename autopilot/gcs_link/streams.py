@@ -1,18 +1,20 @@
 """Telemetry messages built from the autopilot's state, and their default stream rates.
 
 Each builder takes the link's view of the vehicle (`ctx`: `.core` the AutopilotCore, `.identity`, `.origin`
-the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission_seq_offset`)
-and returns one message, or None while there is nothing to tell (no state from the sim yet). Timestamps are
-sim time (`core.time_usec`), the clock of the control loop; the stream rates are wall clock.
+the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission_seq_offset`,
+`.sysid`) and returns one message, or None while there is nothing to tell (no state from the sim yet).
+Timestamps are sim time (`core.time_usec`), the clock of the control loop; the stream rates are wall clock.
 """
 
 import math
+import time
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega, development
 from pymavlink.dialects.v20 import common as mavlink
-from pymavlink.dialects.v20 import development
 
 from autopilot.core import Mode
+from autopilot.gcs_link import health
 from autopilot.gcs_link.identity import STANDARD_MODES
 from sim.kinematics import quat_from_euler, rotation_from_euler
 from sim.thrusters import thrust_to_pwm
@@ -26,19 +28,27 @@ WATER_DENSITY_KG_M3 = 1025.0  # sea water
 GRAVITY_M_S2 = 9.80665
 WATER_TEMPERATURE_CDEG = 1500
 POSITION_TARGET_POS_YAW = 0x9F8  # POSITION_TARGET_TYPEMASK: velocity, acceleration and yaw rate ignored
-SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+GPS_DOP = 100  # eph, epv [cm]: a 1 m fix
+GPS_SATELLITES = 10
+EKF_GOOD = (
+    ardupilotmega.EKF_ATTITUDE
+    | ardupilotmega.EKF_VELOCITY_HORIZ
+    | ardupilotmega.EKF_VELOCITY_VERT
+    | ardupilotmega.EKF_POS_HORIZ_REL
+    | ardupilotmega.EKF_POS_HORIZ_ABS
+    | ardupilotmega.EKF_POS_VERT_ABS
+    | ardupilotmega.EKF_PRED_POS_HORIZ_REL
+    | ardupilotmega.EKF_PRED_POS_HORIZ_ABS
 )
-# Healthy geofence although we have none: MAVProxy reports a "fence breach" otherwise.
-SENSORS_HEALTH = SENSORS | mavlink.MAV_SYS_STATUS_GEOFENCE
+UTM_FLAGS = (
+    mavlink.UTM_DATA_AVAIL_FLAGS_TIME_VALID
+    | mavlink.UTM_DATA_AVAIL_FLAGS_UAS_ID_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_POSITION_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_ALTITUDE_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_RELATIVE_ALTITUDE_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_HORIZONTAL_VELO_AVAILABLE
+    | mavlink.UTM_DATA_AVAIL_FLAGS_VERTICAL_VELO_AVAILABLE
+)
 
 
 def _boot_ms(ctx) -> int:
@@ -103,9 +113,7 @@ def current_mode(ctx):
 def sys_status(ctx):
     b = ctx.battery
     return mavlink.MAVLink_sys_status_message(
-        SENSORS,
-        SENSORS,
-        SENSORS_HEALTH,
+        *health.sensors(ctx.core),
         0,
         round(b.voltage_v * 1000),
         round(b.current_a * 100),
@@ -274,6 +282,142 @@ def mission_current(ctx):
     )
 
 
+# ---- what ArduSub streams besides: clock, HUD, position fix, estimator, pilot, navigator ----------
+
+
+def system_time(ctx):
+    """SYSTEM_TIME: boot time is sim time (pymavlink's and ArduPilot's autotest clock); Unix time from the
+    wall clock."""
+    return mavlink.MAVLink_system_time_message(round(time.time() * 1e6), _boot_ms(ctx))
+
+
+def _vertical_thrust_pct(ctx) -> int:
+    """ArduSub's VFR_HUD throttle: 50 neutral, 100 full up, 0 full down, the thrusters' heave force as a
+    fraction of the rated one."""
+    t = ctx.core.vehicle.thrusters
+    column = t.allocation[2]  # body z (down) force per N of each thruster
+    rated_n = float(np.abs(column) @ t.rating_n)
+    heave_up = -float(column @ ctx.core.thrust_n) / rated_n if rated_n > 0 else 0.0
+    return round(50 + 50 * max(-1.0, min(1.0, heave_up)))
+
+
+def vfr_hud(ctx):
+    """VFR_HUD: speed over ground [m/s], heading [deg], throttle (ArduSub's, 50 neutral), altitude AMSL
+    [m] (minus the depth), climb rate [m/s]."""
+    x = _state(ctx)
+    if x is None:
+        return None
+    v = _velocity_ned(x)
+    speed = math.hypot(v[0], v[1])
+    heading = round(math.degrees(x[5])) % 360
+    alt = ctx.origin.alt_m - float(x[2])
+    return mavlink.MAVLink_vfr_hud_message(speed, speed, heading, _vertical_thrust_pct(ctx), alt, -v[2])
+
+
+def gps_raw_int(ctx):
+    """GPS_RAW_INT: a 3D fix of the sim's position, as ArduSub SITL's simulated GPS gives one under water;
+    no fix while the state is bad (before the first frame, sim link lost)."""
+    x = _state(ctx)
+    if x is None or not health.state_ok(ctx.core):
+        return mavlink.MAVLink_gps_raw_int_message(
+            ctx.core.time_usec, mavlink.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, 0xFFFF, 0xFFFF, 0xFFFF, 0xFFFF, 0
+        )
+    lat, lon, alt = ctx.origin.to_geodetic(x[:3])
+    v = _velocity_ned(x)
+    cog_cdeg = round(math.degrees(math.atan2(v[1], v[0])) * 100) % 36000
+    return mavlink.MAVLink_gps_raw_int_message(
+        ctx.core.time_usec,
+        mavlink.GPS_FIX_TYPE_3D_FIX,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(alt * 1000),
+        GPS_DOP,
+        GPS_DOP,
+        min(round(math.hypot(v[0], v[1]) * 100), 0xFFFE),
+        cog_cdeg,
+        GPS_SATELLITES,
+    )
+
+
+def ekf_status_report(ctx):
+    """EKF_STATUS_REPORT (ArduPilot's dialect): attitude, velocity and absolute position (no terrain: no
+    rangefinder) from good state; uninitialised otherwise. Variances are ArduPilot's test ratios (0: perfect).
+    """
+    flags = EKF_GOOD if health.state_ok(ctx.core) else ardupilotmega.EKF_UNINITIALIZED
+    return ardupilotmega.MAVLink_ekf_status_report_message(flags, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+def rc_channels(ctx):
+    """RC_CHANNELS: the pilot's sticks as the RC override ArduSub makes of MANUAL_CONTROL (channels 3
+    throttle, 4 yaw, 5 forward, 6 lateral; 1500 ± 400 µs; pitch and roll 1500); no receiver, rssi unknown."""
+    x, y, z, r = ctx.core.manual_input
+    pwm = [1500, 1500, 1500 - 400 * z, 1500 + 400 * r, 1500 + 400 * x, 1500 + 400 * y, 1500, 1500]
+    channels = [round(p) for p in pwm] + [0xFFFF] * 10
+    return mavlink.MAVLink_rc_channels_message(_boot_ms(ctx), len(pwm), *channels, 255)
+
+
+def nav_controller_output(ctx):
+    """NAV_CONTROLLER_OUTPUT: the target attitude (level, the target heading), bearing and horizontal
+    distance to the target, depth error (positive: the target is above)."""
+    x = _state(ctx)
+    if x is None:
+        return None
+    core = ctx.core
+    holding = core.armed and core.mode is not Mode.MANUAL
+    t = core.target.pos_ned_m if holding else x[:3]
+    yaw = core.target.yaw_rad if holding else float(x[5])
+    d_n, d_e = t[0] - x[0], t[1] - x[1]
+    bearing = round(math.degrees(math.atan2(d_e, d_n))) % 360
+    dist = min(round(math.hypot(d_n, d_e)), 0xFFFF)
+    return mavlink.MAVLink_nav_controller_output_message(
+        0.0, 0.0, round(math.degrees(yaw)), bearing, dist, float(x[2] - t[2]), 0.0, 0.0
+    )
+
+
+def scaled_pressure2(ctx):
+    """SCALED_PRESSURE2: ArduSub's external depth sensor (a Bar30 on a BlueROV2), the same water pressure."""
+    m = scaled_pressure(ctx)
+    if m is None:
+        return None
+    return mavlink.MAVLink_scaled_pressure2_message(m.time_boot_ms, m.press_abs, 0.0, m.temperature, 0)
+
+
+def utm_global_position(ctx):
+    """UTM_GLOBAL_POSITION (on request, as ArduPilot): position, velocity, the target as next waypoint in the
+    modes that fly to one; flight state unknown (a sub is neither on the ground nor airborne)."""
+    x = _state(ctx)
+    if x is None:
+        return None
+    core = ctx.core
+    lat, lon, alt = ctx.origin.to_geodetic(x[:3])
+    v_cm_s = np.clip(np.round(_velocity_ned(x) * 100), -32768, 32767).astype(int)
+    flags = UTM_FLAGS
+    next_lat = next_lon = next_alt = 0
+    if core.armed and core.mode in (Mode.GUIDED, Mode.AUTO):
+        flags |= mavlink.UTM_DATA_AVAIL_FLAGS_NEXT_WAYPOINT_AVAILABLE
+        n_lat, n_lon, n_alt = ctx.origin.to_geodetic(core.target.pos_ned_m)
+        next_lat, next_lon, next_alt = round(n_lat * 1e7), round(n_lon * 1e7), round(n_alt * 1000)
+    uas_id = list(f"TIDEHOLD-{ctx.sysid:03d}".encode().ljust(18, b"\0"))
+    return mavlink.MAVLink_utm_global_position_message(
+        round(time.time() * 1e6),
+        uas_id,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(alt * 1000),
+        round(-x[2] * 1000),
+        *v_cm_s,
+        GPS_DOP * 10,
+        GPS_DOP * 10,
+        100,
+        next_lat,
+        next_lon,
+        next_alt,
+        100,
+        mavlink.UTM_FLIGHT_STATE_UNKNOWN,
+        flags,
+    )
+
+
 BUILDERS = {
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
@@ -291,6 +435,14 @@ BUILDERS = {
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
     development.MAVLINK_MSG_ID_CURRENT_MODE: current_mode,
     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: system_time,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    ardupilotmega.MAVLINK_MSG_ID_EKF_STATUS_REPORT: ekf_status_report,
+    mavlink.MAVLINK_MSG_ID_RC_CHANNELS: rc_channels,
+    mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: nav_controller_output,
+    mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: scaled_pressure2,
+    mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION: utm_global_position,
 }
 
 DEFAULT_RATES_HZ = {
@@ -309,4 +461,11 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 5.0,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     development.MAVLINK_MSG_ID_CURRENT_MODE: 0.5,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 2.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
+    ardupilotmega.MAVLINK_MSG_ID_EKF_STATUS_REPORT: 1.0,
+    mavlink.MAVLINK_MSG_ID_RC_CHANNELS: 2.0,
+    mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 2.0,
+    mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: 2.0,
 }
