@@ -20,12 +20,14 @@ from autopilot.control.step import ZEROS_6
 from autopilot.modes import (
     FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
 )
+from autopilot.navigation import Circle, approach
 from sim.vehicle import Vehicle
 
 __all__ = ["AutopilotCore", "Mode", "Result", "Target", "Waypoint"]
 
 # MAV_SEVERITY of the events
 CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
+SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -51,13 +53,15 @@ class Waypoint:
 
     pos_ned_m : (3,) [m]; yaw_rad : heading [rad], nan to keep the yaw it has when the waypoint starts;
     hold_s : time to hold once reached [s of sim time] (MAV_CMD_NAV_WAYPOINT param1);
-    acceptance_radius_m : reached within this distance [m] (param2; 0 = the core's default)
+    acceptance_radius_m : reached within this distance [m] (param2; 0 = the core's default);
+    speed_m_s : the speed over ground from this waypoint on (DO_CHANGE_SPEED; nan: unchanged, inf: none)
     """
 
     pos_ned_m: np.ndarray
     yaw_rad: float
     hold_s: float = 0.0
     acceptance_radius_m: float = 0.0
+    speed_m_s: float = math.nan
 
 
 OK = Result(True)
@@ -85,15 +89,17 @@ def _number(value) -> float | None:
 def _checked_waypoint(wp: Waypoint) -> Waypoint:
     """`wp` with its numbers as floats; ValueError when one is out of its domain."""
     pos = _vector(getattr(wp, "pos_ned_m", None), 3)
-    fields = ("yaw_rad", "hold_s", "acceptance_radius_m")
-    yaw, hold, radius = (_number(getattr(wp, f, None)) for f in fields)
+    fields = ("yaw_rad", "hold_s", "acceptance_radius_m", "speed_m_s")
+    yaw, hold, radius, speed = (_number(getattr(wp, f, None)) for f in fields)
     if pos is None or yaw is None or math.isinf(yaw):
         raise ValueError("position or yaw not finite")
-    if hold is None or not 0 <= hold < math.inf:
+    if hold is None or not hold >= 0:  # inf: hold for ever (NAV_LOITER_UNLIM)
         raise ValueError("hold time must be ≥ 0")
     if radius is None or not 0 <= radius < math.inf:
         raise ValueError("acceptance radius must be ≥ 0")
-    return Waypoint(pos, yaw, hold, radius)
+    if speed is None or speed <= 0:
+        raise ValueError("speed must be > 0")
+    return Waypoint(pos, yaw, hold, radius, speed)
 
 
 class AutopilotCore:
@@ -129,6 +135,8 @@ class AutopilotCore:
         self.blend_s = float(blend_s)
         self.default_acceptance_radius_m = float(default_acceptance_radius_m)
         self.depth_rate_m_s = float(depth_rate_m_s)
+        self.speed_m_s = math.inf  # GUIDED and AUTO's speed over ground (WP_SPD, DO_CHANGE_SPEED)
+        self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
 
         self.armed = False
         self.mode = Mode.POSITION_HOLD
@@ -150,6 +158,8 @@ class AutopilotCore:
         self._mission_done = False
         self._hold_target: Target | None = None  # the target of the hold modes' setpoint `_hold`
         self._hold: Setpoint | None = None
+        self._carrot: np.ndarray | None = None  # GUIDED/AUTO's setpoint on its way to the target
+        self._circle: tuple[Circle, float] | None = None  # CIRCLE's circle and angle on it
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -319,10 +329,13 @@ class AutopilotCore:
 
     def _enter(self, mode: Mode) -> None:
         """Set up the holds of `mode` from the current state."""
+        self._carrot = None
         if mode is Mode.AUTO:
             self._start_waypoint(self.mission_current)
         else:
             self._hold_here()
+        if mode is Mode.CIRCLE and np.all(np.isfinite(self.x12)):
+            self._circle = Circle.ahead_of(self.x12, self.circle_radius_m, self.circle_rate_rad_s)
 
     def _start_waypoint(self, seq: int) -> None:
         self.mission_current = seq
@@ -332,6 +345,8 @@ class AutopilotCore:
             wp = self.mission[seq]
             yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[5])
             self.target = Target(wp.pos_ned_m.copy(), yaw)
+            if not math.isnan(wp.speed_m_s):
+                self.speed_m_s = wp.speed_m_s
 
     def _setpoint(self, dt_s: float) -> Setpoint | None:
         """The active mode's setpoint for this step (None in MANUAL), advancing its holds and the mission."""
@@ -339,6 +354,18 @@ class AutopilotCore:
             return None
         if self.mode is Mode.AUTO:
             self._advance_mission()
+        if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
+            self.target = Target(np.array([*self.x12[:2], SURFACE_DEPTH_M]), self.target.yaw_rad)
+            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XY, ZEROS_6)
+        if self.mode is Mode.CIRCLE and self._circle is not None:
+            circle, angle = self._circle
+            self._circle = circle, angle + circle.rate_rad_s * dt_s
+            self.target = Target(*circle.point(angle))
+        if self.mode in (Mode.GUIDED, Mode.AUTO) and math.isfinite(self.speed_m_s):
+            carrot = self.x12[:3] if self._carrot is None else self._carrot
+            self._carrot = approach(carrot, self.target.pos_ned_m, self.speed_m_s, dt_s)
+            return Setpoint(self._carrot, self.target.yaw_rad, HOLD_ALL, ZEROS_6)
+        self._carrot = None
         if self.mode not in (Mode.STABILIZE, Mode.DEPTH_HOLD):
             if self._hold_target is not self.target:  # built once per target, not every step
                 self._hold_target = self.target

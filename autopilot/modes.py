@@ -44,6 +44,8 @@ class Mode(enum.Enum):
     POSITION_HOLD = "POSITION_HOLD"  # the pose where the mode was entered
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
+    CIRCLE = "CIRCLE"  # round a centre ahead, facing it (ArduSub's CIRCLE)
+    SURFACE = "SURFACE"  # up to the surface, attitude held, no position control (ArduSub's SURFACE)
 
     @property
     def pilot(self) -> bool:

@@ -131,6 +131,16 @@ def definitions(
             units="m/s",
             description="depth hold: target depth rate at full stick",
         ),
+        ParamDef(
+            "WP_SPD",
+            0.0,
+            0.0,
+            10.0,
+            units="m/s",
+            description="GUIDED and AUTO speed over ground (0: as fast as the controller goes)",
+        ),
+        ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
+        ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
     ]
 
 
@@ -266,6 +276,12 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.default_acceptance_radius_m = params.value("WP_RADIUS_M")
     if "PILOT_DEPTH_RATE" in names:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
+    if "WP_SPD" in names:
+        core.speed_m_s = params.value("WP_SPD") or math.inf
+    if "CIRCLE_RADIUS" in names:
+        core.circle_radius_m = params.value("CIRCLE_RADIUS")
+    if "CIRCLE_RATE" in names:
+        core.circle_rate_rad_s = math.radians(params.value("CIRCLE_RATE"))
     return ""
 
 

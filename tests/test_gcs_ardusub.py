@@ -39,7 +39,9 @@ def set_mode(c: Client, mode: int) -> None:
 
 
 def arm(c: Client) -> None:
-    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED, (
+        c.statustexts
+    )
 
 
 def wait_position(c: Client, ned, accuracy_m: float, timeout_sim_s: float):
@@ -266,3 +268,195 @@ def test_health_follows_the_sim_link():
             assert ekf_flags(c) == ardupilotmega.EKF_UNINITIALIZED
         finally:
             c.close()
+
+
+CIRCLE, SURFACE = 7, 9
+
+
+def run_cmd_both(c: Client, command: int, *params: float):
+    """ardusub.py's `run_cmd` and `run_cmd_int`: the command as COMMAND_LONG, then as COMMAND_INT."""
+    yield c.command(command, *params).result
+    p = [*params, *[0.0] * (7 - len(params))]
+    c.mav.command_int_send(c.sysid, 1, 0, command, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+    yield c.wait("COMMAND_ACK", lambda m: m.command == command).result
+
+
+@pytest.mark.parametrize(
+    ("command", "mode"), [(mavlink.MAV_CMD_NAV_LOITER_UNLIM, POSHOLD), (mavlink.MAV_CMD_NAV_LAND, SURFACE)]
+)
+def test_nav_loiter_unlim_and_land_change_mode_as_ardusub(gcs, command, mode):
+    """ardusub.py MAV_CMD_NAV_LOITER_UNLIM / MAV_CMD_NAV_LAND: from CIRCLE to POSHOLD / SURFACE."""
+    for _ in range(2):
+        set_mode(gcs, CIRCLE)
+    for result in run_cmd_both(gcs, command):
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        gcs.wait("HEARTBEAT", lambda m: m.custom_mode == mode, 3)
+        set_mode(gcs, CIRCLE)
+
+
+def test_double_circle_and_circle_flies_round(gcs):
+    """ardusub.py DoubleCircle: CIRCLE disarmed, arm, STABILIZE, CIRCLE again. Then it circles: 10 m radius
+    round a centre 10 m ahead at CIRCLE_RATE (3 deg/s) for 30 sim s."""
+    set_mode(gcs, CIRCLE)
+    arm(gcs)
+    set_mode(gcs, 0)
+    att, p0 = gcs.wait("ATTITUDE"), gcs.wait("LOCAL_POSITION_NED")
+    set_mode(gcs, CIRCLE)
+    center = (p0.x + 10 * math.cos(att.yaw), p0.y + 10 * math.sin(att.yaw))
+    start_ms, radii = p0.time_boot_ms, []
+    while (p := gcs.wait("LOCAL_POSITION_NED")).time_boot_ms - start_ms < 30000:
+        radii.append(math.dist((p.x, p.y), center))
+    assert math.dist((p.x, p.y), (p0.x, p0.y)) > 5  # it moved round
+    assert min(radii) > 9 and max(radii) < 11
+
+
+def test_surface_mode_surfaces(gcs):
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    set_mode(gcs, SURFACE)
+    wait_position_z = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < 0.5, timeout_s=60)
+    assert wait_position_z.z > -0.5
+
+
+def test_return_to_launch_and_set_home(gcs):
+    """NAV_RETURN_TO_LAUNCH: home at the surface, in GUIDED. DO_SET_HOME moves home (at the surface)."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    home = gcs.wait("HOME_POSITION")
+    assert (home.x, home.y, home.z) == pytest.approx((p.x, p.y, 0.0), abs=0.3)
+    lat, lon, _ = ORIGIN.to_geodetic((p.x + 5, p.y, 0))
+    ack = gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("HOME_POSITION").x == pytest.approx(p.x + 5, abs=1.0)
+    set_mode(gcs, POSHOLD)
+    assert gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED, 3)
+    wait_position(gcs, (p.x + 5, p.y, 0.0), 1.0, 120)
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 1).result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def test_do_change_speed_sets_the_speed_over_ground(gcs):
+    """ardusub.py MAV_CMD_DO_CHANGE_SPEED, in GUIDED towards a far target (the autotest uses AUTO): ground
+    speed within ±0.2 m/s of the speed asked for 2 s, each within 60 s. The autotest asks 1, 1.5, 0.5 m/s;
+    bluerov2-heavy's top speed is about 0.9 m/s (docs/mavlink.md), so 0.6, 0.8, 0.4 here."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, p.x + 2000, p.y, p.z, *[0.0] * 8
+    )
+    for send_int in (False, True):
+        for speed in (0.6, 0.8, 0.4):
+            if send_int:
+                gcs.mav.command_int_send(
+                    gcs.sysid, 1, 0, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 1, speed, -1, 0, 0, 0, 0
+                )
+                result = gcs.wait(
+                    "COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_CHANGE_SPEED
+                ).result
+            else:
+                result = gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, speed, -1).result
+            assert result == mavlink.MAV_RESULT_ACCEPTED
+            wait_groundspeed(gcs, speed - 0.2, speed + 0.2, 2, 60)
+    assert gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, -1).result == mavlink.MAV_RESULT_DENIED
+    gcs.mav.param_set_send(gcs.sysid, 1, b"WP_SPD", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)  # unlimited again
+    gcs.wait("PARAM_VALUE", lambda m: m.param_id == "WP_SPD")
+
+
+def wait_groundspeed(c: Client, low: float, high: float, minimum_duration_s: float, timeout_sim_s: float):
+    """ardusub.py's wait_groundspeed, on LOCAL_POSITION_NED's velocity and the vehicle's clock."""
+    start_ms, since = c.wait("LOCAL_POSITION_NED").time_boot_ms, None
+    while True:
+        m = c.wait("LOCAL_POSITION_NED")
+        assert (m.time_boot_ms - start_ms) * 1e-3 < timeout_sim_s, f"ground speed not in {low}..{high}"
+        if low <= math.hypot(m.vx, m.vy) <= high:
+            since = m.time_boot_ms if since is None else since
+            if m.time_boot_ms - since >= minimum_duration_s * 1000:
+                return
+        else:
+            since = None
+
+
+def test_set_gps_global_origin_moves_the_origin(gcs):
+    """ardusub.py SetGlobalOrigin: the origin set, and GPS_GLOBAL_ORIGIN sent."""
+    gcs.mav.set_gps_global_origin_send(gcs.sysid, int(47.607584 * 1e7), int(-122.343911 * 1e7), 0)
+    o = gcs.wait("GPS_GLOBAL_ORIGIN", lambda m: m.latitude == 476075840, timeout_s=5)
+    assert o.longitude == -1223439110
+    gcs.mav.set_gps_global_origin_send(gcs.sysid, int(ORIGIN.lat_deg * 1e7), int(ORIGIN.lon_deg * 1e7), 0)
+    gcs.wait("GPS_GLOBAL_ORIGIN", lambda m: m.latitude == 470000000, timeout_s=5)
+
+
+def upload_relhome(c: Client, items) -> int:
+    """ardusub.py's upload_simple_relhome_mission: (command, north m, east m, altitude m[, p1, p2]) from the
+    origin, after the home item; the final MISSION_ACK type."""
+    home = mavlink.MAVLink_mission_item_int_message(
+        c.sysid, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 470000000, 80000000, 0, 0
+    )
+    msgs = [home]
+    for seq, (command, n, e, alt, *p12) in enumerate(items, 1):
+        lat, lon = global_of((n, e, -alt)) if (n, e) != (0, 0) else (0, 0)
+        p1, p2 = (*p12, 0.0, 0.0)[:2]
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        msgs.append(
+            mavlink.MAVLink_mission_item_int_message(
+                c.sysid, 1, seq, frame, command, 0, 1, p1, p2, 0, 0, lat, lon, alt, 0
+            )
+        )
+    c.mav.mission_count_send(c.sysid, 1, len(msgs), 0)
+    while True:
+        m = c.recv(5)
+        assert m is not None, "mission upload stalled"
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        if m.get_type() == "MISSION_REQUEST_INT":
+            c.mav.send(msgs[m.seq])
+
+
+def test_mission_start_from_circle_enters_auto(gcs):
+    """ardusub.py MAV_CMD_MISSION_START: a waypoint 2000 m north and RTL; from CIRCLE, MISSION_START (as
+    COMMAND_LONG and COMMAND_INT) switches to AUTO."""
+    items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 2000, 0, 0), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0)]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    arm(gcs)
+    for result in run_cmd_both(gcs, mavlink.MAV_CMD_MISSION_START):
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        gcs.wait("HEARTBEAT", lambda m: m.custom_mode == 3, 3)
+        set_mode(gcs, CIRCLE)
+    set_mode(gcs, POSHOLD)
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    gcs.wait("MISSION_ACK")
+
+
+def test_mission_items_flown_with_current_and_reached(gcs):
+    """A mission of ArduSub's items: waypoint, speed change, loiter, a jump back once, surface.
+    MISSION_CURRENT
+    follows the items (the jump's target again) and MISSION_ITEM_REACHED names each NAV item once."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    n0, e0 = p.x, p.y
+    items = [
+        (mavlink.MAV_CMD_NAV_WAYPOINT, n0 + 3, e0, -5),  # seq 1
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0, 1, 0.5),  # 2: 0.5 m/s
+        (mavlink.MAV_CMD_NAV_LOITER_TIME, n0 + 3, e0 + 3, -5, 2),  # 3: 2 s
+        (mavlink.MAV_CMD_DO_JUMP, 0, 0, 0, 1, 1),  # 4: back to seq 1, once
+        (mavlink.MAV_CMD_NAV_LAND, 0, 0, 0),  # 5: surface where it is
+    ]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    set_mode(gcs, 3)
+    reached, currents = [], []
+    start_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms
+    while 5 not in reached:
+        m = gcs.recv(5)
+        assert m is not None
+        if m.get_type() == "MISSION_ITEM_REACHED":
+            reached.append(m.seq)
+        elif m.get_type() == "MISSION_CURRENT" and (not currents or currents[-1] != m.seq):
+            currents.append(m.seq)
+        elif m.get_type() == "LOCAL_POSITION_NED":
+            assert m.time_boot_ms - start_ms < 240_000, (reached, currents)
+    assert reached == [1, 3, 1, 3, 5]
+    assert currents[-5:] == [1, 3, 1, 3, 5]
+    assert gcs.wait("LOCAL_POSITION_NED").z < 1.0  # surfaced

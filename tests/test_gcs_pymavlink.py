@@ -157,14 +157,16 @@ def test_request_message_interval_and_capabilities(gcs):
     origin = gcs.wait("GPS_GLOBAL_ORIGIN")
     assert (home.latitude, home.longitude) == (origin.latitude, origin.longitude)
     assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 435, 0).result == mavlink.MAV_RESULT_ACCEPTED
-    modes = [development(gcs.wait("UNKNOWN_435")) for _ in range(6)]  # AVAILABLE_MODES, one per mode
+    modes = [development(gcs.wait("UNKNOWN_435")) for _ in range(8)]  # AVAILABLE_MODES, one per mode
     assert sorted((m.mode_index, m.custom_mode, m.mode_name) for m in modes) == [
         (1, 0, "STABILIZE"),
         (2, 2, "ALT_HOLD"),
         (3, 3, "AUTO"),
         (4, 4, "GUIDED"),
-        (5, 16, "POSHOLD"),
-        (6, 19, "MANUAL"),
+        (5, 7, "CIRCLE"),
+        (6, 9, "SURFACE"),
+        (7, 16, "POSHOLD"),
+        (8, 19, "MANUAL"),
     ]
 
 
@@ -331,12 +333,14 @@ def test_mission_upload_download_and_malformed_uploads(gcs):
     )
     assert stored[2].frame == mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 
-    bad_command = [home, mission_item(gcs, 1, 1, 2, 3, command=mavlink.MAV_CMD_NAV_LAND)]
+    bad_command = [home, mission_item(gcs, 1, 1, 2, 3, command=mavlink.MAV_CMD_NAV_TAKEOFF)]
     bad_frame = [home, mission_item(gcs, 1, 1, 2, 3, frame=mavlink.MAV_FRAME_BODY_FRD)]
     bad_param = [home, mission_item(gcs, 1, 1, 2, 3, hold=math.nan)]
     bad_radius = [home, mission_item(gcs, 1, 1, 2, 3, radius=-1)]
     bad_z = [home, mission_item(gcs, 1, 1, 2, math.inf)]
+    gcs.statustexts.clear()
     assert upload(gcs, bad_command) == mavlink.MAV_MISSION_UNSUPPORTED
+    gcs.wait_text("Mission item 1 NAV_TAKEOFF: UNSUPPORTED")
     assert upload(gcs, bad_frame) == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
     assert upload(gcs, bad_param) == mavlink.MAV_MISSION_INVALID_PARAM1
     assert upload(gcs, bad_radius) == mavlink.MAV_MISSION_INVALID_PARAM2

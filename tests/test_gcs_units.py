@@ -11,8 +11,8 @@ from autopilot.core import Mode
 from autopilot.gcs_link import setpoints
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission import waypoint
 from autopilot.gcs_link.mission_items import Item
+from autopilot.gcs_link.mission_plan import Plan, compile_plan
 from sim.thrusters import thrust_to_pwm as pwm_us
 from sim.vehicle import load_vehicle
 
@@ -25,11 +25,13 @@ def test_ardusub_mode_numbers_and_c_cast_ints():
         Mode.DEPTH_HOLD: 2,
         Mode.AUTO: 3,
         Mode.GUIDED: 4,
+        Mode.CIRCLE: 7,
+        Mode.SURFACE: 9,
         Mode.POSITION_HOLD: 16,
         Mode.MANUAL: 19,
     }
     assert ARDUSUB.mode_from_command(4, math.nan) is Mode.GUIDED
-    assert ARDUSUB.mode_from_command(4.5, 0) is None and ARDUSUB.mode_from_command(7, 0) is None
+    assert ARDUSUB.mode_from_command(4.5, 0) is None and ARDUSUB.mode_from_command(1, 0) is None  # ACRO
     assert ARDUSUB.encode_int(2) == 2.0 and ARDUSUB.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
 
 
@@ -147,6 +149,12 @@ def item(**changes):
     return Item(**{**fields, **changes})
 
 
+def waypoint(it: Item, origin: Origin):
+    plan = compile_plan([it], origin, np.zeros(3), np.zeros(3), 10.0)
+    assert isinstance(plan, Plan), plan
+    return plan.waypoints[0]
+
+
 def test_mission_items_checked_and_converted():
     origin = Origin(47.0, 8.0, -1.0)
     wp = waypoint(item(), origin)
@@ -158,9 +166,41 @@ def test_mission_items_checked_and_converted():
     absolute = item(frame=mavlink.MAV_FRAME_GLOBAL_INT, x=470000000, y=80000000, z=-11.0, param4=90.0)
     assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10]) and absolute.check() == 0
     assert waypoint(absolute, origin).yaw_rad == pytest.approx(math.pi / 2)
-    assert item(command=mavlink.MAV_CMD_NAV_LAND).check() == mavlink.MAV_MISSION_UNSUPPORTED
+    assert item(command=mavlink.MAV_CMD_NAV_TAKEOFF).check() == mavlink.MAV_MISSION_UNSUPPORTED
     assert item(frame=mavlink.MAV_FRAME_LOCAL_ENU).check() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
     assert item(param1=-1.0).check() == mavlink.MAV_MISSION_INVALID_PARAM1
     assert item(param4=math.inf).check() == mavlink.MAV_MISSION_INVALID_PARAM4
     assert item(frame=mavlink.MAV_FRAME_GLOBAL, x=910000000).check() == mavlink.MAV_MISSION_INVALID_PARAM5_X
     assert item(z=math.nan).check() == mavlink.MAV_MISSION_INVALID_PARAM7
+
+
+def test_mission_plan_compiles_ardusub_items():
+    """Each item as ArduSub flies it (autopilot/gcs_link/mission_plan.py), keeping each item's index."""
+    origin, home, here = Origin(47.0, 8.0, 0.0), np.array([1.0, 2.0, 0.0]), np.array([0.0, 0.0, 5.0])
+    C = mavlink
+    items = [
+        item(param1=0.0),  # 0: waypoint at (2.5, -1, 4)
+        item(command=C.MAV_CMD_DO_CHANGE_SPEED, frame=2, param1=1, param2=0.7, x=0, y=0, z=0),  # 1
+        item(command=C.MAV_CMD_CONDITION_YAW, frame=2, param1=90, param3=1, param4=0, x=0, y=0, z=0),  # 2
+        item(command=C.MAV_CMD_NAV_LOITER_TIME, param1=3.0),  # 3
+        item(command=C.MAV_CMD_NAV_LOITER_TURNS, param1=1.0, param3=2.0, x=0, y=0),  # 4: 9 points round 0, 0
+        item(command=C.MAV_CMD_DO_JUMP, frame=2, param1=3, param2=1, x=0, y=0, z=0),  # 5: items 3-4 once more
+        item(command=C.MAV_CMD_NAV_LAND, frame=C.MAV_FRAME_GLOBAL_RELATIVE_ALT, x=0, y=0),  # 6: surface here
+        item(command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=2, x=0, y=0, z=0),  # 7: home at the surface
+        item(command=C.MAV_CMD_NAV_LOITER_UNLIM),  # 8
+    ]
+    plan = compile_plan(items, origin, home, here, 10.0)
+    assert isinstance(plan, Plan)
+    wps, of = plan.waypoints, plan.item_of
+    assert of == [0, 3, *[4] * 9, 3, *[4] * 9, 6, 7, 8]
+    assert wps[0].speed_m_s == 0.7 and wps[0].yaw_rad == pytest.approx(math.pi / 2)
+    assert wps[1].hold_s == 3.0 and wps[-1].hold_s == math.inf
+    assert all(np.hypot(*w.pos_ned_m[:2]) == pytest.approx(2.0) for w in wps[2:11])
+    assert list(wps[-3].pos_ned_m) == pytest.approx([*wps[-4].pos_ned_m[:2], 0.0])  # NAV_LAND: surface
+    assert list(wps[-2].pos_ned_m) == [1.0, 2.0, 0.0]  # RTL: home
+    assert compile_plan([item(command=C.MAV_CMD_NAV_TAKEOFF)], origin, home, here, 10.0) == (
+        C.MAV_MISSION_UNSUPPORTED,
+        0,
+    )
+    jump_ahead = [item(), item(command=C.MAV_CMD_DO_JUMP, frame=2, param1=5, param2=1, x=0, y=0, z=0)]
+    assert compile_plan(jump_ahead, origin, home, here, 10.0) == (C.MAV_MISSION_INVALID_PARAM1, 1)

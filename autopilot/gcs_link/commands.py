@@ -1,6 +1,6 @@
 """COMMAND_LONG / COMMAND_INT: what each supported MAV_CMD does and the MAV_RESULT it answers.
 
-A handler takes the link (`.core`, `.identity`, `.mission_seq_offset`, `.set_interval(peer, msg_id, us)`,
+A handler takes the link (`.core`, `.identity`, `.mission`, `.set_interval(peer, msg_id, us)`,
 `.refuse(text)`) , the requesting peer and the seven parameters (COMMAND_INT's x, y as numbers), and returns
 (MAV_RESULT, messages to send to the requester after the COMMAND_ACK). Anything else is UNSUPPORTED.
 """
@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
 from autopilot.core import Mode
-from autopilot.gcs_link import guided, streams
+from autopilot.gcs_link import guided, nav_commands, streams
 from autopilot.gcs_link.identity import STANDARD_MODES
 
 __all__ = ["handle_command"]
@@ -106,15 +106,16 @@ def mission_start(link, peer, p):
     first = 0.0 if math.isnan(p[0]) else p[0]  # NaN: not given
     if not math.isfinite(first) or first != int(first):
         return DENIED, []
-    seq = max(int(first) - link.mission_seq_offset, 0)
-    if first and not link.core.set_mission_current(seq).ok:
-        return DENIED, []
+    if first:
+        index = link.mission.waypoint_of(max(int(first), link.mission.seq_offset))
+        if index is None or not link.core.set_mission_current(index).ok:
+            return DENIED, []
     return _core_result(link.core.set_mode(Mode.AUTO)), []
 
 
 def set_mission_current(link, peer, p):
-    seq = p[0] - link.mission_seq_offset if math.isfinite(p[0]) else -1
-    if seq != int(seq) or not link.core.set_mission_current(int(seq)).ok:
+    index = link.mission.waypoint_of(int(p[0])) if math.isfinite(p[0]) and p[0] == int(p[0]) else None
+    if index is None or not link.core.set_mission_current(index).ok:
         return DENIED, []
     return ACCEPTED, [streams.mission_current(link)]
 
@@ -131,10 +132,15 @@ HANDLERS = {
     mavlink.MAV_CMD_MISSION_START: mission_start,
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: set_mission_current,
     mavlink.MAV_CMD_CONDITION_YAW: guided.condition_yaw,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: nav_commands.loiter_unlim,
+    mavlink.MAV_CMD_NAV_LAND: nav_commands.land,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_commands.return_to_launch,
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: nav_commands.change_speed,
 }
 # Commands carrying a location: their handlers take the frame too (COMMAND_INT's x, y degE7).
 LOCATION_HANDLERS = {
     mavlink.MAV_CMD_DO_REPOSITION: guided.do_reposition,
+    mavlink.MAV_CMD_DO_SET_HOME: nav_commands.do_set_home,
 }
 
 

@@ -16,8 +16,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import Mode, Target
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.mission import waypoint
 from autopilot.gcs_link.mission_items import GLOBAL_SCALE, MISSION, Item
+from autopilot.gcs_link.mission_plan import item_location
 
 __all__ = ["condition_yaw", "do_reposition", "guided_item", "is_guided_item", "location_ned"]
 
@@ -113,9 +113,9 @@ def guided_item(link, msg) -> int:
         return result
     if item.frame != mavlink.MAV_FRAME_LOCAL_NED and item.x == 0 and item.y == 0:
         return mavlink.MAV_MISSION_ERROR  # Location::sanitize: no position given
-    wp = waypoint(item, link.origin)
-    yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else None
-    ok = _go_guided(link, wp.pos_ned_m, yaw) == ACCEPTED
+    pos = item_location(item, link.origin, core.x12[:3])
+    yaw = math.radians(item.param4) if math.isfinite(item.param4) else None
+    ok = _go_guided(link, pos, yaw) == ACCEPTED
     return mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR
 
 

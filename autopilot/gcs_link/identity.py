@@ -20,6 +20,8 @@ STANDARD_MODES = {
     Mode.POSITION_HOLD: mavlink.MAV_STANDARD_MODE_POSITION_HOLD,
     Mode.DEPTH_HOLD: mavlink.MAV_STANDARD_MODE_ALTITUDE_HOLD,
     Mode.AUTO: mavlink.MAV_STANDARD_MODE_MISSION,
+    Mode.CIRCLE: mavlink.MAV_STANDARD_MODE_ORBIT,
+    Mode.SURFACE: mavlink.MAV_STANDARD_MODE_LAND,
 }
 
 
@@ -111,6 +113,8 @@ ARDUSUB = Identity(
         Mode.DEPTH_HOLD: (2, "ALT_HOLD"),
         Mode.AUTO: (3, "AUTO"),
         Mode.GUIDED: (4, "GUIDED"),
+        Mode.CIRCLE: (7, "CIRCLE"),
+        Mode.SURFACE: (9, "SURFACE"),
         Mode.POSITION_HOLD: (16, "POSHOLD"),
         Mode.MANUAL: (19, "MANUAL"),
     },
@@ -121,7 +125,8 @@ ARDUSUB = Identity(
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
 PX4_MAIN_OFFBOARD, PX4_MAIN_STABILIZED = 6, 7
-PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_MISSION = 3, 4
+PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_MISSION, PX4_SUB_AUTO_LAND = 3, 4, 6
+PX4_SUB_POSCTL_ORBIT = 1
 
 PX4 = Identity(
     name="px4",
@@ -133,6 +138,8 @@ PX4 = Identity(
         Mode.AUTO: (px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_MISSION), "MISSION"),
         Mode.GUIDED: (px4_custom_mode(PX4_MAIN_OFFBOARD), "OFFBOARD"),
         Mode.STABILIZE: (px4_custom_mode(PX4_MAIN_STABILIZED), "STABILIZED"),
+        Mode.CIRCLE: (px4_custom_mode(PX4_MAIN_POSCTL, PX4_SUB_POSCTL_ORBIT), "ORBIT"),
+        Mode.SURFACE: (px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LAND), "LAND"),
     },
     aliases={px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER): Mode.POSITION_HOLD},
     bytewise_ints=True,

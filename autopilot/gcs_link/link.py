@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.core import Mode, Target
-from autopilot.gcs_link import commands, guided, setpoints, signing, streams
+from autopilot.gcs_link import commands, guided, nav_commands, setpoints, signing, streams
 from autopilot.gcs_link.battery import Battery
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
@@ -116,12 +116,14 @@ class GcsLink(Component):
             self._add_peer(addr, now_s, static=True)
         self._next_heartbeat_s = now_s
         self._shown = None  # (armed, mode, failsafe) as the last heartbeat told
-        self._shown_mission_current = core.mission_current
+        self._shown_mission_current = self.mission.seq_of(core.mission_current)
+        self._reached_seq: int | None = None  # of the last MISSION_ITEM_REACHED
         self._last_usec: int | None = None  # sim time of the last velocity-target move
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
         self._notice_s: dict = {}
         self._statustext_id = 0  # of the last chunked STATUSTEXT
+        self.home_ned_m = np.zeros(3)  # HOME_POSITION, where RTL goes: at the surface (DO_SET_HOME moves it)
         self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
             "COMMAND_LONG": self._on_command_long,
@@ -144,6 +146,7 @@ class GcsLink(Component):
             "PING": self._on_ping,
             "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SETUP_SIGNING": self._on_setup_signing,
+            "SET_GPS_GLOBAL_ORIGIN": self._on_set_gps_global_origin,
         }
 
     # ---- the component interface ------------------------------------------------------------------------
@@ -213,10 +216,6 @@ class GcsLink(Component):
     def origin(self) -> Origin:
         v = self.params.value
         return Origin(v("ORIGIN_LAT"), v("ORIGIN_LON"), v("ORIGIN_ALT_M"))
-
-    @property
-    def mission_seq_offset(self) -> int:
-        return self.mission.seq_offset
 
     def set_interval(self, peer: Peer, msg_id: int, interval_us: float) -> None:
         """SET_MESSAGE_INTERVAL for one peer: -1 stops the stream, 0 restores its default."""
@@ -297,14 +296,15 @@ class GcsLink(Component):
         core = self.core
         while core.events:
             self._statustext(*core.events.popleft())
-        while core.mission_reached:
-            self._broadcast(
-                mavlink.MAVLink_mission_item_reached_message(
-                    core.mission_reached.popleft() + self.mission_seq_offset
-                )
-            )
-        if core.mission_current != self._shown_mission_current:
-            self._shown_mission_current = core.mission_current
+        while core.mission_reached:  # once per item (a loiter's turns are several waypoints of one item)
+            seq = self.mission.seq_of(core.mission_reached.popleft())
+            if seq != self._reached_seq:
+                self._reached_seq = seq
+                self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+        current = self.mission.seq_of(core.mission_current)
+        if current != self._shown_mission_current:
+            self._shown_mission_current = current
+            self._reached_seq = None
             self._broadcast(streams.mission_current(self))
         shown = (core.armed, core.mode, core.failsafe)
         if shown != self._shown:
@@ -428,7 +428,7 @@ class GcsLink(Component):
                 peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type)
             )
             return
-        self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, now_s))
+        self._reply(peer, self.mission.on_item(peer.addr, msg, self.origin, self.home_ned_m, now_s))
 
     def _on_mission_request_list(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -437,7 +437,10 @@ class GcsLink(Component):
     def _on_mission_request_int(self, peer, msg, now_s):
         if self._for_us(msg):
             self._reply(
-                peer, self.mission.on_request(self._source(msg), msg.seq, msg.mission_type, self.origin)
+                peer,
+                self.mission.on_request(
+                    self._source(msg), msg.seq, msg.mission_type, self.origin, self.home_ned_m
+                ),
             )
 
     def _on_mission_clear_all(self, peer, msg, now_s):
@@ -446,7 +449,8 @@ class GcsLink(Component):
 
     def _on_mission_set_current(self, peer, msg, now_s):
         if self._for_us(msg):
-            self.core.set_mission_current(msg.seq - self.mission_seq_offset)
+            index = self.mission.waypoint_of(msg.seq)
+            self.core.set_mission_current(-1 if index is None else index)
             self._send(peer, streams.mission_current(self))
 
     # ---- setpoints and the pilot --------------------------------------------------------------------------
@@ -501,6 +505,15 @@ class GcsLink(Component):
         if np.any(self.core.manual_input):
             self.core.set_manual_input(0.0, 0.0, 0.0, 0.0)
             self._statustext(WARNING, "Pilot input lost: sticks neutral")
+
+    def _on_set_gps_global_origin(self, peer, msg, now_s):
+        if msg.target_system != self.sysid:
+            return
+        reason = nav_commands.set_gps_global_origin(self, msg)
+        if reason:
+            self.refuse(reason)
+        else:
+            self._broadcast(streams.gps_global_origin(self))
 
     # ---- time, ping, file transfer, signing ---------------------------------------------------------------
 

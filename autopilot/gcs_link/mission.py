@@ -2,41 +2,42 @@
 
 `MissionProtocol` is I/O-free: each handler takes the requester (a hashable peer key and its system and
 component ids) and returns the messages to send it. An upload is assembled item by item and handed to the core
-only when complete and valid, so a malformed or abandoned upload leaves the stored mission as it was.
+only when complete and valid, so a malformed or abandoned upload leaves the stored mission as it was; a
+refused item is named in a STATUSTEXT to the requester.
 
-The items and what can be flown: `autopilot.gcs_link.mission_items`. Fence and rally lists are always empty.
+The items and what can be flown: `autopilot.gcs_link.mission_items`; how a plan becomes the core's waypoints:
+`autopilot.gcs_link.mission_plan` (each waypoint keeps its item's sequence number: `seq_of`, `waypoint_of`).
+Fence and rally lists are always empty.
 """
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Waypoint
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.mission_items import ABSOLUTE_ALT_FRAMES, GLOBAL_SCALE, LOCAL_SCALE, MISSION, Item
+from autopilot.gcs_link.mission_items import GLOBAL_SCALE, MISSION, Item
+from autopilot.gcs_link.mission_plan import compile_plan
 
-__all__ = ["MissionProtocol", "waypoint"]
+__all__ = ["MissionProtocol"]
 
 MAX_ITEMS = 1000
 REQUEST_TIMEOUT_S = 1.0  # re-request an item not received within this
 REQUEST_RETRIES = 4  # then the upload is abandoned (MAV_MISSION_OPERATION_CANCELLED)
 
 
-def waypoint(item: Item, origin: Origin) -> Waypoint:
-    """The hover waypoint of a checked item, local NED."""
-    if item.frame == mavlink.MAV_FRAME_LOCAL_NED:
-        pos = np.array([item.x / LOCAL_SCALE, item.y / LOCAL_SCALE, item.z])
-    else:
-        alt = item.z if item.frame in ABSOLUTE_ALT_FRAMES else origin.alt_m + item.z
-        pos = origin.to_ned(item.x / GLOBAL_SCALE, item.y / GLOBAL_SCALE, alt)
-    yaw = math.radians(item.param4) if math.isfinite(item.param4) else math.nan
-    return Waypoint(pos, yaw, item.param1, item.param2)
+def refusal(seq: int, command: int, result: int):
+    """A STATUSTEXT naming the refused item, its command and the MAV_MISSION_RESULT."""
+    name = mavlink.enums["MAV_CMD"].get(command)
+    name = name.name.removeprefix("MAV_CMD_") if name is not None else f"command {command}"
+    why = mavlink.enums["MAV_MISSION_RESULT"][result].name.removeprefix("MAV_MISSION_")
+    text = f"Mission item {seq} {name}: {why}".encode()[:50]
+    return mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING, text, 0, 0)
 
 
-def home_item(origin: Origin) -> Item:
-    """ArduPilot's item 0: the home position (the local origin)."""
+def home_item(origin: Origin, home_ned_m: np.ndarray) -> Item:
+    """ArduPilot's item 0: the home position."""
+    lat, lon, alt = origin.to_geodetic(home_ned_m)
     return Item(
         mavlink.MAV_FRAME_GLOBAL,
         mavlink.MAV_CMD_NAV_WAYPOINT,
@@ -44,9 +45,9 @@ def home_item(origin: Origin) -> Item:
         0,
         0,
         0,
-        round(origin.lat_deg * GLOBAL_SCALE),
-        round(origin.lon_deg * GLOBAL_SCALE),
-        origin.alt_m,
+        round(lat * GLOBAL_SCALE),
+        round(lon * GLOBAL_SCALE),
+        alt,
     )
 
 
@@ -70,12 +71,21 @@ class MissionProtocol:
         self.core = core
         self.home_item = home_item
         self.items: list[Item] = []  # as uploaded, without the home item
+        self.item_of: list[int] = []  # per core waypoint, the index in `items` of the item it flies
         self._uploads: dict = {}
 
     @property
     def seq_offset(self) -> int:
         """Sequence number of the core's waypoint 0."""
         return 1 if self.home_item else 0
+
+    def seq_of(self, index: int) -> int:
+        """The sequence number of the item that the core's waypoint `index` flies."""
+        return (self.item_of[index] if index < len(self.item_of) else index) + self.seq_offset
+
+    def waypoint_of(self, seq: int) -> int | None:
+        """The core's first waypoint flying item `seq` or one after it (None: none does)."""
+        return next((k for k, i in enumerate(self.item_of) if i >= seq - self.seq_offset), None)
 
     def _ack(self, target, result: int, mission_type: int = MISSION):
         return mavlink.MAVLink_mission_ack_message(*target, result, mission_type)
@@ -96,8 +106,9 @@ class MissionProtocol:
         self._uploads[peer] = upload
         return [self._request(upload)]
 
-    def on_item(self, peer, msg, origin: Origin, now_s: float) -> list:
-        """MISSION_ITEM_INT (or MISSION_ITEM) of an upload: checked, stored, next requested or finished."""
+    def on_item(self, peer, msg, origin: Origin, home_ned_m: np.ndarray, now_s: float) -> list:
+        """MISSION_ITEM_INT (or MISSION_ITEM) of an upload: checked, stored, next requested or finished (the
+        plan compiled with RTL going to `home_ned_m`)."""
         upload = self._uploads.get(peer)
         if upload is None or msg.mission_type != MISSION:
             return []
@@ -111,16 +122,23 @@ class MissionProtocol:
         result = item.check()
         if result != mavlink.MAV_MISSION_ACCEPTED:
             del self._uploads[peer]
-            return [self._ack(upload.target, result)]
+            return [self._ack(upload.target, result), refusal(msg.seq, item.command, result)]
         upload.items.append(item)
         upload.deadline_s, upload.retries = now_s + REQUEST_TIMEOUT_S, 0
         if len(upload.items) < upload.count:
             return [self._request(upload)]
         del self._uploads[peer]
         items = upload.items[self.seq_offset :]
-        if not self.core.set_mission([waypoint(item, origin) for item in items]).ok:
+        core = self.core
+        here = core.x12[:3] if np.all(np.isfinite(core.x12)) else np.zeros(3)
+        plan = compile_plan(items, origin, home_ned_m, here, core.circle_radius_m, self.seq_offset)
+        if isinstance(plan, tuple):
+            result, index = plan
+            seq = index + self.seq_offset
+            return [self._ack(upload.target, result), refusal(seq, items[index].command, result)]
+        if not core.set_mission(plan.waypoints).ok:
             return [self._ack(upload.target, mavlink.MAV_MISSION_DENIED)]
-        self.items = items
+        self.items, self.item_of = items, plan.item_of
         return [self._ack(upload.target, mavlink.MAV_MISSION_ACCEPTED)]
 
     def on_timer(self, now_s: float) -> list:
@@ -143,12 +161,12 @@ class MissionProtocol:
         count = len(self.items) + self.seq_offset if mission_type == MISSION else 0
         return [mavlink.MAVLink_mission_count_message(*target, count, mission_type)]
 
-    def on_request(self, target, seq: int, mission_type: int, origin: Origin) -> list:
+    def on_request(self, target, seq: int, mission_type: int, origin: Origin, home_ned_m: np.ndarray) -> list:
         """MISSION_REQUEST_INT: one stored item."""
         if mission_type != MISSION or not 0 <= seq < len(self.items) + self.seq_offset:
             return [self._ack(target, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-        item = home_item(origin) if seq < self.seq_offset else self.items[seq - self.seq_offset]
-        current = seq == self.core.mission_current + self.seq_offset
+        item = home_item(origin, home_ned_m) if seq < self.seq_offset else self.items[seq - self.seq_offset]
+        current = seq == self.seq_of(self.core.mission_current)
         return [item.message(target, seq, current)]
 
     def clear(self, target, mission_type: int):
@@ -159,5 +177,5 @@ class MissionProtocol:
             )  # fence, rally: already empty
         if not self.core.set_mission([]).ok:
             return self._ack(target, mavlink.MAV_MISSION_DENIED, mission_type)
-        self.items = []
+        self.items, self.item_of = [], []
         return self._ack(target, mavlink.MAV_MISSION_ACCEPTED, mission_type)

@@ -1,9 +1,10 @@
 """Mission items as MISSION_ITEM_INT carries them, and whether Tidehold can fly one.
 
-Items are `MAV_CMD_NAV_WAYPOINT`: param1 hold time [s], param2 acceptance radius [m] (0: WP_RADIUS_M), param4
-yaw [deg] (NaN: keep the yaw), in `MAV_FRAME_LOCAL_NED` (x, y in m × 1e4, z down [m], as the MISSION_ITEM_INT
-definition says) or a global frame (x, y degE7; z altitude AMSL [m], or above home, i.e. minus the depth, in
-the relative-altitude frames).
+The commands ArduSub flies (`autopilot.gcs_link.mission_plan` tells what each does). Items with a location
+are in `MAV_FRAME_LOCAL_NED` (x, y in m × 1e4, z down [m], as the MISSION_ITEM_INT definition says) or a
+global frame (x, y degE7; z altitude AMSL [m], or above home, i.e. minus the depth, in the relative-altitude
+frames). `MAV_CMD_NAV_WAYPOINT`: param1 hold time [s], param2 acceptance radius [m] (0: WP_RADIUS_M), param4
+yaw [deg] (NaN: keep the yaw).
 """
 
 import math
@@ -19,6 +20,26 @@ GLOBAL_SCALE = 1e7  # degE7
 ABSOLUTE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
 RELATIVE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES)  # the ones we fly
+LOCATION_COMMANDS = frozenset(
+    {  # items whose x, y, z are a location
+        mavlink.MAV_CMD_NAV_WAYPOINT,
+        mavlink.MAV_CMD_NAV_SPLINE_WAYPOINT,
+        mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+        mavlink.MAV_CMD_NAV_LOITER_TIME,
+        mavlink.MAV_CMD_NAV_LOITER_TURNS,
+        mavlink.MAV_CMD_NAV_LAND,
+    }
+)
+OTHER_COMMANDS = frozenset(
+    {  # items without a location (DO_SET_HOME's is read only when param1 is 0)
+        mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        mavlink.MAV_CMD_DO_CHANGE_SPEED,
+        mavlink.MAV_CMD_CONDITION_DELAY,
+        mavlink.MAV_CMD_CONDITION_YAW,
+        mavlink.MAV_CMD_DO_JUMP,
+        mavlink.MAV_CMD_DO_SET_HOME,
+    }
+)
 GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})  # MAV_FRAME_GLOBAL*
 LOCAL_FRAMES = frozenset({1, 7, 8, 9, 12, 20, 21})  # MAV_FRAME_LOCAL*, MAV_FRAME_BODY*
 
@@ -63,8 +84,13 @@ class Item:
         )
 
     def check(self) -> int:
-        """MAV_MISSION_RESULT of this item: ACCEPTED, or the reason it cannot be flown."""
-        if self.command != mavlink.MAV_CMD_NAV_WAYPOINT:
+        """MAV_MISSION_RESULT of this item: ACCEPTED, or the reason it cannot be flown (each command's own
+        parameters are checked when the plan is compiled)."""
+        if self.command in OTHER_COMMANDS and not (
+            self.command == mavlink.MAV_CMD_DO_SET_HOME and self.param1 == 0
+        ):
+            return mavlink.MAV_MISSION_ACCEPTED
+        if self.command not in LOCATION_COMMANDS | {mavlink.MAV_CMD_DO_SET_HOME}:
             return mavlink.MAV_MISSION_UNSUPPORTED
         if self.frame not in FRAMES:
             return mavlink.MAV_MISSION_UNSUPPORTED_FRAME

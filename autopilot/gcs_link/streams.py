@@ -1,9 +1,10 @@
 """Telemetry messages built from the autopilot's state, and their default stream rates.
 
 Each builder takes the link's view of the vehicle (`ctx`: `.core` the AutopilotCore, `.identity`, `.origin`
-the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission_seq_offset`,
-`.sysid`) and returns one message, or None while there is nothing to tell (no state from the sim yet).
-Timestamps are sim time (`core.time_usec`), the clock of the control loop; the stream rates are wall clock.
+the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission` the
+MissionProtocol, `.sysid`, `.home_ned_m`) and returns one message, or None while there is nothing to tell (no
+state from the sim yet). Timestamps are sim time (`core.time_usec`), the clock of the control loop; the
+stream rates are wall clock.
 """
 
 import math
@@ -201,15 +202,14 @@ def gps_global_origin(ctx):
 
 
 def home_position(ctx):
-    """Home is the local origin (0, 0, 0) at the surface."""
-    o = ctx.origin
+    """Home (`ctx.home_ned_m`, the local origin until DO_SET_HOME moves it), always at the surface as
+    ArduSub keeps it."""
+    lat, lon, alt = ctx.origin.to_geodetic(ctx.home_ned_m)
     return mavlink.MAVLink_home_position_message(
-        round(o.lat_deg * 1e7),
-        round(o.lon_deg * 1e7),
-        round(o.alt_m * 1000),
-        0.0,
-        0.0,
-        0.0,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(alt * 1000),
+        *(float(v) for v in ctx.home_ned_m),
         [1.0, 0.0, 0.0, 0.0],
         0.0,
         0.0,
@@ -270,16 +270,15 @@ def position_target_local_ned(ctx):
 
 
 def mission_current(ctx):
-    core = ctx.core
-    total = len(core.mission) + ctx.mission_seq_offset if core.mission else 0
+    """MISSION_CURRENT: the item being flown, of all the uploaded ones (the home item counted)."""
+    core, mission = ctx.core, ctx.mission
+    total = len(mission.items) + mission.seq_offset if core.mission else 0
     state = (
         mavlink.MISSION_STATE_NO_MISSION
         if not core.mission
         else (mavlink.MISSION_STATE_ACTIVE if core.mode is Mode.AUTO else mavlink.MISSION_STATE_NOT_STARTED)
     )
-    return mavlink.MAVLink_mission_current_message(
-        core.mission_current + ctx.mission_seq_offset, total, state, 0
-    )
+    return mavlink.MAVLink_mission_current_message(mission.seq_of(core.mission_current), total, state, 0)
 
 
 # ---- what ArduSub streams besides: clock, HUD, position fix, estimator, pilot, navigator ----------

@@ -1,0 +1,48 @@
+"""Where the hold modes steer between setpoints: a carrot at a bounded speed, and ArduSub's circle.
+
+Pure functions over arrays, world NED, SI. The carrot is the setpoint the controller is shown in GUIDED and
+AUTO: it moves towards the target at WP_SPD (or DO_CHANGE_SPEED's speed) over ground, as ArduPilot's waypoint
+navigator moves its intermediate target, and jumps there when no speed is set. The circle is ArduSub's
+CIRCLE mode (AC_Circle): a centre CIRCLE_RADIUS ahead of the vehicle, flown round at CIRCLE_RATE facing it.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Circle", "approach"]
+
+
+def approach(carrot_ned_m: np.ndarray, goal_ned_m: np.ndarray, speed_m_s: float, dt_s: float) -> np.ndarray:
+    """The carrot moved towards the goal over ground by at most speed_m_s · dt_s (depth goes at once)."""
+    step_n, step_e = goal_ned_m[0] - carrot_ned_m[0], goal_ned_m[1] - carrot_ned_m[1]
+    distance = math.hypot(step_n, step_e)
+    reach = speed_m_s * dt_s
+    if distance <= reach:
+        return np.array(goal_ned_m, float)
+    k = reach / distance
+    return np.array([carrot_ned_m[0] + k * step_n, carrot_ned_m[1] + k * step_e, goal_ned_m[2]])
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A horizontal circle: centre (3,) world NED [m], radius [m], angular rate [rad/s] (positive clockwise
+    seen from above, ArduSub's default direction)."""
+
+    center_ned_m: np.ndarray
+    radius_m: float
+    rate_rad_s: float
+
+    @staticmethod
+    def ahead_of(x12: np.ndarray, radius_m: float, rate_rad_s: float) -> tuple["Circle", float]:
+        """The circle whose centre is radius_m ahead of the vehicle (x12), and the vehicle's angle on it."""
+        yaw = float(x12[5])
+        center = np.array([x12[0] + radius_m * math.cos(yaw), x12[1] + radius_m * math.sin(yaw), x12[2]])
+        return Circle(center, radius_m, rate_rad_s), yaw + math.pi
+
+    def point(self, angle_rad: float) -> tuple[np.ndarray, float]:
+        """Position on the circle at angle_rad from the centre, and the heading that faces the centre."""
+        c, s = math.cos(angle_rad), math.sin(angle_rad)
+        pos = self.center_ned_m + np.array([self.radius_m * c, self.radius_m * s, 0.0])
+        return pos, math.atan2(-s, -c)
