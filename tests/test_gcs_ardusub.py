@@ -460,3 +460,54 @@ def test_mission_items_flown_with_current_and_reached(gcs):
     assert reached == [1, 3, 1, 3, 5]
     assert currents[-5:] == [1, 3, 1, 3, 5]
     assert gcs.wait("LOCAL_POSITION_NED").z < 1.0  # surfaced
+
+
+def test_set_position_target_global_int_moves_the_vehicle(gcs):
+    """ardusub.py SET_POSITION_TARGET_GLOBAL_INT: lat, lon 5 degE7 (thousands of km away), 10 m deep, mask
+    0b1111111111111000: moved more than 10 m within 200 s."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    start = gcs.wait("GLOBAL_POSITION_INT")
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    gcs.mav.set_position_target_global_int_send(
+        0, gcs.sysid, 1, frame, 0b1111111111111000, 5, 5, -10, *[0] * 8
+    )
+    origin_of_start = Origin(start.lat * 1e-7, start.lon * 1e-7, 0.0)
+
+    def moved(m):
+        assert m.time_boot_ms - start.time_boot_ms < 200_000, "did not move far enough"
+        return math.hypot(*origin_of_start.to_ned(m.lat * 1e-7, m.lon * 1e-7, 0.0)[:2]) > 10
+
+    gcs.wait("GLOBAL_POSITION_INT", moved, timeout_s=120)
+    set_mode(gcs, MANUAL)
+
+
+def delay_sim(c: Client, seconds: float) -> None:
+    """ardusub.py's delay_sim_time: until the vehicle's clock (SYSTEM_TIME) has advanced `seconds`."""
+    t0 = c.wait("SYSTEM_TIME").time_boot_ms
+    c.wait("SYSTEM_TIME", lambda m: m.time_boot_ms - t0 >= seconds * 1000, timeout_s=30)
+
+
+def test_mode_changes_keep_the_depth(gcs):
+    """ardusub.py ModeChanges: ALT_HOLD, POSHOLD, STABILIZE, ALT_HOLD, STABILIZE, ALT_HOLD, 2 s each, then
+    MANUAL and disarm: the depth within 0.2 m of where it started. Adapted: the autotest makes the sub
+    neutrally buoyant (SIM_BUOYANCY 0); bluerov2-heavy is 0.98 N heavy and STABILIZE holds no depth (nor does
+    ArduSub's), so it sinks there (~5 cm/s). So: each depth-holding period within 0.05 m, and the whole within
+    0.2 m plus what the STABILIZE periods sank. SURFTRAK (21) does not exist here."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    delay_sim(gcs, 3)  # the autotest's "vehicle to settle"
+    start = before = gcs.wait("VFR_HUD").alt
+    sank_m = 0.0
+    for mode in (ALT_HOLD, POSHOLD, 0, ALT_HOLD, 0, ALT_HOLD):
+        set_mode(gcs, mode)
+        delay_sim(gcs, 2)
+        after = gcs.wait("VFR_HUD").alt
+        if mode == 0:
+            sank_m += before - after
+        else:
+            assert after == pytest.approx(before, abs=0.05), f"mode {mode} moved the depth"
+        before = after
+    set_mode(gcs, MANUAL)
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("VFR_HUD").alt == pytest.approx(start - sank_m, abs=0.2)
