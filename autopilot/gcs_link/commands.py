@@ -40,6 +40,9 @@ def do_set_mode(link, peer, p):
     if not math.isfinite(p[0]) or not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         link.refuse("Set mode: only custom modes are supported")
         return DENIED, []
+    home = link.identity.return_mode
+    if home is not None and link.identity.custom_from_command(p[1], p[2]) == home:
+        return nav_commands.return_to_launch(link, peer, p)  # PX4's AUTO.RTL: home, in GUIDED
     mode = link.identity.mode_from_command(p[1], p[2])
     if mode is None:
         link.refuse(f"Set mode: unknown mode {p[1]:g}/{p[2]:g}")

@@ -39,6 +39,7 @@ class Identity:
     aliases : further custom_mode words that select an internal mode (e.g. PX4's AUTO.LOITER, MAVSDK's hold)
     bytewise_ints : integer parameters travel as their int32 bits in the float (PX4), not cast (ArduPilot)
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
+    return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
     """
 
     name: str
@@ -47,6 +48,7 @@ class Identity:
     aliases: dict
     bytewise_ints: bool
     home_item: bool
+    return_mode: int | None = None
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -63,6 +65,11 @@ class Identity:
 
     def mode_from_command(self, param2: float, param3: float) -> Mode | None:
         """The mode of MAV_CMD_DO_SET_MODE's custom main mode (param2) and sub mode (param3, PX4)."""
+        custom = self.custom_from_command(param2, param3)
+        return None if custom is None else self.mode_from_custom(custom)
+
+    def custom_from_command(self, param2: float, param3: float) -> int | None:
+        """The custom_mode word of MAV_CMD_DO_SET_MODE's param2 (and param3, PX4); None when malformed."""
         if not math.isfinite(param3):
             param3 = 0.0  # ArduPilot ignores the sub mode; some ground stations send NaN there
         if not math.isfinite(param2) or param2 != int(param2) or param3 != int(param3):
@@ -71,8 +78,8 @@ class Identity:
         if not (0 <= main < 256 and 0 <= sub < 256):
             return None
         if self.bytewise_ints:
-            return self.mode_from_custom(px4_custom_mode(main, sub))
-        return self.mode_from_custom(main) if sub == 0 else None
+            return px4_custom_mode(main, sub)
+        return main if sub == 0 else None
 
     def encode_int(self, value: int) -> float:
         """The PARAM_VALUE float carrying an integer parameter."""
@@ -125,7 +132,7 @@ ARDUSUB = Identity(
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
 PX4_MAIN_OFFBOARD, PX4_MAIN_STABILIZED = 6, 7
-PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_MISSION, PX4_SUB_AUTO_LAND = 3, 4, 6
+PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_MISSION, PX4_SUB_AUTO_RTL, PX4_SUB_AUTO_LAND = 3, 4, 5, 6
 PX4_SUB_POSCTL_ORBIT = 1
 
 PX4 = Identity(
@@ -144,6 +151,7 @@ PX4 = Identity(
     aliases={px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER): Mode.POSITION_HOLD},
     bytewise_ints=True,
     home_item=False,
+    return_mode=px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_RTL),
 )
 
 IDENTITIES = {i.name: i for i in (ARDUSUB, PX4)}
