@@ -20,7 +20,7 @@ from autopilot.control.step import ZEROS_6
 from autopilot.modes import (
     FREE_XY, FREE_XYZ, FREE_YAW, HOLD_ALL, Mode, Setpoint, heading_frame, pilot_wrench_scale,
 )
-from autopilot.navigation import Circle, approach
+from autopilot.navigation import Circle, approach, steered
 from sim.vehicle import Vehicle
 
 __all__ = ["AutopilotCore", "Mode", "Result", "Target", "Waypoint"]
@@ -136,6 +136,7 @@ class AutopilotCore:
         self.default_acceptance_radius_m = float(default_acceptance_radius_m)
         self.depth_rate_m_s = float(depth_rate_m_s)
         self.speed_m_s = math.inf  # GUIDED and AUTO's speed over ground (WP_SPD, DO_CHANGE_SPEED)
+        self.pilot_speed_m_s = 1.0  # POSITION_HOLD: the held position's speed at full stick (PILOT_SPEED)
         self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
 
         self.armed = False
@@ -357,6 +358,9 @@ class AutopilotCore:
         if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
             self.target = Target(np.array([*self.x12[:2], SURFACE_DEPTH_M]), self.target.yaw_rad)
             return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XY, ZEROS_6)
+        if self.mode is Mode.POSITION_HOLD and self.manual_input.any():  # the sticks move the held pose
+            speeds = self.pilot_speed_m_s, self.depth_rate_m_s
+            self.target = steered(self.target, self.manual_input, *speeds, dt_s)
         if self.mode is Mode.CIRCLE and self._circle is not None:
             circle, angle = self._circle
             self._circle = circle, angle + circle.rate_rad_s * dt_s

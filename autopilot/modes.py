@@ -49,8 +49,8 @@ class Mode(enum.Enum):
 
     @property
     def pilot(self) -> bool:
-        """Whether the pilot's sticks act in this mode."""
-        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD)
+        """Whether the pilot's sticks act in this mode (in POSITION_HOLD they move the held pose)."""
+        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD)
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,12 @@
-"""Where the hold modes steer between setpoints: a carrot at a bounded speed, and ArduSub's circle.
+"""Where the hold modes steer between setpoints: a carrot at a bounded speed, ArduSub's circle, and the
+pilot's sticks moving a held pose.
 
 Pure functions over arrays, world NED, SI. The carrot is the setpoint the controller is shown in GUIDED and
 AUTO: it moves towards the target at WP_SPD (or DO_CHANGE_SPEED's speed) over ground, as ArduPilot's waypoint
 navigator moves its intermediate target, and jumps there when no speed is set. The circle is ArduSub's
 CIRCLE mode (AC_Circle): a centre CIRCLE_RADIUS ahead of the vehicle, flown round at CIRCLE_RATE facing it.
+In POSHOLD the sticks move the held pose as ArduSub's do: surge and sway at PILOT_SPEED in the heading's
+frame, depth at the depth rate, heading at PILOT_YAW_RATE_RAD_S.
 """
 
 import math
@@ -11,7 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Circle", "approach"]
+__all__ = ["Circle", "approach", "steered"]
+
+PILOT_YAW_RATE_RAD_S = math.radians(45.0)  # full yaw stick in POSHOLD (ArduSub's ACRO_YAW_P-like default)
 
 
 def approach(carrot_ned_m: np.ndarray, goal_ned_m: np.ndarray, speed_m_s: float, dt_s: float) -> np.ndarray:
@@ -23,6 +28,17 @@ def approach(carrot_ned_m: np.ndarray, goal_ned_m: np.ndarray, speed_m_s: float,
         return np.array(goal_ned_m, float)
     k = reach / distance
     return np.array([carrot_ned_m[0] + k * step_n, carrot_ned_m[1] + k * step_e, goal_ned_m[2]])
+
+
+def steered(target, sticks: np.ndarray, speed_m_s: float, depth_rate_m_s: float, dt_s: float):
+    """The held pose `target` (autopilot.core.Target) moved by the pilot's sticks (x forward, y right, z down,
+    r yaw right, each -1..1) over dt_s."""
+    x, y, z, r = sticks.tolist()
+    yaw = target.yaw_rad
+    c, s = math.cos(yaw), math.sin(yaw)
+    step = np.array([speed_m_s * (c * x - s * y), speed_m_s * (s * x + c * y), depth_rate_m_s * z]) * dt_s
+    new_yaw = math.remainder(yaw + PILOT_YAW_RATE_RAD_S * r * dt_s, 2 * math.pi)
+    return type(target)(target.pos_ned_m + step, new_yaw)
 
 
 @dataclass(frozen=True)

@@ -139,6 +139,14 @@ def definitions(
             units="m/s",
             description="GUIDED and AUTO speed over ground (0: as fast as the controller goes)",
         ),
+        ParamDef(
+            "PILOT_SPEED",
+            100.0,
+            10.0,
+            500.0,
+            units="cm/s",
+            description="POSHOLD: speed of the held position at full stick (ArduSub's name and unit)",
+        ),
         ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
         ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
     ]
@@ -278,6 +286,8 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
     if "WP_SPD" in names:
         core.speed_m_s = params.value("WP_SPD") or math.inf
+    if "PILOT_SPEED" in names:
+        core.pilot_speed_m_s = params.value("PILOT_SPEED") / 100.0
     if "CIRCLE_RADIUS" in names:
         core.circle_radius_m = params.value("CIRCLE_RADIUS")
     if "CIRCLE_RATE" in names:

@@ -326,7 +326,8 @@ def test_set_mission_current_restarts_from_that_waypoint():
 
 
 def test_the_sticks_act_in_the_pilot_modes_only():
-    assert [m for m in Mode if m.pilot] == [Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD]
+    pilot_modes = [Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD]
+    assert [m for m in Mode if m.pilot] == pilot_modes
 
 
 def test_manual_maps_full_stick_to_the_largest_wrench_the_thrusters_give():

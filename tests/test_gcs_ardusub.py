@@ -511,3 +511,45 @@ def test_mode_changes_keep_the_depth(gcs):
     set_mode(gcs, MANUAL)
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.wait("VFR_HUD").alt == pytest.approx(start - sank_m, abs=0.2)
+
+
+def manual_control(c: Client, x=0, y=0, z=500, r=0) -> None:
+    c.mav.manual_control_send(c.sysid, x, y, z, r, 0)
+
+
+def hold_sticks(c: Client, seconds: float, **sticks):
+    """MANUAL_CONTROL with `sticks` at each LOCAL_POSITION_NED for `seconds` of sim time, then neutral; the
+    last position."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    while (p := c.wait("LOCAL_POSITION_NED")).time_boot_ms - t0 < seconds * 1000:
+        manual_control(c, **sticks)
+    manual_control(c)
+    return p
+
+
+def test_position_hold_holds_and_the_sticks_move_it():
+    """ardusub.py PositionHold: POSHOLD facing north, throttle 1300 for 3 s (a dive), settle 2 s; hold 10 s
+    within 1 m; forward 1600 (25 %) for 10 s moves it at least 2 m within 30° of north. The 1 m/s current
+    part (SIM_WIND_*) has no equivalent parameter here. RC 1300 µs = 1000 · (1300 − 1500) / 400 … as
+    MANUAL_CONTROL z 250 (down), 1600 µs as x 250. Own SITL: the sticks' 3 s pilot timeout would leak into
+    the module's tests."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, POSHOLD)
+            arm(c)
+            surface_side = c.wait("LOCAL_POSITION_NED").z
+            hold_sticks(c, 3, z=250)
+            delay_sim(c, 2)
+            start = c.wait("LOCAL_POSITION_NED")
+            assert start.z > surface_side + 0.5  # dived: z stick down at half is 0.25 m/s
+            delay_sim(c, 10)
+            p = c.wait("LOCAL_POSITION_NED")
+            assert math.dist((p.x, p.y), (start.x, start.y)) < 1
+            p = hold_sticks(c, 10, x=250)
+            north, east = p.x - start.x, p.y - start.y
+            heading = math.degrees(math.atan2(east, north))
+            assert math.hypot(north, east) >= 2 and abs(heading - math.degrees(c.wait("ATTITUDE").yaw)) < 30
+        finally:
+            c.close()
