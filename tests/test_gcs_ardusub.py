@@ -13,6 +13,7 @@ from gcs_support import Client, Sitl, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.kinematics import quat_from_euler
 
 GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
@@ -553,3 +554,26 @@ def test_position_hold_holds_and_the_sticks_move_it():
             assert math.hypot(north, east) >= 2 and abs(heading - math.degrees(c.wait("ATTITUDE").yaw)) < 30
         finally:
             c.close()
+
+
+def test_set_attitude_target_heading_and_climb_level_only(gcs):
+    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust): heading 45° held, thrust 0.75
+    climbs; a 45° roll (ardusub.py UpsideDown's first step) is refused: level attitudes only here."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+
+    def send(roll_deg, yaw_deg, thrust):
+        q = quat_from_euler(math.radians(roll_deg), 0.0, math.radians(yaw_deg))
+        gcs.mav.set_attitude_target_send(0, gcs.sysid, 1, 0b00000111, list(q), 0, 0, 0, thrust)
+
+    send(0, 45, 0.5)
+    gcs.wait("ATTITUDE", lambda m: abs(math.degrees(m.yaw) - 45) < 5, timeout_s=30)
+    depth = gcs.wait("LOCAL_POSITION_NED").z
+    deadline_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms + 10_000
+    while (p := gcs.wait("LOCAL_POSITION_NED")).z > depth - 1:
+        assert p.time_boot_ms < deadline_ms, "did not climb 1 m in 10 s"
+        send(0, 45, 0.75)
+    send(0, 45, 0.5)
+    gcs.statustexts.clear()
+    send(45, 45, 0.5)
+    gcs.wait_text("roll and pitch targets")  # the first of two STATUSTEXT chunks

@@ -141,6 +141,7 @@ class GcsLink(Component):
             "MISSION_SET_CURRENT": self._on_mission_set_current,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target,
+            "SET_ATTITUDE_TARGET": self._on_attitude_target,
             "MANUAL_CONTROL": self._on_manual_control,
             "TIMESYNC": self._on_timesync,
             "PING": self._on_ping,
@@ -476,6 +477,24 @@ class GcsLink(Component):
         else:
             self._velocity = (command.vel_ned_m_s, now_s + VELOCITY_TIMEOUT_S)
             core.set_target(Target(core.target.pos_ned_m, yaw))
+
+    def _on_attitude_target(self, peer, msg, now_s):
+        """SET_ATTITUDE_TARGET in GUIDED: the heading, and a climb rate (thrust above 0.5, up to
+        PILOT_DEPTH_RATE) that moves the target like a velocity setpoint."""
+        if not self._for_us(msg):
+            return
+        core = self.core
+        if core.mode is not Mode.GUIDED:
+            self.refuse(f"Attitude target ignored: not in {self.identity.mode_name(Mode.GUIDED)}", now_s)
+            return
+        decoded = setpoints.attitude_target(msg)
+        if isinstance(decoded, str):
+            self.refuse(f"Attitude target refused: {decoded}", now_s)
+            return
+        yaw, climb = decoded
+        core.set_target(Target(core.target.pos_ned_m, yaw))
+        up_m_s = climb * self.params.value("PILOT_DEPTH_RATE")
+        self._velocity = (np.array([0.0, 0.0, -up_m_s]), now_s + VELOCITY_TIMEOUT_S) if climb else None
 
     def _on_manual_control(self, peer, msg, now_s):
         if msg.target != self.sysid or not self.core.mode.pilot:

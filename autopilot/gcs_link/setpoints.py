@@ -13,8 +13,9 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.kinematics import euler_from_quat
 
-__all__ = ["Command", "from_global_int", "from_local_ned", "pilot_sticks"]
+__all__ = ["Command", "attitude_target", "from_global_int", "from_local_ned", "pilot_sticks"]
 
 POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0x7, 0x38, 0x1C0
 YAW_IGNORE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
@@ -26,6 +27,10 @@ GLOBAL_RELATIVE = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOB
 JOYSTICK_FULL = 1000.0
 JOYSTICK_Z_NEUTRAL = 500.0
 AXIS_UNUSED = 32767  # INT16_MAX: MANUAL_CONTROL's "this axis is invalid"
+ATTITUDE_OR_THRUST_IGNORED = (
+    mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+)
+LEVEL_RAD = math.radians(2.0)  # roll and pitch targets within this are level
 
 
 @dataclass(frozen=True)
@@ -119,3 +124,18 @@ def pilot_sticks(msg) -> tuple[float, float, float, float] | str:
         (JOYSTICK_Z_NEUTRAL - z) / JOYSTICK_Z_NEUTRAL,
         r / JOYSTICK_FULL,
     )
+
+
+def attitude_target(msg) -> tuple[float, float] | str:
+    """SET_ATTITUDE_TARGET as ArduSub's `guided_set_angle` takes it (attitude and thrust both set): (heading
+    [rad], climb as a fraction -1..1 of full, thrust 0.5 holding the depth); or why it is refused. Only level
+    attitudes: a hover autopilot holds roll and pitch at zero."""
+    if msg.type_mask & ATTITUDE_OR_THRUST_IGNORED:
+        return "attitude and thrust must both be set"
+    q = np.array(msg.q, float)
+    if not (np.all(np.isfinite(q)) and math.isfinite(msg.thrust)) or not np.linalg.norm(q) > 0:
+        return "attitude target not finite"
+    roll, pitch, yaw = euler_from_quat(q / np.linalg.norm(q))
+    if abs(roll) > LEVEL_RAD or abs(pitch) > LEVEL_RAD:
+        return "roll and pitch targets unsupported"
+    return float(yaw), (min(max(msg.thrust, 0.0), 1.0) - 0.5) * 2.0
