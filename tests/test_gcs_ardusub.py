@@ -577,3 +577,37 @@ def test_set_attitude_target_heading_and_climb_level_only(gcs):
     gcs.statustexts.clear()
     send(45, 45, 0.5)
     gcs.wait_text("roll and pitch targets")  # the first of two STATUSTEXT chunks
+
+
+def test_poshold_bounce_back():
+    """ardusub.py PosHoldBounceBack: POSHOLD after a 3 s dive; forward stick for 3 s, then release: measured
+    every sim second, it never comes back more than 0.2 m from the farthest point and stops (< 0.1 m a
+    second) within 10 s. The autotest's grid is PILOT_SPEED 50, 150, 250 cm/s × 1700, 1800, 1900 µs; its
+    corners here (50 and 250 × 1700 and 1900 µs, x 500 and 1000), to keep the test short."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, POSHOLD)
+            arm(c)
+            hold_sticks(c, 3, z=250)
+            delay_sim(c, 2)
+            for pilot_speed in (50, 250):
+                c.mav.param_set_send(c.sysid, 1, b"PILOT_SPEED", pilot_speed, mavlink.MAV_PARAM_TYPE_REAL32)
+                c.wait("PARAM_VALUE", lambda m: m.param_id == "PILOT_SPEED")
+                for x in (500, 1000):
+                    start = c.wait("LOCAL_POSITION_NED")
+                    hold_sticks(c, 3, x=x)
+                    farthest = previous = 0.0
+                    for second in range(11):
+                        assert second < 10, f"PILOT_SPEED {pilot_speed}, x {x}: took too long to stop"
+                        delay_sim(c, 1)
+                        p = c.wait("LOCAL_POSITION_NED")
+                        now = math.dist((p.x, p.y), (start.x, start.y))
+                        assert now - farthest > -0.2, f"bounced back from {farthest:.2f} to {now:.2f} m"
+                        farthest = max(farthest, now)
+                        if abs(now - previous) < 0.1:
+                            break
+                        previous = now
+        finally:
+            c.close()
