@@ -611,3 +611,25 @@ def test_poshold_bounce_back():
                         previous = now
         finally:
             c.close()
+
+
+def test_utm_global_position_next_waypoint_in_auto(gcs):
+    """ardusub.py UTMGlobalPositionWaypoint: a waypoint 50 m north at 10 m depth and RTL; in AUTO the next
+    waypoint fields are item 1's lat/lon (±1 degE7) with NEXT_WAYPOINT_AVAILABLE."""
+    items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 50, 0, -10), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0)]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_request_int_send(gcs.sysid, 1, 1, 0)
+    wp = gcs.wait("MISSION_ITEM_INT", lambda m: m.seq == 1)
+    arm(gcs)
+    set_mode(gcs, 3)
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("MISSION_CURRENT", lambda m: m.seq == 1, timeout_s=30)
+    assert (
+        gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION).result == 0
+    )
+    utm = gcs.wait("UTM_GLOBAL_POSITION")
+    assert abs(utm.next_lat - wp.x) <= 1 and abs(utm.next_lon - wp.y) <= 1
+    assert utm.flags & mavlink.UTM_DATA_AVAIL_FLAGS_NEXT_WAYPOINT_AVAILABLE
+    set_mode(gcs, POSHOLD)
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    gcs.wait("MISSION_ACK")
