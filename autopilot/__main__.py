@@ -192,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         with main_loop():
-            app.run()
+            app.run(until=lambda: gcs.reboot_requested)
     finally:
         app.close()
         print(
@@ -201,7 +201,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
             flush=True,
         )
-    return 0
+    return gcs_options.REBOOT_EXIT_CODE if gcs.reboot_requested else 0
 
 
 if __name__ == "__main__":

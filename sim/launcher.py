@@ -13,9 +13,16 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
-from autopilot.gcs_link.options import API_PORT, GCS_PORT, add_vehicle_arguments, vehicle_argv
+from autopilot.gcs_link.options import (
+    API_PORT,
+    GCS_PORT,
+    REBOOT_EXIT_CODE,
+    add_vehicle_arguments,
+    vehicle_argv,
+)
 from sim.__main__ import HIL_PORT, choose_scenario, positive, speedup
 from sim.bus import DEFAULT_PORT as ZENOH_PORT
 
@@ -169,6 +176,22 @@ def where_to_connect(args: argparse.Namespace) -> str:
     return "\n".join(lines)
 
 
+STARTUP_REQUESTS = {"--arm-on-start": 0, "--mode": 1, "--target": 4}  # flag: how many values follow it
+
+
+def without_startup_requests(command: list[str]) -> list[str]:
+    """The autopilot's command line for a reboot: it starts disarmed and holding, as a rebooted ArduSub."""
+    out, skip = [], 0
+    for word in command:
+        if skip:
+            skip -= 1
+        elif word in STARTUP_REQUESTS:
+            skip = STARTUP_REQUESTS[word]
+        else:
+            out.append(word)
+    return out
+
+
 def stop(children: dict[str, subprocess.Popen]) -> None:
     """SIGINT to every running child, then wait; kill what does not stop within STOP_TIMEOUT_S."""
     for child in children.values():
@@ -185,6 +208,14 @@ def stop(children: dict[str, subprocess.Popen]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="tidehold-sitl-") as kept:
+        # What an autopilot reboot keeps (PREFLIGHT_REBOOT_SHUTDOWN): the user's files, or this session's.
+        args.param_file = args.param_file or Path(kept) / "params.parm"
+        args.mission_file = args.mission_file or Path(kept) / "mission.jsonl"
+        return run(args)
+
+
+def run(args: argparse.Namespace) -> int:
     try:
         commands = child_commands(args)
     except ValueError as error:
@@ -197,14 +228,19 @@ def main(argv: list[str] | None = None) -> int:
         for name, command in commands.items():
             children[name] = subprocess.Popen(command)
         print(where_to_connect(args), file=sys.stderr, flush=True)
-        pid, status = os.wait()  # until a child ends (or Ctrl-C)
-        name = next(n for n, c in children.items() if c.pid == pid)
-        code = os.waitstatus_to_exitcode(status)
-        children[name].returncode = code
-        if name == "sim" and code == 0 and args.duration is not None:
-            return 0
-        print(f"tidehold-sitl: {name} exited with code {code}; stopping", file=sys.stderr, flush=True)
-        return 1
+        while True:
+            pid, status = os.wait()  # until a child ends (or Ctrl-C)
+            name = next(n for n, c in children.items() if c.pid == pid)
+            code = os.waitstatus_to_exitcode(status)
+            children[name].returncode = code
+            if name == "autopilot" and code == REBOOT_EXIT_CODE:
+                print("tidehold-sitl: autopilot rebooting", file=sys.stderr, flush=True)
+                children[name] = subprocess.Popen(without_startup_requests(commands[name]))
+                continue
+            if name == "sim" and code == 0 and args.duration is not None:
+                return 0
+            print(f"tidehold-sitl: {name} exited with code {code}; stopping", file=sys.stderr, flush=True)
+            return 1
     except KeyboardInterrupt:
         return 0
     finally:

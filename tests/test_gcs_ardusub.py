@@ -9,7 +9,7 @@ import math
 import threading
 
 import pytest
-from gcs_support import Client, Sitl, mavlink, stop
+from gcs_support import Client, Launched, Sitl, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
@@ -633,3 +633,32 @@ def test_utm_global_position_next_waypoint_in_auto(gcs):
     set_mode(gcs, POSHOLD)
     gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
     gcs.wait("MISSION_ACK")
+
+
+def test_reboot_restarts_the_autopilot_keeping_parameters_and_mission():
+    """PREFLIGHT_REBOOT_SHUTDOWN p1 1: refused while armed (as ArduPilot); disarmed, accepted: the autopilot
+    process stops and tidehold-sitl starts it again, disarmed, with the parameter and mission it had."""
+    with Launched(launcher_args=("--identity", "ardusub")) as launched:
+        c = Client(launched.gcs_port, timeout_s=60)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            reboot = mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN
+            assert c.command(reboot, 1).result == mavlink.MAV_RESULT_FAILED  # it starts armed
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+            c.mav.param_set_send(c.sysid, 1, b"SMC_RHO", 0.4, mavlink.MAV_PARAM_TYPE_REAL32)
+            c.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO")
+            items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 3, 4, -5), (mavlink.MAV_CMD_NAV_LAND, 0, 0, 0)]
+            assert upload_relhome(c, items) == mavlink.MAV_MISSION_ACCEPTED
+            assert c.heartbeat.custom_mode == GUIDED  # tidehold-sitl starts it armed in GUIDED
+            assert c.command(reboot, 1).result == mavlink.MAV_RESULT_ACCEPTED
+            # restarted without the launcher's start-up requests: disarmed, in the default POSHOLD
+            hb = c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == POSHOLD, 30)
+            assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            c.mav.param_request_read_send(c.sysid, 1, b"SMC_RHO", -1)
+            assert c.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO").param_value == pytest.approx(0.4)
+            c.mav.mission_request_list_send(c.sysid, 1, 0)
+            assert c.wait("MISSION_COUNT").count == 3  # home and the two items
+            c.mav.mission_request_int_send(c.sysid, 1, 2, 0)
+            assert c.wait("MISSION_ITEM_INT", lambda m: m.seq == 2).command == mavlink.MAV_CMD_NAV_LAND
+        finally:
+            c.close()

@@ -123,6 +123,19 @@ def set_mission_current(link, peer, p):
     return ACCEPTED, [streams.mission_current(link)]
 
 
+def reboot(link, peer, p):
+    """PREFLIGHT_REBOOT_SHUTDOWN p1 1: restart the autopilot, refused while armed (as ArduPilot). The process
+    stops with REBOOT_EXIT_CODE and tidehold-sitl starts it again; parameters and mission are in their files.
+    """
+    if p[0] != 1:
+        return UNSUPPORTED, []
+    if link.core.armed:
+        link.refuse("Reboot refused: disarm first")
+        return FAILED, []
+    link.reboot_requested = True
+    return ACCEPTED, []
+
+
 HANDLERS = {
     mavlink.MAV_CMD_COMPONENT_ARM_DISARM: arm_disarm,
     mavlink.MAV_CMD_DO_SET_MODE: do_set_mode,
@@ -139,6 +152,7 @@ HANDLERS = {
     mavlink.MAV_CMD_NAV_LAND: nav_commands.land,
     mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_commands.return_to_launch,
     mavlink.MAV_CMD_DO_CHANGE_SPEED: nav_commands.change_speed,
+    mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot,
 }
 # Commands carrying a location: their handlers take the frame too (COMMAND_INT's x, y degE7).
 LOCATION_HANDLERS = {

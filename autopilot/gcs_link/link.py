@@ -13,6 +13,7 @@ import math
 import socket
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -53,7 +54,8 @@ class LinkConfig:
 
     sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one);
     targets : where to stream before anyone writes; identity : "ardusub" or "px4";
-    signing_key : 32-byte MAVLink 2 signing key (None: unsigned)
+    signing_key : 32-byte MAVLink 2 signing key (None: unsigned);
+    mission_file : where the uploaded mission is kept across restarts (None: not kept)
     """
 
     sysid: int = 1
@@ -61,6 +63,7 @@ class LinkConfig:
     targets: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
     identity: str = "ardusub"
     signing_key: bytes | None = None
+    mission_file: Path | None = None
 
 
 def statustext_chunks(text: str) -> list[bytes]:
@@ -103,7 +106,8 @@ class GcsLink(Component):
         self.identity = IDENTITIES[config.identity]
         self.sysid = config.sysid
         self.battery = Battery()
-        self.mission = MissionProtocol(core, self.identity.home_item)
+        self.mission = MissionProtocol(core, self.identity.home_item, config.mission_file)
+        self.reboot_requested = False  # PREFLIGHT_REBOOT_SHUTDOWN accepted: the process stops to restart
         self.dropped = 0  # messages refused by signing
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)

@@ -11,6 +11,7 @@ Fence and rally lists are always empty.
 """
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -18,6 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.mission_items import GLOBAL_SCALE, MISSION, Item
 from autopilot.gcs_link.mission_plan import compile_plan
+from autopilot.gcs_link.mission_store import load_items, save_items
 
 __all__ = ["MissionProtocol"]
 
@@ -65,11 +67,13 @@ class MissionProtocol:
 
     core : the AutopilotCore that flies the mission
     home_item : whether item 0 is the home position (ArduPilot identity)
+    store : file the mission is kept in across restarts (None: not kept)
     """
 
-    def __init__(self, core, home_item: bool):
+    def __init__(self, core, home_item: bool, store: Path | None = None):
         self.core = core
         self.home_item = home_item
+        self.store = store
         self.items: list[Item] = []  # as uploaded, without the home item
         self.item_of: list[int] = []  # per core waypoint, the index in `items` of the item it flies
         self._uploads: dict = {}
@@ -78,6 +82,30 @@ class MissionProtocol:
     def seq_offset(self) -> int:
         """Sequence number of the core's waypoint 0."""
         return 1 if self.home_item else 0
+
+    def restore(self, origin: Origin, home_ned_m: np.ndarray) -> str:
+        """Load the kept mission into the core; why it could not be ("" when it could, or none was kept)."""
+        if self.store is None:
+            return ""
+        items, reason = load_items(self.store)
+        if reason or not items:
+            return reason
+        return self._install(items, origin, home_ned_m)
+
+    def _install(self, items: list[Item], origin: Origin, home_ned_m: np.ndarray) -> str:
+        """Compile `items` and hand them to the core; the refusal ("" when installed, and kept)."""
+        core = self.core
+        here = core.x12[:3] if np.all(np.isfinite(core.x12)) else np.zeros(3)
+        plan = compile_plan(items, origin, home_ned_m, here, core.circle_radius_m, self.seq_offset)
+        if isinstance(plan, tuple):
+            return f"item {plan[1] + self.seq_offset} refused"
+        result = core.set_mission(plan.waypoints)
+        if not result.ok:
+            return result.reason
+        self.items, self.item_of = items, plan.item_of
+        if self.store is not None:
+            save_items(self.store, items)
+        return ""
 
     def seq_of(self, index: int) -> int:
         """The sequence number of the item that the core's waypoint `index` flies."""
@@ -136,9 +164,8 @@ class MissionProtocol:
             result, index = plan
             seq = index + self.seq_offset
             return [self._ack(upload.target, result), refusal(seq, items[index].command, result)]
-        if not core.set_mission(plan.waypoints).ok:
+        if self._install(items, origin, home_ned_m):
             return [self._ack(upload.target, mavlink.MAV_MISSION_DENIED)]
-        self.items, self.item_of = items, plan.item_of
         return [self._ack(upload.target, mavlink.MAV_MISSION_ACCEPTED)]
 
     def on_timer(self, now_s: float) -> list:
@@ -178,4 +205,6 @@ class MissionProtocol:
         if not self.core.set_mission([]).ok:
             return self._ack(target, mavlink.MAV_MISSION_DENIED, mission_type)
         self.items, self.item_of = [], []
+        if self.store is not None:
+            save_items(self.store, [])
         return self._ack(target, mavlink.MAV_MISSION_ACCEPTED, mission_type)

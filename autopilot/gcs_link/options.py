@@ -14,6 +14,7 @@ from sim.vehicle import Vehicle
 __all__ = [
     "API_PORT",
     "GCS_PORT",
+    "REBOOT_EXIT_CODE",
     "add_arguments",
     "add_vehicle_arguments",
     "gcs_link",
@@ -23,6 +24,9 @@ __all__ = [
 
 GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
 API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
+REBOOT_EXIT_CODE = (
+    75  # the autopilot stopped to be started again (PREFLIGHT_REBOOT_SHUTDOWN); tidehold-sitl does
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -66,6 +70,12 @@ def add_vehicle_arguments(group) -> None:
         help="parameters are loaded from and saved to this file (default: not kept)",
     )
     group.add_argument(
+        "--mission-file",
+        type=Path,
+        default=None,
+        help="the uploaded mission is kept in this file across restarts (default: not kept)",
+    )
+    group.add_argument(
         "--signing-key-file", type=Path, default=None, help="MAVLink 2 signing key: 32 bytes or 64 hex digits"
     )
     group.add_argument(
@@ -78,6 +88,7 @@ def vehicle_argv(args: argparse.Namespace) -> list[str]:
     words = ["--identity", args.identity]
     for flag, value in (
         ("--param-file", args.param_file),
+        ("--mission-file", args.mission_file),
         ("--signing-key-file", args.signing_key_file),
         ("--signing-passphrase", args.signing_passphrase),
     ):
@@ -104,8 +115,14 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
     ports = dict.fromkeys((gcs_port, api_port, *args.extra_port))
     targets = tuple((args.gcs_host, port) for port in ports if port > 0)
     params, warnings = params_for_core(core, args.param_file)
-    config = LinkConfig(sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key)
-    return GcsLink(core, params, config, time.monotonic()), warnings
+    config = LinkConfig(
+        sysid, ("0.0.0.0", args.gcs_listen_port), targets, args.identity, key, args.mission_file
+    )
+    link = GcsLink(core, params, config, time.monotonic())
+    reason = link.mission.restore(link.origin, link.home_ned_m)
+    if reason:
+        warnings.append(f"kept mission not loaded: {reason}")
+    return link, warnings
 
 
 def with_saved_thrust_limits(vehicle: Vehicle, param_file: Path | None) -> Vehicle:
