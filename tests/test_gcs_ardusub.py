@@ -459,7 +459,8 @@ def test_mission_items_flown_with_current_and_reached(gcs):
         elif m.get_type() == "LOCAL_POSITION_NED":
             assert m.time_boot_ms - start_ms < 240_000, (reached, currents)
     assert reached == [1, 3, 1, 3, 5]
-    assert currents[-5:] == [1, 3, 1, 3, 5]
+    # the first MISSION_CURRENT (1, sent as AUTO starts) may come before the recording does
+    assert currents[-5:] == [1, 3, 1, 3, 5] or currents == [3, 1, 3, 5]
     assert gcs.wait("LOCAL_POSITION_NED").z < 1.0  # surfaced
 
 
@@ -660,5 +661,50 @@ def test_reboot_restarts_the_autopilot_keeping_parameters_and_mission():
             assert c.wait("MISSION_COUNT").count == 3  # home and the two items
             c.mav.mission_request_int_send(c.sysid, 1, 2, 0)
             assert c.wait("MISSION_ITEM_INT", lambda m: m.seq == 2).command == mavlink.MAV_CMD_NAV_LAND
+        finally:
+            c.close()
+
+
+def rc_throttle(pwm: int) -> int:
+    """MANUAL_CONTROL z of an ArduSub RC throttle pulse: 1500 µs neutral, ±400 µs full (z 0..1000, 500
+    neutral, up positive)."""
+    return max(0, min(1000, round(500 + (pwm - 1500) * 500 / 400)))
+
+
+def wait_altitude(c: Client, low: float, high: float, pwm: int, timeout_sim_s: float = 120) -> None:
+    """ardusub.py's wait_altitude (AMSL: minus the depth, the origin at sea level) with the throttle held at
+    `pwm`, then neutral."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    while not low <= -(m := c.wait("LOCAL_POSITION_NED")).z <= high:
+        assert (m.time_boot_ms - t0) * 1e-3 < timeout_sim_s, f"altitude {-m.z:.2f} never in {low}..{high}"
+        c.mav.manual_control_send(c.sysid, 0, 0, rc_throttle(pwm), 0, 0)
+    c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
+
+
+def watch_altitude_maintained(c: Client, delta_m: float = 0.3, timeout_sim_s: float = 5.0) -> None:
+    """ardusub.py's watch_altitude_maintained: the altitude for 5 sim s within 0.3 m of the first."""
+    first = c.wait("LOCAL_POSITION_NED")
+    while (m := c.wait("LOCAL_POSITION_NED")).time_boot_ms - first.time_boot_ms < timeout_sim_s * 1000:
+        c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
+        assert abs(m.z - first.z) <= delta_m, f"altitude not maintained: {-first.z:.2f} → {-m.z:.2f}"
+
+
+def test_altitude_hold_follows_the_throttle_and_holds():
+    """ardusub.py AltitudeHold in ALT_HOLD: to −5 m, full down to −20…−19, up (1900) to −14…−13 and −5…−4,
+    the altitude maintained ±0.3 m for 5 s after each. Its SIM_BUOYANCY part has no equivalent here. Own SITL:
+    the joystick's 3 s pilot timeout would leak into the module's tests."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, ALT_HOLD)
+            arm(c)
+            wait_altitude(c, -6, -5, 1700 if c.wait("LOCAL_POSITION_NED").z > 5 else 1300)
+            delay_sim(c, 1)
+            watch_altitude_maintained(c)
+            for low, high, pwm in ((-20, -19, 1000), (-14, -13, 1900), (-5, -4, 1900)):
+                wait_altitude(c, low, high, pwm)
+                delay_sim(c, 1)  # "vehicle to settle"
+                watch_altitude_maintained(c)
         finally:
             c.close()
