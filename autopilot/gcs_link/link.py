@@ -67,17 +67,14 @@ class LinkConfig:
 
 
 def statustext_chunks(text: str) -> list[bytes]:
-    """`text` as UTF-8 in STATUSTEXT chunks of at most 50 bytes, cut between characters; when the last one
-    is full, an empty chunk follows (a receiver knows the end by a chunk shorter than 50 bytes)."""
-    data, chunks = text.encode(), []
-    while True:
-        chunk = data[:STATUSTEXT_BYTES].decode(errors="ignore").encode()
-        chunks.append(chunk)
-        data = data[len(chunk) :]
-        if len(chunk) < STATUSTEXT_BYTES:
-            return chunks
-        if not data and len(chunks) == 1:  # exactly 50 bytes: one message, no chunking
-            return chunks
+    """`text` as UTF-8 in STATUSTEXT chunks: one when it fits in 50 bytes; else full 50-byte chunks and a
+    shorter last one (empty when the text fills the last exactly), since a receiver knows the end by a chunk
+    shorter than 50 bytes. A character may then be split between two chunks: it is whole once they are
+    joined, as MAVLink 2 reassembles them."""
+    data = text.encode()
+    if len(data) <= STATUSTEXT_BYTES:
+        return [data]
+    return [data[i : i + STATUSTEXT_BYTES] for i in range(0, len(data) + 1, STATUSTEXT_BYTES)]
 
 
 class Peer:
@@ -274,7 +271,7 @@ class GcsLink(Component):
 
     def _statustext(self, severity: int, text: str) -> None:
         """STATUSTEXT to everyone: a text longer than 50 bytes of UTF-8 goes in chunks as MAVLink 2 allows
-        (one `id`, `chunk_seq` 0, 1, …; a chunk shorter than 50 bytes ends it), never cutting a character."""
+        (one `id`, `chunk_seq` 0, 1, …; a chunk shorter than 50 bytes ends it)."""
         chunks = statustext_chunks(text)
         chunk_id = 0
         if len(chunks) > 1:
