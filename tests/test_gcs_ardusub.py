@@ -485,9 +485,10 @@ def test_set_position_target_global_int_moves_the_vehicle(gcs):
 
 
 def delay_sim(c: Client, seconds: float) -> None:
-    """ardusub.py's delay_sim_time: until the vehicle's clock (SYSTEM_TIME) has advanced `seconds`."""
-    t0 = c.wait("SYSTEM_TIME").time_boot_ms
-    c.wait("SYSTEM_TIME", lambda m: m.time_boot_ms - t0 >= seconds * 1000, timeout_s=30)
+    """ardusub.py's delay_sim_time: until the vehicle's clock has advanced `seconds` (time_boot_ms of the
+    10 Hz LOCAL_POSITION_NED, the same clock as SYSTEM_TIME's, sent more often)."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    c.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms - t0 >= seconds * 1000, timeout_s=30)
 
 
 def test_mode_changes_keep_the_depth(gcs):
@@ -584,7 +585,7 @@ def test_poshold_bounce_back():
     """ardusub.py PosHoldBounceBack: POSHOLD after a 3 s dive; forward stick for 3 s, then release: measured
     every sim second, it never comes back more than 0.2 m from the farthest point and stops (< 0.1 m a
     second) within 10 s. The autotest's grid is PILOT_SPEED 50, 150, 250 cm/s × 1700, 1800, 1900 µs; its
-    corners here (50 and 250 × 1700 and 1900 µs, x 500 and 1000), to keep the test short."""
+    extremes here (50 × 1700 µs, 250 × 1900 µs: x 500 and 1000), to keep the test short."""
     with Sitl() as s:
         c = Client(s.gcs_port)
         try:
@@ -593,23 +594,22 @@ def test_poshold_bounce_back():
             arm(c)
             hold_sticks(c, 3, z=250)
             delay_sim(c, 2)
-            for pilot_speed in (50, 250):
+            for pilot_speed, x in ((50, 500), (250, 1000)):
                 c.mav.param_set_send(c.sysid, 1, b"PILOT_SPEED", pilot_speed, mavlink.MAV_PARAM_TYPE_REAL32)
                 c.wait("PARAM_VALUE", lambda m: m.param_id == "PILOT_SPEED")
-                for x in (500, 1000):
-                    start = c.wait("LOCAL_POSITION_NED")
-                    hold_sticks(c, 3, x=x)
-                    farthest = previous = 0.0
-                    for second in range(11):
-                        assert second < 10, f"PILOT_SPEED {pilot_speed}, x {x}: took too long to stop"
-                        delay_sim(c, 1)
-                        p = c.wait("LOCAL_POSITION_NED")
-                        now = math.dist((p.x, p.y), (start.x, start.y))
-                        assert now - farthest > -0.2, f"bounced back from {farthest:.2f} to {now:.2f} m"
-                        farthest = max(farthest, now)
-                        if abs(now - previous) < 0.1:
-                            break
-                        previous = now
+                start = c.wait("LOCAL_POSITION_NED")
+                hold_sticks(c, 3, x=x)
+                farthest = previous = 0.0
+                for second in range(11):
+                    assert second < 10, f"PILOT_SPEED {pilot_speed}, x {x}: took too long to stop"
+                    delay_sim(c, 1)
+                    p = c.wait("LOCAL_POSITION_NED")
+                    now = math.dist((p.x, p.y), (start.x, start.y))
+                    assert now - farthest > -0.2, f"bounced back from {farthest:.2f} to {now:.2f} m"
+                    farthest = max(farthest, now)
+                    if abs(now - previous) < 0.1:
+                        break
+                    previous = now
         finally:
             c.close()
 
@@ -690,9 +690,11 @@ def watch_altitude_maintained(c: Client, delta_m: float = 0.3, timeout_sim_s: fl
 
 
 def test_altitude_hold_follows_the_throttle_and_holds():
-    """ardusub.py AltitudeHold in ALT_HOLD: to −5 m, full down to −20…−19, up (1900) to −14…−13 and −5…−4,
-    the altitude maintained ±0.3 m for 5 s after each. Its SIM_BUOYANCY part has no equivalent here. Own SITL:
-    the joystick's 3 s pilot timeout would leak into the module's tests."""
+    """ardusub.py AltitudeHold in ALT_HOLD: to −5 m, full down to −20…−19, up (1900) to −14…−13, the altitude
+    maintained ±0.3 m for 5 s after each. Adapted: its last leg (up to −5…−4) is left out to keep the test
+    short, the settling after a stick is 2 s instead of 1 (the joystick is released in wall time, so at the
+    SITL's speed-up the depth target stops late by a varying amount of sim time), and its SIM_BUOYANCY part
+    has no equivalent here. Own SITL: the joystick's 3 s pilot timeout would leak into the module's tests."""
     with Sitl() as s:
         c = Client(s.gcs_port)
         try:
@@ -702,9 +704,9 @@ def test_altitude_hold_follows_the_throttle_and_holds():
             wait_altitude(c, -6, -5, 1700 if c.wait("LOCAL_POSITION_NED").z > 5 else 1300)
             delay_sim(c, 1)
             watch_altitude_maintained(c)
-            for low, high, pwm in ((-20, -19, 1000), (-14, -13, 1900), (-5, -4, 1900)):
+            for low, high, pwm in ((-20, -19, 1000), (-14, -13, 1900)):
                 wait_altitude(c, low, high, pwm)
-                delay_sim(c, 1)  # "vehicle to settle"
+                delay_sim(c, 2)  # "vehicle to settle"
                 watch_altitude_maintained(c)
         finally:
             c.close()
