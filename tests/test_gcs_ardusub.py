@@ -559,8 +559,9 @@ def test_position_hold_holds_and_the_sticks_move_it():
 
 
 def test_set_attitude_target_heading_and_climb_level_only(gcs):
-    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust): heading 45° held, thrust 0.75
-    climbs; a 45° roll (ardusub.py UpsideDown's first step) is refused: level attitudes only here."""
+    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust): heading 45° held, thrust 0.25
+    sinks (earlier tests may have left the vehicle at the surface); a 45° roll (ardusub.py UpsideDown's first
+    step) is refused: level attitudes only here."""
     set_mode(gcs, GUIDED)
     arm(gcs)
 
@@ -572,9 +573,9 @@ def test_set_attitude_target_heading_and_climb_level_only(gcs):
     gcs.wait("ATTITUDE", lambda m: abs(math.degrees(m.yaw) - 45) < 5, timeout_s=30)
     depth = gcs.wait("LOCAL_POSITION_NED").z
     deadline_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms + 10_000
-    while (p := gcs.wait("LOCAL_POSITION_NED")).z > depth - 1:
-        assert p.time_boot_ms < deadline_ms, "did not climb 1 m in 10 s"
-        send(0, 45, 0.75)
+    while (p := gcs.wait("LOCAL_POSITION_NED")).z < depth + 1:
+        assert p.time_boot_ms < deadline_ms, "did not sink 1 m in 10 s"
+        send(0, 45, 0.25)
     send(0, 45, 0.5)
     gcs.statustexts.clear()
     send(45, 45, 0.5)
