@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
     )
     try:
         with main_loop():
-            app.run()
+            app.run(until=lambda: gcs.reboot_requested)
     finally:
         app.close()
         print(
@@ -208,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
             flush=True,
         )
-    return 0
+    return gcs_options.REBOOT_EXIT_CODE if gcs.reboot_requested else 0
 
 
 if __name__ == "__main__":

@@ -44,11 +44,13 @@ class Mode(enum.Enum):
     POSITION_HOLD = "POSITION_HOLD"  # the pose where the mode was entered
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
+    CIRCLE = "CIRCLE"  # round a centre ahead, facing it (ArduSub's CIRCLE)
+    SURFACE = "SURFACE"  # up to the surface, attitude held, no position control (ArduSub's SURFACE)
 
     @property
     def pilot(self) -> bool:
-        """Whether the pilot's sticks act in this mode."""
-        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD)
+        """Whether the pilot's sticks act in this mode (in POSITION_HOLD they move the held pose)."""
+        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD)
 
 
 @dataclass(frozen=True)

@@ -167,6 +167,24 @@ def definitions(
             units="m/s",
             description="depth hold: target depth rate at full stick",
         ),
+        ParamDef(
+            "WP_SPD",
+            0.0,
+            0.0,
+            10.0,
+            units="m/s",
+            description="GUIDED and AUTO speed over ground (0: as fast as the controller goes)",
+        ),
+        ParamDef(
+            "PILOT_SPEED",
+            100.0,
+            10.0,
+            500.0,
+            units="cm/s",
+            description="POSHOLD: speed of the held position at full stick (ArduSub's name and unit)",
+        ),
+        ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
+        ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
         *limit_definitions(),
     ]
 
@@ -349,6 +367,14 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         if limits.max_depth_m < limits.surface_depth_m:
             return "FENCE_ALT_MIN: above SURFACE_DEPTH"
         core.limits = limits
+    if "WP_SPD" in names:
+        core.speed_m_s = params.value("WP_SPD") or math.inf
+    if "PILOT_SPEED" in names:
+        core.pilot_speed_m_s = params.value("PILOT_SPEED") / 100.0
+    if "CIRCLE_RADIUS" in names:
+        core.circle_radius_m = params.value("CIRCLE_RADIUS")
+    if "CIRCLE_RATE" in names:
+        core.circle_rate_rad_s = math.radians(params.value("CIRCLE_RATE"))
     return ""
 
 

@@ -1,6 +1,6 @@
 """COMMAND_LONG / COMMAND_INT: what each supported MAV_CMD does and the MAV_RESULT it answers.
 
-A handler takes the link (`.core`, `.identity`, `.mission_seq_offset`, `.set_interval(peer, msg_id, us)`,
+A handler takes the link (`.core`, `.identity`, `.mission`, `.set_interval(peer, msg_id, us)`,
 `.refuse(text)`) , the requesting peer and the seven parameters (COMMAND_INT's x, y as numbers), and returns
 (MAV_RESULT, messages to send to the requester after the COMMAND_ACK). Anything else is UNSUPPORTED.
 """
@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
 from autopilot.core import Mode
-from autopilot.gcs_link import streams
+from autopilot.gcs_link import guided, nav_commands, streams
 from autopilot.gcs_link.identity import STANDARD_MODES
 
 __all__ = ["handle_command"]
@@ -40,6 +40,9 @@ def do_set_mode(link, peer, p):
     if not math.isfinite(p[0]) or not int(p[0]) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         link.refuse("Set mode: only custom modes are supported")
         return DENIED, []
+    home = link.identity.return_mode
+    if home is not None and link.identity.custom_from_command(p[1], p[2]) == home:
+        return nav_commands.return_to_launch(link, peer, p)  # PX4's AUTO.RTL: home, in GUIDED
     mode = link.identity.mode_from_command(p[1], p[2])
     if mode is None:
         link.refuse(f"Set mode: unknown mode {p[1]:g}/{p[2]:g}")
@@ -106,17 +109,31 @@ def mission_start(link, peer, p):
     first = 0.0 if math.isnan(p[0]) else p[0]  # NaN: not given
     if not math.isfinite(first) or first != int(first):
         return DENIED, []
-    seq = max(int(first) - link.mission_seq_offset, 0)
-    if first and not link.core.set_mission_current(seq).ok:
-        return DENIED, []
+    if first:
+        index = link.mission.waypoint_of(max(int(first), link.mission.seq_offset))
+        if index is None or not link.core.set_mission_current(index).ok:
+            return DENIED, []
     return _core_result(link.core.set_mode(Mode.AUTO)), []
 
 
 def set_mission_current(link, peer, p):
-    seq = p[0] - link.mission_seq_offset if math.isfinite(p[0]) else -1
-    if seq != int(seq) or not link.core.set_mission_current(int(seq)).ok:
+    index = link.mission.waypoint_of(int(p[0])) if math.isfinite(p[0]) and p[0] == int(p[0]) else None
+    if index is None or not link.core.set_mission_current(index).ok:
         return DENIED, []
     return ACCEPTED, [streams.mission_current(link)]
+
+
+def reboot(link, peer, p):
+    """PREFLIGHT_REBOOT_SHUTDOWN p1 1: restart the autopilot, refused while armed (as ArduPilot). The process
+    stops with REBOOT_EXIT_CODE and tidehold-sitl starts it again; parameters and mission are in their files.
+    """
+    if p[0] != 1:
+        return UNSUPPORTED, []
+    if link.core.armed:
+        link.refuse("Reboot refused: disarm first")
+        return FAILED, []
+    link.reboot_requested = True
+    return ACCEPTED, []
 
 
 HANDLERS = {
@@ -130,12 +147,32 @@ HANDLERS = {
     mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: autopilot_capabilities,
     mavlink.MAV_CMD_MISSION_START: mission_start,
     mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: set_mission_current,
+    mavlink.MAV_CMD_CONDITION_YAW: guided.condition_yaw,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: nav_commands.loiter_unlim,
+    mavlink.MAV_CMD_NAV_LAND: nav_commands.land,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: nav_commands.return_to_launch,
+    mavlink.MAV_CMD_DO_CHANGE_SPEED: nav_commands.change_speed,
+    mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: reboot,
+}
+# Commands carrying a location: their handlers take the frame too (COMMAND_INT's x, y degE7).
+LOCATION_HANDLERS = {
+    mavlink.MAV_CMD_DO_REPOSITION: guided.do_reposition,
+    mavlink.MAV_CMD_DO_SET_HOME: nav_commands.do_set_home,
 }
 
 
-def handle_command(link, peer, command: int, params: tuple[float, ...]) -> tuple[int, list]:
-    """Run `command` with its seven parameters; returns (MAV_RESULT, messages for the requester)."""
+def handle_command(link, peer, command: int, params: tuple[float, ...], frame: int | None = None):
+    """Run `command` with its seven parameters; returns (MAV_RESULT, messages for the requester).
+
+    frame : COMMAND_INT's frame; None for COMMAND_LONG, whose location (params 5, 6 in degrees, 7 AMSL) is
+    read as ArduPilot converts it to COMMAND_INT (MAV_FRAME_GLOBAL, degE7).
+    """
+    p = [float(v) for v in params]
+    if command in LOCATION_HANDLERS:
+        if frame is None:
+            frame, p[4], p[5] = mavlink.MAV_FRAME_GLOBAL, p[4] * 1e7, p[5] * 1e7
+        return LOCATION_HANDLERS[command](link, peer, p, frame)
     handler = HANDLERS.get(command)
     if handler is None:
         return UNSUPPORTED, []
-    return handler(link, peer, [float(v) for v in params])
+    return handler(link, peer, p)

@@ -20,12 +20,12 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.core import Mode, Target
-from autopilot.gcs_link import commands, setpoints, signing, streams
+from autopilot.gcs_link import commands, guided, nav_commands, setpoints, signing, streams
 from autopilot.gcs_link.battery import Battery
 from autopilot.gcs_link.failsafe import GcsFailsafe
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission import MissionProtocol, waypoint
+from autopilot.gcs_link.mission import MissionProtocol
 from autopilot.gcs_link.mission_store import MissionStore
 from autopilot.params import Params, apply_params
 from sim.hil import parse_datagram
@@ -59,8 +59,9 @@ class LinkConfig:
     sysid : MAVLink system id; listen : local (host, port) of the socket (port 0: any free one; loopback by
     default: nobody else on the network can talk to it); targets : where to stream before anyone writes;
     identity : "ardusub" or "px4"; signing_key : 32-byte MAVLink 2 signing key (None: unsigned, unless
-    state_dir holds one); state_dir : where the signing state is kept across restarts (None: not kept);
-    signing_required : signing cannot be turned off (SETUP_SIGNING with a zero key is refused)
+    state_dir holds one); state_dir : where the signing state and the mission are kept across restarts and
+    reboots (None: not kept); signing_required : signing cannot be turned off (SETUP_SIGNING with a zero key
+    is refused)
     """
 
     sysid: int = 1
@@ -70,6 +71,17 @@ class LinkConfig:
     signing_key: bytes | None = None
     state_dir: Path | None = None
     signing_required: bool = False
+
+
+def statustext_chunks(text: str) -> list[bytes]:
+    """`text` as UTF-8 in STATUSTEXT chunks: one when it fits in 50 bytes; else full 50-byte chunks and a
+    shorter last one (empty when the text fills the last exactly), since a receiver knows the end by a chunk
+    shorter than 50 bytes. A character may then be split between two chunks: it is whole once they are
+    joined, as MAVLink 2 reassembles them."""
+    data = text.encode()
+    if len(data) <= STATUSTEXT_BYTES:
+        return [data]
+    return [data[i : i + STATUSTEXT_BYTES] for i in range(0, len(data) + 1, STATUSTEXT_BYTES)]
 
 
 class Peer:
@@ -99,12 +111,12 @@ class GcsLink(Component):
         self.sysid = config.sysid
         self.battery = Battery()
         self.mission = MissionProtocol(core, self.identity.home_item)
+        self.reboot_requested = False  # PREFLIGHT_REBOOT_SHUTDOWN accepted: the process stops to restart
         self.signing = signing.Signing(config.signing_key, config.state_dir)
         warning = self.signing.load()
         self.warnings = [] if warning is None else [warning]  # for the process to print
         self.mission_store = MissionStore(config.state_dir)
         self._resume_at: int | None = None  # waypoint to resume AUTO at on the first state frame
-        self._restore_mission()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.sock.bind(config.listen)
@@ -115,12 +127,15 @@ class GcsLink(Component):
             self._add_peer(addr, now_s, static=True)
         self._next_heartbeat_s = now_s
         self._shown = None  # (armed, mode, failsafe) as the last heartbeat told
-        self._shown_mission_current = core.mission_current
+        self._shown_mission_current = self.mission.seq_of(core.mission_current)
+        self._reached_seq: int | None = None  # of the last MISSION_ITEM_REACHED
         self._last_usec: int | None = None  # sim time of the last velocity-target move
         self._velocity: tuple[np.ndarray, float] | None = None  # (vel_ned_m_s, until wall s)
         self._pilot_heard_s: float | None = None
         self.gcs_failsafe = GcsFailsafe()
         self._notice_s: dict = {}
+        self._statustext_id = 0  # of the last chunked STATUSTEXT
+        self.home_ned_m = np.zeros(3)  # HOME_POSITION, where RTL goes: at the surface (DO_SET_HOME moves it)
         self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
         self._handlers: dict[str, Callable] = {
             "COMMAND_LONG": self._on_command_long,
@@ -138,13 +153,16 @@ class GcsLink(Component):
             "MISSION_SET_CURRENT": self._on_mission_set_current,
             "SET_POSITION_TARGET_LOCAL_NED": self._on_position_target,
             "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target,
+            "SET_ATTITUDE_TARGET": self._on_attitude_target,
             "MANUAL_CONTROL": self._on_manual_control,
             "TIMESYNC": self._on_timesync,
             "PING": self._on_ping,
             "FILE_TRANSFER_PROTOCOL": self._on_ftp,
             "SETUP_SIGNING": self._on_setup_signing,
             "HEARTBEAT": self._on_heartbeat,
+            "SET_GPS_GLOBAL_ORIGIN": self._on_set_gps_global_origin,
         }
+        self._restore_mission()
 
     # ---- the component interface ------------------------------------------------------------------------
 
@@ -235,10 +253,6 @@ class GcsLink(Component):
         v = self.params.value
         return Origin(v("ORIGIN_LAT"), v("ORIGIN_LON"), v("ORIGIN_ALT_M"))
 
-    @property
-    def mission_seq_offset(self) -> int:
-        return self.mission.seq_offset
-
     def set_interval(self, peer: Peer, msg_id: int, interval_us: float) -> None:
         """SET_MESSAGE_INTERVAL for one peer: -1 stops the stream, 0 restores its default."""
         if interval_us == -1 or (interval_us == 0 and msg_id not in streams.DEFAULT_RATES_HZ):
@@ -290,9 +304,15 @@ class GcsLink(Component):
             self._send(peer, msg)
 
     def _statustext(self, severity: int, text: str) -> None:
-        """STATUSTEXT to everyone: at most 50 bytes of UTF-8, never cutting a character in two."""
-        data = text.encode()[:STATUSTEXT_BYTES].decode(errors="ignore").encode()
-        self._broadcast(mavlink.MAVLink_statustext_message(severity, data, 0, 0))
+        """STATUSTEXT to everyone: a text longer than 50 bytes of UTF-8 goes in chunks as MAVLink 2 allows
+        (one `id`, `chunk_seq` 0, 1, …; a chunk shorter than 50 bytes ends it)."""
+        chunks = statustext_chunks(text)
+        chunk_id = 0
+        if len(chunks) > 1:
+            self._statustext_id = self._statustext_id % 0xFFFF + 1  # 0 means "the only chunk"
+            chunk_id = self._statustext_id
+        for seq, data in enumerate(chunks):
+            self._broadcast(mavlink.MAVLink_statustext_message(severity, data, chunk_id, seq))
 
     def _send_streams(self, now_s: float) -> None:
         built: dict = {}  # one message per stream and tick, packed for every peer due
@@ -312,14 +332,15 @@ class GcsLink(Component):
         core = self.core
         while core.events:
             self._statustext(*core.events.popleft())
-        while core.mission_reached:
-            self._broadcast(
-                mavlink.MAVLink_mission_item_reached_message(
-                    core.mission_reached.popleft() + self.mission_seq_offset
-                )
-            )
-        if core.mission_current != self._shown_mission_current:
-            self._shown_mission_current = core.mission_current
+        while core.mission_reached:  # once per item (a loiter's turns are several waypoints of one item)
+            seq = self.mission.seq_of(core.mission_reached.popleft())
+            if seq != self._reached_seq:
+                self._reached_seq = seq
+                self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+        current = self.mission.seq_of(core.mission_current)
+        if current != self._shown_mission_current:
+            self._shown_mission_current = current
+            self._reached_seq = None
             self._broadcast(streams.mission_current(self))
         problem = self.mission_store.save_progress(core.mode is Mode.AUTO, core.mission_current)
         if problem:
@@ -340,10 +361,10 @@ class GcsLink(Component):
 
     # ---- commands and modes -------------------------------------------------------------------------------
 
-    def _answer_command(self, peer: Peer, msg, params: tuple) -> None:
+    def _answer_command(self, peer: Peer, msg, params: tuple, frame: int | None = None) -> None:
         if not self._for_us(msg):
             return
-        result, replies = commands.handle_command(self, peer, msg.command, params)
+        result, replies = commands.handle_command(self, peer, msg.command, params, frame)
         self._send(peer, mavlink.MAVLink_command_ack_message(msg.command, result, 0, 0, *self._source(msg)))
         for reply in replies:
             self._send(peer, reply)
@@ -354,7 +375,9 @@ class GcsLink(Component):
         )
 
     def _on_command_int(self, peer, msg, now_s):
-        self._answer_command(peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z))
+        self._answer_command(
+            peer, msg, (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z), msg.frame
+        )
 
     def _on_set_mode(self, peer, msg, now_s):
         if msg.target_system != self.sysid:
@@ -433,12 +456,11 @@ class GcsLink(Component):
         items, warning = self.mission_store.load()
         if warning:
             self.warnings.append(warning)
-        if items and self.core.set_mission([waypoint(item, self.origin) for item in items]).ok:
-            self.mission.items = items
+        if items and not self.mission.install(items, self.origin, self.home_ned_m):
             auto, current = self.mission_store.load_progress()
-            if auto and self.params.value("AUTO_RESUME") and 0 <= current < len(items):
+            if auto and self.params.value("AUTO_RESUME") and 0 <= current < len(self.core.mission):
                 self._resume_at = current
-                item = current + self.mission_seq_offset
+                item = self.mission.seq_of(current)
                 self.warnings.append(f"mission of {len(items)} items restored; resuming AUTO at item {item}")
             else:
                 self.warnings.append(f"mission of {len(items)} items restored; holding, AUTO not resumed")
@@ -451,7 +473,7 @@ class GcsLink(Component):
             return
         seq, self._resume_at = self._resume_at, None
         if self.core.set_mission_current(seq).ok and self.core.set_mode(Mode.AUTO).ok:
-            self._statustext(NOTICE, f"Restarted: AUTO resumed at item {seq + self.mission_seq_offset}")
+            self._statustext(NOTICE, f"Restarted: AUTO resumed at item {self.mission.seq_of(seq)}")
 
     def _kept(self, before: list) -> None:
         """Save the mission when a request changed it: before the MISSION_ACK, so that accepted is kept."""
@@ -468,11 +490,18 @@ class GcsLink(Component):
             self._reply(peer, replies)
 
     def _on_mission_item(self, peer, msg, now_s):
-        if self._for_us(msg):
-            before = self.mission.items
-            replies = self.mission.on_item(peer.addr, msg, self.origin, now_s)
-            self._kept(before)
-            self._reply(peer, replies)
+        if not self._for_us(msg):
+            return
+        if guided.is_guided_item(msg):  # a guided request (QGroundControl's "Go to location"), not an upload
+            result = guided.guided_item(self, msg)
+            self._send(
+                peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type)
+            )
+            return
+        before = self.mission.items
+        replies = self.mission.on_item(peer.addr, msg, self.origin, self.home_ned_m, now_s)
+        self._kept(before)
+        self._reply(peer, replies)
 
     def _on_mission_request_list(self, peer, msg, now_s):
         if self._for_us(msg):
@@ -481,7 +510,10 @@ class GcsLink(Component):
     def _on_mission_request_int(self, peer, msg, now_s):
         if self._for_us(msg):
             self._reply(
-                peer, self.mission.on_request(self._source(msg), msg.seq, msg.mission_type, self.origin)
+                peer,
+                self.mission.on_request(
+                    self._source(msg), msg.seq, msg.mission_type, self.origin, self.home_ned_m
+                ),
             )
 
     def _on_mission_clear_all(self, peer, msg, now_s):
@@ -493,7 +525,8 @@ class GcsLink(Component):
 
     def _on_mission_set_current(self, peer, msg, now_s):
         if self._for_us(msg):
-            self.core.set_mission_current(msg.seq - self.mission_seq_offset)
+            index = self.mission.waypoint_of(msg.seq)
+            self.core.set_mission_current(-1 if index is None else index)
             self._send(peer, streams.mission_current(self))
 
     # ---- setpoints and the pilot --------------------------------------------------------------------------
@@ -519,6 +552,24 @@ class GcsLink(Component):
         else:  # clamped to WPNAV_SPEED
             self._velocity = (core.limits.clamp_velocity(command.vel_ned_m_s), now_s + VELOCITY_TIMEOUT_S)
             core.set_target(Target(core.target.pos_ned_m, yaw))
+
+    def _on_attitude_target(self, peer, msg, now_s):
+        """SET_ATTITUDE_TARGET in GUIDED: the heading, and a climb rate (thrust above 0.5, up to
+        PILOT_DEPTH_RATE) that moves the target like a velocity setpoint."""
+        if not self._for_us(msg):
+            return
+        core = self.core
+        if core.mode is not Mode.GUIDED:
+            self.refuse(f"Attitude target ignored: not in {self.identity.mode_name(Mode.GUIDED)}", now_s)
+            return
+        decoded = setpoints.attitude_target(msg)
+        if isinstance(decoded, str):
+            self.refuse(f"Attitude target refused: {decoded}", now_s)
+            return
+        yaw, climb = decoded
+        core.set_target(Target(core.target.pos_ned_m, yaw))
+        up_m_s = climb * self.params.value("PILOT_DEPTH_RATE")
+        self._velocity = (np.array([0.0, 0.0, -up_m_s]), now_s + VELOCITY_TIMEOUT_S) if climb else None
 
     def _on_manual_control(self, peer, msg, now_s):
         if msg.target != self.sysid or not self.core.mode.pilot:
@@ -554,6 +605,15 @@ class GcsLink(Component):
             self.core.set_manual_input(0.0, 0.0, 0.0, 0.0)
             if action:
                 self._statustext(WARNING, "Pilot input lost: sticks neutral")
+
+    def _on_set_gps_global_origin(self, peer, msg, now_s):
+        if msg.target_system != self.sysid:
+            return
+        reason = nav_commands.set_gps_global_origin(self, msg)
+        if reason:
+            self.refuse(reason)
+        else:
+            self._broadcast(streams.gps_global_origin(self))
 
     # ---- time, ping, file transfer, signing ---------------------------------------------------------------
 

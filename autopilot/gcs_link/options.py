@@ -16,6 +16,7 @@ from sim.vehicle import Vehicle
 __all__ = [
     "API_PORT",
     "GCS_PORT",
+    "REBOOT_EXIT_CODE",
     "add_arguments",
     "add_vehicle_arguments",
     "gcs_link",
@@ -25,6 +26,9 @@ __all__ = [
 
 GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
 API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
+REBOOT_EXIT_CODE = (
+    75  # the autopilot stopped to be started again (PREFLIGHT_REBOOT_SHUTDOWN); tidehold-sitl does
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

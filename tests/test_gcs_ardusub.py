@@ -1,0 +1,713 @@
+"""Tidehold driven as ArduSub's own autotest (Tools/autotest/ardusub.py) and QGroundControl drive a sub: one
+real SITL (bluerov2-heavy, ArduSub identity, speed-up max) shared by the module.
+
+Timeouts in sim seconds are ardusub.py's, measured on the vehicle's own clock (time_boot_ms), so the tests
+take a few wall seconds at the SITL's speed-up. Adaptations are noted where they are made.
+"""
+
+import math
+import threading
+
+import pytest
+from gcs_support import Client, Launched, Sitl, mavlink, stop
+from pymavlink.dialects.v20 import ardupilotmega
+
+from autopilot.gcs_link.geodetic import Origin
+from sim.kinematics import quat_from_euler
+
+GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
+ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
+
+
+@pytest.fixture(scope="module")
+def sitl():
+    with Sitl() as s:
+        yield s
+
+
+@pytest.fixture
+def gcs(sitl):
+    c = Client(sitl.gcs_port)
+    c.wait("LOCAL_POSITION_NED", timeout_s=30)
+    yield c
+    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    c.close()
+
+
+def set_mode(c: Client, mode: int) -> None:
+    assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, mode).result == mavlink.MAV_RESULT_ACCEPTED
+    c.wait("HEARTBEAT", lambda m: m.custom_mode == mode, 3)
+
+
+def arm(c: Client) -> None:
+    assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED, (
+        c.statustexts
+    )
+
+
+def wait_position(c: Client, ned, accuracy_m: float, timeout_sim_s: float):
+    """The first LOCAL_POSITION_NED within accuracy_m of ned, within timeout_sim_s of the vehicle's clock."""
+    start_ms = c.wait("LOCAL_POSITION_NED").time_boot_ms
+
+    def there(m):
+        if (m.time_boot_ms - start_ms) * 1e-3 > timeout_sim_s:
+            raise AssertionError(f"not within {accuracy_m} m of {ned} in {timeout_sim_s} sim s: {m}")
+        return math.dist((m.x, m.y, m.z), ned) <= accuracy_m
+
+    return c.wait("LOCAL_POSITION_NED", there, timeout_s=120)
+
+
+def global_of(ned) -> tuple[int, int]:
+    lat, lon, _ = ORIGIN.to_geodetic(ned)
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def test_do_reposition_as_command_int_flies_there(gcs):
+    """ardusub.py MAV_CMD_DO_REPOSITION (its relative-altitude half; the terrain-frame half needs a
+    rangefinder): 10 m north and east at 25 m depth, reached within wait_location's 5 m in 120 s. Tighter
+    here: within 1 m."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x + 10, p.y + 10, 25.0)
+    lat, lon = global_of(goal)
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+
+    def reposition(flags):
+        gcs.statustexts.clear()
+        gcs.mav.command_int_send(
+            gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, flags, 0, math.nan, lat, lon, -25.0
+        )
+        return gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION).result
+
+    # not in GUIDED and no CHANGE_MODE flag: ArduSub denies
+    assert reposition(0) == mavlink.MAV_RESULT_DENIED
+    gcs.wait_text("not in GUIDED")
+    assert gcs.heartbeat.custom_mode == POSHOLD
+    assert reposition(mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED, 3)
+    wait_position(gcs, goal, 1.0, 120)
+
+
+def test_do_reposition_refusals_are_denied(gcs):
+    set_mode(gcs, GUIDED)
+    for x, y, frame in (
+        (0, 0, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT),  # Location::sanitize: 0, 0 is "not given"
+        (91 * 10**7, 0, mavlink.MAV_FRAME_GLOBAL_INT),  # not a latitude
+        (*global_of((1, 1, 1)), mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT),  # no rangefinder for terrain
+    ):
+        gcs.mav.command_int_send(
+            gcs.sysid, 1, frame, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, x, y, 5
+        )
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_REPOSITION)
+        assert ack.result == mavlink.MAV_RESULT_DENIED
+
+
+def test_do_reposition_as_command_long_is_read_amsl_in_degrees(gcs):
+    """COMMAND_LONG as ArduPilot converts it: lat/lon degrees, altitude AMSL (MAV_FRAME_GLOBAL)."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x - 4, p.y + 3, p.z + 2)
+    lat, lon, alt = ORIGIN.to_geodetic(goal)
+    ack = gcs.command(mavlink.MAV_CMD_DO_REPOSITION, -1, 1, 0, math.nan, lat, lon, alt)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    wait_position(gcs, goal, 1.0, 60)  # float32 degrees: ~1 m resolution at this latitude
+
+
+def guided_item(c: Client, ned, current: int = 2, frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT):
+    """QGroundControl's fallback for "Go to location": a MISSION_ITEM (float lat/lon) with current = 2."""
+    lat, lon, _ = ORIGIN.to_geodetic(ned)
+    c.mav.mission_item_send(
+        c.sysid, 1, 0, frame, mavlink.MAV_CMD_NAV_WAYPOINT, current, 1, 0, 0, 0, 0, lat, lon, -ned[2], 0
+    )
+    return c.wait("MISSION_ACK").type
+
+
+def test_guided_mission_item_is_acknowledged_and_flown(gcs):
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    goal = (p.x + 6, p.y - 5, 12.0)
+    assert guided_item(gcs, goal) == mavlink.MAV_MISSION_ERROR  # Sub::do_guided: GUIDED only
+    set_mode(gcs, GUIDED)
+    assert guided_item(gcs, goal) == mavlink.MAV_MISSION_ACCEPTED
+    wait_position(gcs, goal, 1.0, 120)
+    # current = 3: only the depth changes
+    assert guided_item(gcs, (0.0, 0.0, 8.0), current=3) == mavlink.MAV_MISSION_ACCEPTED
+    wait_position(gcs, (goal[0], goal[1], 8.0), 1.0, 60)
+    # the guided item is not stored as a mission
+    gcs.mav.mission_request_list_send(gcs.sysid, 1, 0)
+    assert gcs.wait("MISSION_COUNT").count <= 1  # the home item only (or an earlier mission, never this)
+
+
+def test_condition_yaw_turns_to_absolute_and_relative_headings(gcs):
+    """ardusub.py MAV_CMD_CONDITION_YAW, both as COMMAND_LONG and COMMAND_INT: wait_heading's ±5° for 2 s."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+
+    def wait_heading(deg: float, timeout_sim_s: float = 60):
+        start_ms, held_from = gcs.wait("ATTITUDE").time_boot_ms, None
+        while True:
+            m = gcs.wait("ATTITUDE")
+            assert (m.time_boot_ms - start_ms) * 1e-3 < timeout_sim_s, f"heading {deg} not held: {m}"
+            error = (math.degrees(m.yaw) - deg + 180) % 360 - 180
+            if abs(error) > 5:
+                held_from = None
+            elif held_from is None:
+                held_from = m.time_boot_ms
+            elif m.time_boot_ms - held_from >= 2000:
+                return
+
+    for send_int in (False, True):
+        for angle in (5, 30, 60, 10):
+            if send_int:
+                gcs.mav.command_int_send(
+                    gcs.sysid, 1, 0, mavlink.MAV_CMD_CONDITION_YAW, 0, 0, angle, 10, 1, 0, 0, 0, 0
+                )
+                ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_CONDITION_YAW)
+            else:
+                ack = gcs.command(mavlink.MAV_CMD_CONDITION_YAW, angle, 10, 1, 0)
+            assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+            wait_heading(angle)
+    assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 20, 10, 1, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    wait_heading(30)  # 20° clockwise from 10°
+    assert gcs.command(mavlink.MAV_CMD_CONDITION_YAW, 400, 10, 1, 0).result == mavlink.MAV_RESULT_DENIED
+
+
+ARDUSUB_STREAMS = {
+    "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+    "VFR_HUD": mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    "GPS_RAW_INT": mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+    "UNKNOWN_193": 193,  # EKF_STATUS_REPORT: ArduPilot's dialect, unknown to a common-dialect client
+    "RC_CHANNELS": mavlink.MAVLINK_MSG_ID_RC_CHANNELS,
+    "NAV_CONTROLLER_OUTPUT": mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+    "SCALED_PRESSURE2": mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2,
+}
+
+
+def ekf_flags(c: Client) -> int:
+    raw = c.wait("UNKNOWN_193", timeout_s=5)
+    return ardupilotmega.MAVLink(None).decode(bytearray(raw.get_msgbuf())).flags
+
+
+def test_ardusub_streams_arrive_and_answer_interval_and_request(gcs):
+    seen = {}
+    while set(seen) != set(ARDUSUB_STREAMS):
+        m = gcs.recv(5)
+        assert m is not None, f"missing: {set(ARDUSUB_STREAMS) - set(seen)}"
+        if m.get_type() in ARDUSUB_STREAMS:
+            seen[m.get_type()] = m
+    p = gcs.wait("LOCAL_POSITION_NED")
+    assert seen["VFR_HUD"].alt == pytest.approx(-p.z, abs=0.5)  # altitude AMSL = minus the depth
+    assert seen["GPS_RAW_INT"].fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
+    assert seen["SCALED_PRESSURE2"].press_abs > 1013.25
+    assert seen["RC_CHANNELS"].chan5_raw == 1500  # forward stick neutral
+    assert ekf_flags(gcs) & ardupilotmega.EKF_POS_HORIZ_ABS
+    for msg_id in (*ARDUSUB_STREAMS.values(), mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION):
+        ack = gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 250000)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED, msg_id
+        assert gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, msg_id).result == mavlink.MAV_RESULT_ACCEPTED
+    # ardusub.py UTMGlobalPosition: flight state unknown, a UAS id, its flag set
+    utm = gcs.wait("UTM_GLOBAL_POSITION")
+    assert utm.flight_state == mavlink.UTM_FLIGHT_STATE_UNKNOWN and any(utm.uas_id)
+    assert utm.flags & mavlink.UTM_DATA_AVAIL_FLAGS_UAS_ID_AVAILABLE
+    for msg_id in ARDUSUB_STREAMS.values():
+        assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 0).result == 0
+    gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION, -1)
+
+
+def test_pymavlink_location_and_sim_clock_do_not_block(gcs):
+    """pymavlink's `location()` waits for VFR_HUD and a 3D GPS_RAW_INT; autotest's clock is SYSTEM_TIME."""
+    result = {}
+    worker = threading.Thread(target=lambda: result.update(loc=gcs.conn.location()), daemon=True)
+    worker.start()
+    worker.join(10)
+    assert "loc" in result, "mavutil.location() blocked"
+    p = gcs.wait("GLOBAL_POSITION_INT")
+    assert result["loc"].lat == pytest.approx(p.lat * 1e-7, abs=1e-4)
+    t0 = gcs.wait("SYSTEM_TIME")
+    t1 = gcs.wait("SYSTEM_TIME", lambda m: m.time_boot_ms > t0.time_boot_ms)
+    assert t1.time_unix_usec > 1.7e15  # a Unix time in µs, after 2023
+
+
+def test_sys_status_health_bits_and_prearm(gcs):
+    s = gcs.wait("SYS_STATUS")
+    for bit in ("SENSOR_3D_GYRO", "SENSOR_3D_ACCEL", "SENSOR_ABSOLUTE_PRESSURE", "SENSOR_GPS", "AHRS"):
+        flag = getattr(mavlink, f"MAV_SYS_STATUS_{bit}")
+        assert s.onboard_control_sensors_present & flag and s.onboard_control_sensors_health & flag, bit
+    assert s.onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+
+
+def test_long_statustext_is_chunked_as_mavlink2_defines(gcs):
+    set_mode(gcs, GUIDED)
+    ignore_all_but_acceleration = 0b110000111111 & ~0x1C0
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, ignore_all_but_acceleration, *[0.0] * 11
+    )
+    chunks = []
+    while not chunks or len(chunks[-1].text.encode()) == 50:
+        m = gcs.wait("STATUSTEXT", lambda m: m.id != 0 and (not chunks or m.id == chunks[0].id))
+        chunks.append(m)
+    assert [m.chunk_seq for m in chunks] == list(range(len(chunks)))
+    assert "".join(m.text for m in chunks) == "Setpoint refused: acceleration setpoints unsupported"
+
+
+def test_health_follows_the_sim_link():
+    """Sensors, position fix, estimator and pre-arm healthy while the sim's state flows; all lost with it."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("GPS_RAW_INT", lambda m: m.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX, 30)
+            stop(s.sim)
+            c.wait("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL, 10)
+            status = c.wait("SYS_STATUS")
+            for flag in (mavlink.MAV_SYS_STATUS_SENSOR_GPS, mavlink.MAV_SYS_STATUS_PREARM_CHECK):
+                assert status.onboard_control_sensors_present & flag
+                assert not status.onboard_control_sensors_health & flag
+            assert c.wait("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_NO_FIX
+            assert ekf_flags(c) == ardupilotmega.EKF_UNINITIALIZED
+        finally:
+            c.close()
+
+
+CIRCLE, SURFACE = 7, 9
+
+
+def run_cmd_both(c: Client, command: int, *params: float):
+    """ardusub.py's `run_cmd` and `run_cmd_int`: the command as COMMAND_LONG, then as COMMAND_INT."""
+    yield c.command(command, *params).result
+    p = [*params, *[0.0] * (7 - len(params))]
+    c.mav.command_int_send(c.sysid, 1, 0, command, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6])
+    yield c.wait("COMMAND_ACK", lambda m: m.command == command).result
+
+
+@pytest.mark.parametrize(
+    ("command", "mode"), [(mavlink.MAV_CMD_NAV_LOITER_UNLIM, POSHOLD), (mavlink.MAV_CMD_NAV_LAND, SURFACE)]
+)
+def test_nav_loiter_unlim_and_land_change_mode_as_ardusub(gcs, command, mode):
+    """ardusub.py MAV_CMD_NAV_LOITER_UNLIM / MAV_CMD_NAV_LAND: from CIRCLE to POSHOLD / SURFACE."""
+    for _ in range(2):
+        set_mode(gcs, CIRCLE)
+    for result in run_cmd_both(gcs, command):
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        gcs.wait("HEARTBEAT", lambda m: m.custom_mode == mode, 3)
+        set_mode(gcs, CIRCLE)
+
+
+def test_double_circle_and_circle_flies_round(gcs):
+    """ardusub.py DoubleCircle: CIRCLE disarmed, arm, STABILIZE, CIRCLE again. Then it circles: 10 m radius
+    round a centre 10 m ahead at CIRCLE_RATE (3 deg/s) for 30 sim s."""
+    set_mode(gcs, CIRCLE)
+    arm(gcs)
+    set_mode(gcs, 0)
+    att, p0 = gcs.wait("ATTITUDE"), gcs.wait("LOCAL_POSITION_NED")
+    set_mode(gcs, CIRCLE)
+    center = (p0.x + 10 * math.cos(att.yaw), p0.y + 10 * math.sin(att.yaw))
+    start_ms, radii = p0.time_boot_ms, []
+    while (p := gcs.wait("LOCAL_POSITION_NED")).time_boot_ms - start_ms < 30000:
+        radii.append(math.dist((p.x, p.y), center))
+    assert math.dist((p.x, p.y), (p0.x, p0.y)) > 5  # it moved round
+    assert min(radii) > 9 and max(radii) < 11
+
+
+def test_surface_mode_surfaces(gcs):
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    set_mode(gcs, SURFACE)
+    wait_position_z = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < 0.5, timeout_s=60)
+    assert wait_position_z.z > -0.5
+
+
+def test_return_to_launch_and_set_home(gcs):
+    """NAV_RETURN_TO_LAUNCH: home at the surface, in GUIDED. DO_SET_HOME moves home (at the surface)."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    home = gcs.wait("HOME_POSITION")
+    assert (home.x, home.y, home.z) == pytest.approx((p.x, p.y, 0.0), abs=0.3)
+    lat, lon, _ = ORIGIN.to_geodetic((p.x + 5, p.y, 0))
+    ack = gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, lat, lon, 0)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("HOME_POSITION").x == pytest.approx(p.x + 5, abs=1.0)
+    set_mode(gcs, POSHOLD)
+    assert gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == GUIDED, 3)
+    wait_position(gcs, (p.x + 5, p.y, 0.0), 1.0, 120)
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_HOME, 1).result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def test_do_change_speed_sets_the_speed_over_ground(gcs):
+    """ardusub.py MAV_CMD_DO_CHANGE_SPEED, in GUIDED towards a far target (the autotest uses AUTO): ground
+    speed within ±0.2 m/s of the speed asked for 2 s, each within 60 s. The autotest asks 1, 1.5, 0.5 m/s;
+    bluerov2-heavy's top speed is about 0.9 m/s (docs/mavlink.md), so 0.6, 0.8, 0.4 here."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, p.x + 2000, p.y, p.z, *[0.0] * 8
+    )
+    for send_int in (False, True):
+        for speed in (0.6, 0.8, 0.4):
+            if send_int:
+                gcs.mav.command_int_send(
+                    gcs.sysid, 1, 0, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 1, speed, -1, 0, 0, 0, 0
+                )
+                result = gcs.wait(
+                    "COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_CHANGE_SPEED
+                ).result
+            else:
+                result = gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, speed, -1).result
+            assert result == mavlink.MAV_RESULT_ACCEPTED
+            wait_groundspeed(gcs, speed - 0.2, speed + 0.2, 2, 60)
+    assert gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, -1).result == mavlink.MAV_RESULT_DENIED
+    gcs.mav.param_set_send(gcs.sysid, 1, b"WP_SPD", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)  # unlimited again
+    gcs.wait("PARAM_VALUE", lambda m: m.param_id == "WP_SPD")
+
+
+def wait_groundspeed(c: Client, low: float, high: float, minimum_duration_s: float, timeout_sim_s: float):
+    """ardusub.py's wait_groundspeed, on LOCAL_POSITION_NED's velocity and the vehicle's clock."""
+    start_ms, since = c.wait("LOCAL_POSITION_NED").time_boot_ms, None
+    while True:
+        m = c.wait("LOCAL_POSITION_NED")
+        assert (m.time_boot_ms - start_ms) * 1e-3 < timeout_sim_s, f"ground speed not in {low}..{high}"
+        if low <= math.hypot(m.vx, m.vy) <= high:
+            since = m.time_boot_ms if since is None else since
+            if m.time_boot_ms - since >= minimum_duration_s * 1000:
+                return
+        else:
+            since = None
+
+
+def test_set_gps_global_origin_moves_the_origin(gcs):
+    """ardusub.py SetGlobalOrigin: the origin set, and GPS_GLOBAL_ORIGIN sent."""
+    gcs.mav.set_gps_global_origin_send(gcs.sysid, int(47.607584 * 1e7), int(-122.343911 * 1e7), 0)
+    o = gcs.wait("GPS_GLOBAL_ORIGIN", lambda m: m.latitude == 476075840, timeout_s=5)
+    assert o.longitude == -1223439110
+    gcs.mav.set_gps_global_origin_send(gcs.sysid, int(ORIGIN.lat_deg * 1e7), int(ORIGIN.lon_deg * 1e7), 0)
+    gcs.wait("GPS_GLOBAL_ORIGIN", lambda m: m.latitude == 470000000, timeout_s=5)
+
+
+def upload_relhome(c: Client, items) -> int:
+    """ardusub.py's upload_simple_relhome_mission: (command, north m, east m, altitude m[, p1, p2]) from the
+    origin, after the home item; the final MISSION_ACK type."""
+    home = mavlink.MAVLink_mission_item_int_message(
+        c.sysid, 1, 0, 0, 16, 0, 1, 0, 0, 0, 0, 470000000, 80000000, 0, 0
+    )
+    msgs = [home]
+    for seq, (command, n, e, alt, *p12) in enumerate(items, 1):
+        lat, lon = global_of((n, e, -alt)) if (n, e) != (0, 0) else (0, 0)
+        p1, p2 = (*p12, 0.0, 0.0)[:2]
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        msgs.append(
+            mavlink.MAVLink_mission_item_int_message(
+                c.sysid, 1, seq, frame, command, 0, 1, p1, p2, 0, 0, lat, lon, alt, 0
+            )
+        )
+    c.mav.mission_count_send(c.sysid, 1, len(msgs), 0)
+    while True:
+        m = c.recv(5)
+        assert m is not None, "mission upload stalled"
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        if m.get_type() == "MISSION_REQUEST_INT":
+            c.mav.send(msgs[m.seq])
+
+
+def test_mission_start_from_circle_enters_auto(gcs):
+    """ardusub.py MAV_CMD_MISSION_START: a waypoint 2000 m north and RTL; from CIRCLE, MISSION_START (as
+    COMMAND_LONG and COMMAND_INT) switches to AUTO."""
+    items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 2000, 0, 0), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0)]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    arm(gcs)
+    for result in run_cmd_both(gcs, mavlink.MAV_CMD_MISSION_START):
+        assert result == mavlink.MAV_RESULT_ACCEPTED
+        gcs.wait("HEARTBEAT", lambda m: m.custom_mode == 3, 3)
+        set_mode(gcs, CIRCLE)
+    set_mode(gcs, POSHOLD)
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    gcs.wait("MISSION_ACK")
+
+
+def test_mission_items_flown_with_current_and_reached(gcs):
+    """A mission of ArduSub's items: waypoint, speed change, loiter, a jump back once, surface.
+    MISSION_CURRENT
+    follows the items (the jump's target again) and MISSION_ITEM_REACHED names each NAV item once."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    n0, e0 = p.x, p.y
+    items = [
+        (mavlink.MAV_CMD_NAV_WAYPOINT, n0 + 3, e0, -5),  # seq 1
+        (mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 0, 1, 0.5),  # 2: 0.5 m/s
+        (mavlink.MAV_CMD_NAV_LOITER_TIME, n0 + 3, e0 + 3, -5, 2),  # 3: 2 s
+        (mavlink.MAV_CMD_DO_JUMP, 0, 0, 0, 1, 1),  # 4: back to seq 1, once
+        (mavlink.MAV_CMD_NAV_LAND, 0, 0, 0),  # 5: surface where it is
+    ]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    set_mode(gcs, 3)
+    reached, currents = [], []
+    start_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms
+    while 5 not in reached:
+        m = gcs.recv(5)
+        assert m is not None
+        if m.get_type() == "MISSION_ITEM_REACHED":
+            reached.append(m.seq)
+        elif m.get_type() == "MISSION_CURRENT" and (not currents or currents[-1] != m.seq):
+            currents.append(m.seq)
+        elif m.get_type() == "LOCAL_POSITION_NED":
+            assert m.time_boot_ms - start_ms < 240_000, (reached, currents)
+    assert reached == [1, 3, 1, 3, 5]
+    # the first MISSION_CURRENT (1, sent as AUTO starts) may come before the recording does
+    assert currents[-5:] == [1, 3, 1, 3, 5] or currents == [3, 1, 3, 5]
+    assert gcs.wait("LOCAL_POSITION_NED").z < 1.0  # surfaced
+
+
+def test_set_position_target_global_int_moves_the_vehicle(gcs):
+    """ardusub.py SET_POSITION_TARGET_GLOBAL_INT: lat, lon 5 degE7 (thousands of km away), 10 m deep, mask
+    0b1111111111111000: moved more than 10 m within 200 s."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    start = gcs.wait("GLOBAL_POSITION_INT")
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    gcs.mav.set_position_target_global_int_send(
+        0, gcs.sysid, 1, frame, 0b1111111111111000, 5, 5, -10, *[0] * 8
+    )
+    origin_of_start = Origin(start.lat * 1e-7, start.lon * 1e-7, 0.0)
+
+    def moved(m):
+        assert m.time_boot_ms - start.time_boot_ms < 200_000, "did not move far enough"
+        return math.hypot(*origin_of_start.to_ned(m.lat * 1e-7, m.lon * 1e-7, 0.0)[:2]) > 10
+
+    gcs.wait("GLOBAL_POSITION_INT", moved, timeout_s=120)
+    set_mode(gcs, MANUAL)
+
+
+def delay_sim(c: Client, seconds: float) -> None:
+    """ardusub.py's delay_sim_time: until the vehicle's clock has advanced `seconds` (time_boot_ms of the
+    10 Hz LOCAL_POSITION_NED, the same clock as SYSTEM_TIME's, sent more often)."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    c.wait("LOCAL_POSITION_NED", lambda m: m.time_boot_ms - t0 >= seconds * 1000, timeout_s=30)
+
+
+def test_mode_changes_keep_the_depth(gcs):
+    """ardusub.py ModeChanges: ALT_HOLD, POSHOLD, STABILIZE, ALT_HOLD, STABILIZE, ALT_HOLD, 2 s each, then
+    MANUAL and disarm: the depth within 0.2 m of where it started. Adapted: the autotest makes the sub
+    neutrally buoyant (SIM_BUOYANCY 0); bluerov2-heavy is 0.98 N heavy and STABILIZE holds no depth (nor does
+    ArduSub's), so it sinks there (~5 cm/s). So: each depth-holding period within 0.05 m, and the whole within
+    0.2 m plus what the STABILIZE periods sank. SURFTRAK (21) does not exist here."""
+    set_mode(gcs, POSHOLD)
+    arm(gcs)
+    delay_sim(gcs, 3)  # the autotest's "vehicle to settle"
+    start = before = gcs.wait("VFR_HUD").alt
+    sank_m = 0.0
+    for mode in (ALT_HOLD, POSHOLD, 0, ALT_HOLD, 0, ALT_HOLD):
+        set_mode(gcs, mode)
+        delay_sim(gcs, 2)
+        after = gcs.wait("VFR_HUD").alt
+        if mode == 0:
+            sank_m += before - after
+        else:
+            assert after == pytest.approx(before, abs=0.05), f"mode {mode} moved the depth"
+        before = after
+    set_mode(gcs, MANUAL)
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.wait("VFR_HUD").alt == pytest.approx(start - sank_m, abs=0.2)
+
+
+def manual_control(c: Client, x=0, y=0, z=500, r=0) -> None:
+    c.mav.manual_control_send(c.sysid, x, y, z, r, 0)
+
+
+def hold_sticks(c: Client, seconds: float, **sticks):
+    """MANUAL_CONTROL with `sticks` at each LOCAL_POSITION_NED for `seconds` of sim time, then neutral; the
+    last position."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    while (p := c.wait("LOCAL_POSITION_NED")).time_boot_ms - t0 < seconds * 1000:
+        manual_control(c, **sticks)
+    manual_control(c)
+    return p
+
+
+def test_position_hold_holds_and_the_sticks_move_it():
+    """ardusub.py PositionHold: POSHOLD facing north, throttle 1300 for 3 s (a dive), settle 2 s; hold 10 s
+    within 1 m; forward 1600 (25 %) for 10 s moves it at least 2 m within 30° of north. The 1 m/s current
+    part (SIM_WIND_*) has no equivalent parameter here. RC 1300 µs = 1000 · (1300 − 1500) / 400 … as
+    MANUAL_CONTROL z 250 (down), 1600 µs as x 250. Own SITL: the sticks' 3 s pilot timeout would leak into
+    the module's tests."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, POSHOLD)
+            arm(c)
+            surface_side = c.wait("LOCAL_POSITION_NED").z
+            hold_sticks(c, 3, z=250)
+            delay_sim(c, 2)
+            start = c.wait("LOCAL_POSITION_NED")
+            assert start.z > surface_side + 0.5  # dived: z stick down at half is 0.25 m/s
+            delay_sim(c, 10)
+            p = c.wait("LOCAL_POSITION_NED")
+            assert math.dist((p.x, p.y), (start.x, start.y)) < 1
+            p = hold_sticks(c, 10, x=250)
+            north, east = p.x - start.x, p.y - start.y
+            heading = math.degrees(math.atan2(east, north))
+            assert math.hypot(north, east) >= 2 and abs(heading - math.degrees(c.wait("ATTITUDE").yaw)) < 30
+        finally:
+            c.close()
+
+
+def test_set_attitude_target_heading_and_climb_level_only(gcs):
+    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust): heading 45° held, thrust 0.25
+    sinks (earlier tests may have left the vehicle at the surface); a 45° roll (ardusub.py UpsideDown's first
+    step) is refused: level attitudes only here."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+
+    def send(roll_deg, yaw_deg, thrust):
+        q = quat_from_euler(math.radians(roll_deg), 0.0, math.radians(yaw_deg))
+        gcs.mav.set_attitude_target_send(0, gcs.sysid, 1, 0b00000111, list(q), 0, 0, 0, thrust)
+
+    send(0, 45, 0.5)
+    gcs.wait("ATTITUDE", lambda m: abs(math.degrees(m.yaw) - 45) < 5, timeout_s=30)
+    depth = gcs.wait("LOCAL_POSITION_NED").z
+    deadline_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms + 10_000
+    while (p := gcs.wait("LOCAL_POSITION_NED")).z < depth + 1:
+        assert p.time_boot_ms < deadline_ms, "did not sink 1 m in 10 s"
+        send(0, 45, 0.25)
+    send(0, 45, 0.5)
+    gcs.statustexts.clear()
+    send(45, 45, 0.5)
+    gcs.wait_text("roll and pitch targets")  # the first of two STATUSTEXT chunks
+
+
+def test_poshold_bounce_back():
+    """ardusub.py PosHoldBounceBack: POSHOLD after a 3 s dive; forward stick for 3 s, then release: measured
+    every sim second, it never comes back more than 0.2 m from the farthest point and stops (< 0.1 m a
+    second) within 10 s. The autotest's grid is PILOT_SPEED 50, 150, 250 cm/s × 1700, 1800, 1900 µs; its
+    extremes here (50 × 1700 µs, 250 × 1900 µs: x 500 and 1000), to keep the test short."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, POSHOLD)
+            arm(c)
+            hold_sticks(c, 3, z=250)
+            delay_sim(c, 2)
+            for pilot_speed, x in ((50, 500), (250, 1000)):
+                c.mav.param_set_send(c.sysid, 1, b"PILOT_SPEED", pilot_speed, mavlink.MAV_PARAM_TYPE_REAL32)
+                c.wait("PARAM_VALUE", lambda m: m.param_id == "PILOT_SPEED")
+                start = c.wait("LOCAL_POSITION_NED")
+                hold_sticks(c, 3, x=x)
+                farthest = previous = 0.0
+                for second in range(11):
+                    assert second < 10, f"PILOT_SPEED {pilot_speed}, x {x}: took too long to stop"
+                    delay_sim(c, 1)
+                    p = c.wait("LOCAL_POSITION_NED")
+                    now = math.dist((p.x, p.y), (start.x, start.y))
+                    assert now - farthest > -0.2, f"bounced back from {farthest:.2f} to {now:.2f} m"
+                    farthest = max(farthest, now)
+                    if abs(now - previous) < 0.1:
+                        break
+                    previous = now
+        finally:
+            c.close()
+
+
+def test_utm_global_position_next_waypoint_in_auto(gcs):
+    """ardusub.py UTMGlobalPositionWaypoint: a waypoint 50 m north at 10 m depth and RTL; in AUTO the next
+    waypoint fields are item 1's lat/lon (±1 degE7) with NEXT_WAYPOINT_AVAILABLE."""
+    items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 50, 0, -10), (mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0)]
+    assert upload_relhome(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_request_int_send(gcs.sysid, 1, 1, 0)
+    wp = gcs.wait("MISSION_ITEM_INT", lambda m: m.seq == 1)
+    arm(gcs)
+    set_mode(gcs, 3)
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START).result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.wait("MISSION_CURRENT", lambda m: m.seq == 1, timeout_s=30)
+    assert (
+        gcs.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_UTM_GLOBAL_POSITION).result == 0
+    )
+    utm = gcs.wait("UTM_GLOBAL_POSITION")
+    assert abs(utm.next_lat - wp.x) <= 1 and abs(utm.next_lon - wp.y) <= 1
+    assert utm.flags & mavlink.UTM_DATA_AVAIL_FLAGS_NEXT_WAYPOINT_AVAILABLE
+    set_mode(gcs, POSHOLD)
+    gcs.mav.mission_clear_all_send(gcs.sysid, 1, 0)
+    gcs.wait("MISSION_ACK")
+
+
+def test_reboot_restarts_the_autopilot_keeping_parameters_and_mission():
+    """PREFLIGHT_REBOOT_SHUTDOWN p1 1: refused while armed (as ArduPilot); disarmed, accepted: the autopilot
+    process stops and tidehold-sitl starts it again, disarmed, with the parameter and mission it had."""
+    with Launched(launcher_args=("--identity", "ardusub")) as launched:
+        c = Client(launched.gcs_port, timeout_s=60)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            reboot = mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN
+            assert c.command(reboot, 1).result == mavlink.MAV_RESULT_FAILED  # it starts armed
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+            c.mav.param_set_send(c.sysid, 1, b"SMC_RHO", 0.4, mavlink.MAV_PARAM_TYPE_REAL32)
+            c.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO")
+            items = [(mavlink.MAV_CMD_NAV_WAYPOINT, 3, 4, -5), (mavlink.MAV_CMD_NAV_LAND, 0, 0, 0)]
+            assert upload_relhome(c, items) == mavlink.MAV_MISSION_ACCEPTED
+            assert c.heartbeat.custom_mode == GUIDED  # tidehold-sitl starts it armed in GUIDED
+            assert c.command(reboot, 1).result == mavlink.MAV_RESULT_ACCEPTED
+            # restarted without the launcher's start-up requests: disarmed, in the default POSHOLD
+            hb = c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == POSHOLD, 30)
+            assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            c.mav.param_request_read_send(c.sysid, 1, b"SMC_RHO", -1)
+            assert c.wait("PARAM_VALUE", lambda m: m.param_id == "SMC_RHO").param_value == pytest.approx(0.4)
+            c.mav.mission_request_list_send(c.sysid, 1, 0)
+            assert c.wait("MISSION_COUNT").count == 3  # home and the two items
+            c.mav.mission_request_int_send(c.sysid, 1, 2, 0)
+            assert c.wait("MISSION_ITEM_INT", lambda m: m.seq == 2).command == mavlink.MAV_CMD_NAV_LAND
+        finally:
+            c.close()
+
+
+def rc_throttle(pwm: int) -> int:
+    """MANUAL_CONTROL z of an ArduSub RC throttle pulse: 1500 µs neutral, ±400 µs full (z 0..1000, 500
+    neutral, up positive)."""
+    return max(0, min(1000, round(500 + (pwm - 1500) * 500 / 400)))
+
+
+def wait_altitude(c: Client, low: float, high: float, pwm: int, timeout_sim_s: float = 120) -> None:
+    """ardusub.py's wait_altitude (AMSL: minus the depth, the origin at sea level) with the throttle held at
+    `pwm`, then neutral."""
+    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
+    while not low <= -(m := c.wait("LOCAL_POSITION_NED")).z <= high:
+        assert (m.time_boot_ms - t0) * 1e-3 < timeout_sim_s, f"altitude {-m.z:.2f} never in {low}..{high}"
+        c.mav.manual_control_send(c.sysid, 0, 0, rc_throttle(pwm), 0, 0)
+    c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
+
+
+def watch_altitude_maintained(c: Client, delta_m: float = 0.3, timeout_sim_s: float = 5.0) -> None:
+    """ardusub.py's watch_altitude_maintained: the altitude for 5 sim s within 0.3 m of the first."""
+    first = c.wait("LOCAL_POSITION_NED")
+    while (m := c.wait("LOCAL_POSITION_NED")).time_boot_ms - first.time_boot_ms < timeout_sim_s * 1000:
+        c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
+        assert abs(m.z - first.z) <= delta_m, f"altitude not maintained: {-first.z:.2f} → {-m.z:.2f}"
+
+
+def test_altitude_hold_follows_the_throttle_and_holds():
+    """ardusub.py AltitudeHold in ALT_HOLD: to −5 m, full down to −20…−19, up (1900) to −14…−13, the altitude
+    maintained ±0.3 m for 5 s after each. Adapted: its last leg (up to −5…−4) is left out to keep the test
+    short, the settling after a stick is 2 s instead of 1 (the joystick is released in wall time, so at the
+    SITL's speed-up the depth target stops late by a varying amount of sim time), and its SIM_BUOYANCY part
+    has no equivalent here. Own SITL: the joystick's 3 s pilot timeout would leak into the module's tests."""
+    with Sitl() as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            set_mode(c, ALT_HOLD)
+            arm(c)
+            wait_altitude(c, -6, -5, 1700 if c.wait("LOCAL_POSITION_NED").z > 5 else 1300)
+            delay_sim(c, 1)
+            watch_altitude_maintained(c)
+            for low, high, pwm in ((-20, -19, 1000), (-14, -13, 1900)):
+                wait_altitude(c, low, high, pwm)
+                delay_sim(c, 2)  # "vehicle to settle"
+                watch_altitude_maintained(c)
+        finally:
+            c.close()
