@@ -22,7 +22,7 @@ from sim.scenario import HOVER_TARGET
 
 __all__ = ["SoakResult", "soak"]
 
-SAMPLE_S = 0.5  # how often the memory and the step count are read (a sampling period, not a synchronisation)
+SAMPLE_S = 0.05  # how often the memory and the step count are read (a sampling period, not a synchronisation)
 
 
 @dataclass

@@ -21,7 +21,13 @@ ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
 
 @pytest.fixture(scope="module")
 def sitl():
+    """A SITL with ArduSub's default of no fence (FENCE_ENABLE 0): the autotest flies 2 km legs, beyond
+    Tidehold's default limits (docs/safety.md)."""
     with Sitl() as s:
+        c = Client(s.gcs_port)
+        c.mav.param_set_send(c.sysid, 1, b"FENCE_ENABLE", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)
+        c.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ENABLE" and m.param_value == 0.0, 10)
+        c.close()
         yield s
 
 
@@ -511,9 +517,11 @@ def test_mode_changes_keep_the_depth(gcs):
         else:
             assert after == pytest.approx(before, abs=0.05), f"mode {mode} moved the depth"
         before = after
+    # the depth is read before MANUAL: there the heavy vehicle sinks for as long as the disarm's round trip
+    # lasts in sim time, which at --speedup max depends on the machine's load
+    assert before == pytest.approx(start - sank_m, abs=0.2)
     set_mode(gcs, MANUAL)
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
-    assert gcs.wait("VFR_HUD").alt == pytest.approx(start - sank_m, abs=0.2)
 
 
 def manual_control(c: Client, x=0, y=0, z=500, r=0) -> None:
