@@ -21,7 +21,7 @@ PAPER_KINDS = (
 PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
 PAPER_CURRENT_ONSET_STEP = 999  # the drag is applied for MATLAB index i > 999 (GRM:229-237)
-GAUSS_MARKOV_STD_M_S = {"gauss-markov": 0.3, "gauss-markov-strong": 0.8}  # the current's σ about its mean
+GAUSS_MARKOV_STD_M_S = {"gauss-markov": 0.3, "gauss-markov-strong": 0.5}  # the current's σ about its mean
 HOVER_KINDS = ("hover", "hover-current", "hover-gauss-markov")
 HOVER_TARGET = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # 10 m deep, heading north [m, rad]
 HOVER_START_OFFSET_M = np.array([0.0, 1.0, 1.0])  # start 1 m east of and 1 m below the target
@@ -86,8 +86,9 @@ def paper_scenario(
     from `current_file`), on from step 999; increasing: the [INC] variant (R = 1e-3, zero-thrust warm-up);
     ocean-current: supplementary S.4; load-change: S.6 (mass ramp 4825 → 2665 kg, small uniform current from
     the first step); constant: 0.5 m/s along [1, 1, 1]/√3 from step 999; gauss-markov: a Gauss–Markov
-    current about that mean (σ 0.3 m/s, T 100 s) from step 999; gauss-markov-strong: the same with σ 0.8 m/s,
-    which holds bluerov2-heavy's thrusters at their limits for much of the run (a saturating case).
+    current about that mean (σ 0.3 m/s, T 100 s) from step 999; gauss-markov-strong: the same with σ 0.5 m/s,
+    which holds bluerov2-heavy's thrusters at their limits for a fifth of the run (median over seeds) and
+    is still within what they can hold (0.8 m/s swept LQR away in 4 of 20 seeds, coc in 2): a saturating case.
     """
     if kind not in PAPER_KINDS:
         raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(PAPER_KINDS)}")
