@@ -63,8 +63,8 @@ class ControlSettings:
     coc_boundary_layer: float = 0.5
     coc_samples: float = 100.0
     coc_memory: float = 200.0
-    coc_z_on: float = 2.0
-    coc_z_full: float = 4.0
+    coc_z_on: float = 2.5
+    coc_z_full: float = 4.5
     coc_floor: float = 5e-4
     coc_split: bool = True
     design_current_ned_m_s: tuple[float, float, float] | None = None
