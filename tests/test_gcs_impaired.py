@@ -38,6 +38,24 @@ def until(conn, kind: str, condition, resend, timeout_s: float = 30.0):
     raise AssertionError(f"no {kind} within {timeout_s} s")
 
 
+UPLOAD_ATTEMPTS = 3
+
+
+def upload(conn, sysid: int, items) -> int | None:
+    """One mission upload, answering every request (a re-request after a loss, a late duplicate) until the
+    MISSION_ACK; its result (None: it stalled)."""
+    count_items = functools.partial(conn.mav.mission_count_send, sysid, 1, len(items))
+    request = until(conn, "MISSION_REQUEST_INT", lambda m: True, count_items)
+    while True:
+        conn.mav.send(items[request.seq])
+        m = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=10)
+        if m is None:
+            return None
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        request = m
+
+
 def test_a_mission_and_a_parameter_cross_an_impaired_link_exactly(tmp_path):
     sitl = Sitl(autopilot_args=("--controller", "lqr"))
     sitl.start_autopilot()
@@ -49,15 +67,12 @@ def test_a_mission_and_a_parameter_cross_an_impaired_link_exactly(tmp_path):
     conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{relay.port}", source_system=255)
     try:
         items = [item(sysid, 0, 0, 0, 0)] + [item(sysid, k, *wp) for k, wp in enumerate(WAYPOINTS, 1)]
-        count_items = functools.partial(conn.mav.mission_count_send, sysid, 1, len(items))
-        request = until(conn, "MISSION_REQUEST_INT", lambda m: True, count_items)
-        ack = None
-        while ack is None:  # answer every request (a re-request after a loss, a late duplicate) until the ACK
-            conn.mav.send(items[request.seq])
-            m = conn.recv_match(type=["MISSION_REQUEST_INT", "MISSION_ACK"], blocking=True, timeout=10)
-            assert m is not None, "upload stalled"
-            request, ack = (m, None) if m.get_type() == "MISSION_REQUEST_INT" else (request, m)
-        assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+        # A late duplicate of MISSION_COUNT restarts the upload, as on ArduPilot, and the item then in flight
+        # is out of sequence: the vehicle refuses that upload, and the ground station's user uploads again.
+        results = []
+        while mavlink.MAV_MISSION_ACCEPTED not in results and len(results) < UPLOAD_ATTEMPTS:
+            results.append(upload(conn, sysid, items))
+        assert results[-1] == mavlink.MAV_MISSION_ACCEPTED, results
 
         count = until(
             conn, "MISSION_COUNT", lambda m: True, lambda: conn.mav.mission_request_list_send(sysid, 1)
