@@ -17,13 +17,16 @@ from sim.kinematics import quat_from_euler
 
 GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
+# A bounded speed-up: the sticks' timeout runs on the wall clock and the tests sample the telemetry, so at
+# --speedup max their sim time per wall second (and so the outcome) would depend on the machine's load.
+SPEEDUP = "8"
 
 
 @pytest.fixture(scope="module")
 def sitl():
     """A SITL with ArduSub's default of no fence (FENCE_ENABLE 0): the autotest flies 2 km legs, beyond
     Tidehold's default limits (docs/safety.md)."""
-    with Sitl() as s:
+    with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         c.mav.param_set_send(c.sysid, 1, b"FENCE_ENABLE", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)
         c.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ENABLE" and m.param_value == 0.0, 10)
@@ -261,7 +264,7 @@ def test_long_statustext_is_chunked_as_mavlink2_defines(gcs):
 
 def test_health_follows_the_sim_link():
     """Sensors, position fix, estimator and pre-arm healthy while the sim's state flows; all lost with it."""
-    with Sitl() as s:
+    with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         try:
             c.wait("GPS_RAW_INT", lambda m: m.fix_type == mavlink.GPS_FIX_TYPE_3D_FIX, 30)
@@ -544,7 +547,7 @@ def test_position_hold_holds_and_the_sticks_move_it():
     part (SIM_WIND_*) has no equivalent parameter here. RC 1300 µs = 1000 · (1300 − 1500) / 400 … as
     MANUAL_CONTROL z 250 (down), 1600 µs as x 250. Own SITL: the sticks' 3 s pilot timeout would leak into
     the module's tests."""
-    with Sitl() as s:
+    with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         try:
             c.wait("LOCAL_POSITION_NED", timeout_s=30)
@@ -595,7 +598,7 @@ def test_poshold_bounce_back():
     every sim second, it never comes back more than 0.2 m from the farthest point and stops (< 0.1 m a
     second) within 10 s. The autotest's grid is PILOT_SPEED 50, 150, 250 cm/s × 1700, 1800, 1900 µs; its
     extremes here (50 × 1700 µs, 250 × 1900 µs: x 500 and 1000), to keep the test short."""
-    with Sitl() as s:
+    with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         try:
             c.wait("LOCAL_POSITION_NED", timeout_s=30)
@@ -682,11 +685,20 @@ def rc_throttle(pwm: int) -> int:
 
 def wait_altitude(c: Client, low: float, high: float, pwm: int, timeout_sim_s: float = 120) -> None:
     """ardusub.py's wait_altitude (AMSL: minus the depth, the origin at sea level) with the throttle held at
-    `pwm`, then neutral."""
-    t0 = c.wait("LOCAL_POSITION_NED").time_boot_ms
-    while not low <= -(m := c.wait("LOCAL_POSITION_NED")).z <= high:
-        assert (m.time_boot_ms - t0) * 1e-3 < timeout_sim_s, f"altitude {-m.z:.2f} never in {low}..{high}"
+    `pwm`, then neutral. Adapted: reached when the altitude is in low..high or passed through it between two
+    samples (at --speedup max a sample can be seconds of sim time apart on a loaded machine)."""
+    first = c.wait("LOCAL_POSITION_NED")
+    before = -first.z
+    while True:
+        m = c.wait("LOCAL_POSITION_NED")
+        now = -m.z
+        if min(before, now) <= high and max(before, now) >= low:
+            break
+        assert (m.time_boot_ms - first.time_boot_ms) * 1e-3 < timeout_sim_s, (
+            f"altitude {now:.2f} never in {low}..{high}"
+        )
         c.mav.manual_control_send(c.sysid, 0, 0, rc_throttle(pwm), 0, 0)
+        before = now
     c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
 
 
@@ -704,7 +716,7 @@ def test_altitude_hold_follows_the_throttle_and_holds():
     short, the settling after a stick is 2 s instead of 1 (the joystick is released in wall time, so at the
     SITL's speed-up the depth target stops late by a varying amount of sim time), and its SIM_BUOYANCY part
     has no equivalent here. Own SITL: the joystick's 3 s pilot timeout would leak into the module's tests."""
-    with Sitl() as s:
+    with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         try:
             c.wait("LOCAL_POSITION_NED", timeout_s=30)
