@@ -2,7 +2,8 @@
 """Set up and run Tidehold on a machine that has only python3.
 
     python3 dev.py run [ARGS]   set up .venv, then start the SITL (tidehold-sitl ARGS)
-    python3 dev.py test [ARGS]  set up .venv with the test tools, then run the whole test suite (pytest ARGS)
+    python3 dev.py test [ARGS]  set up .venv with the test tools, check the code (ruff, the import
+                                contracts of docs/internals.md), then run the whole test suite (pytest ARGS)
 
 Set-up is idempotent: the virtual environment is (re)installed only when pyproject.toml changed,
 and the test set-up installs Debian's chromium for the browser tests when it is missing.
@@ -54,6 +55,13 @@ def ensure_chromium() -> None:
     subprocess.run(["apt-get", "install", "-y", "-qq", "chromium"], check=True, env=env)
 
 
+def check_code() -> None:
+    """ruff and the import contracts (docs/internals.md): a finding stops the tests before they run."""
+    for tool, *args in (("ruff", "check", "--quiet", "."), ("lint-imports", "--no-cache")):
+        if subprocess.run([str(BIN / tool), *args]).returncode:
+            sys.exit(f"dev.py: {tool} found problems (above); the tests did not run")
+
+
 def main(argv: list[str]) -> int:
     if not argv or argv[0] not in ("run", "test"):
         print(__doc__)
@@ -66,6 +74,7 @@ def main(argv: list[str]) -> int:
     ensure_venv("test")
     ensure_chromium()
     os.chdir(ROOT)
+    check_code()
     os.execv(BIN / "python", [str(BIN / "python"), "-m", "pytest", *args])
 
 

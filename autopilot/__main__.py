@@ -16,17 +16,17 @@ import numpy as np
 
 from autopilot.app import App, Component
 from autopilot.bus import open_bus
-from autopilot.control import CONTROLLERS
-from autopilot.core import AutopilotCore, Mode, Target
+from autopilot.core import AutopilotCore, Target
 from autopilot.gcs_link import options as gcs_options
 from autopilot.hil import HilLink
-from autopilot.tlog import RecordingSocket, Tlog
-from sim.bus import BusError, add_zenoh_arguments
-from sim.lockstep_wait import PollBudget
-from sim.net import port_refusal, sysid_refusal
-from sim.process import main_loop, run_main
-from sim.steplog import COLUMNS, StepLog, step_row
-from sim.vehicle import load_vehicle
+from autopilot.steplog import COLUMNS, StepLog, step_row
+from sim.model.vehicle import load_vehicle
+from sim.wire.bus import BusError, add_zenoh_arguments
+from sim.wire.lockstep_wait import PollBudget
+from sim.wire.names import CONTROLLERS, Mode
+from sim.wire.ports import port_refusal, sysid_refusal
+from sim.wire.process import main_loop, run_main
+from sim.wire.tlog import RecordingSocket, Tlog
 
 HIL_PORT = 4560  # where the sim listens, + 10 · instance
 

@@ -4,7 +4,7 @@ A component owns non-blocking sockets and reacts to their datagrams, to a wall-c
 step (docs/internals.md, "The autopilot process loop"). The HIL link drives the control steps and calls
 `App.after_control_step` after each; the GCS link and the bus publisher read the core there. No asyncio: a
 lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep the loop polls
-for the next state after each step while polling pays (`sim.lockstep_wait`), as the sim does for answers.
+for the next state after each step while polling pays (`sim.wire.lockstep_wait`), as the sim does for answers.
 """
 
 import logging
@@ -13,7 +13,7 @@ import selectors
 import socket
 import time
 
-from sim.lockstep_wait import PollBudget
+from sim.wire.lockstep_wait import PollBudget
 
 TIMER_PERIOD_S = 0.01  # on_timer runs at least this often [s of wall time]
 MAX_DATAGRAM_BYTES = 65535

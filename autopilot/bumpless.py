@@ -7,9 +7,10 @@ import dataclasses
 
 import numpy as np
 
-from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller, solve_gains
-from sim.dynamics import VehicleDynamics
-from sim.vehicle import Vehicle
+from autopilot.control import ControlSettings, ControlStep, make_controller, solve_gains
+from sim.model.dynamics import VehicleDynamics
+from sim.model.vehicle import Vehicle
+from sim.wire.names import CONTROLLERS
 
 PROBE_X12 = np.full(12, 0.1)  # a small error every controller must answer with a finite force
 MIXED_FIELDS = ("tau", "x_delta", "x_eps", "tau_delta", "tau_eps")  # the ControlStep fields that add up

@@ -14,8 +14,9 @@ from collections.abc import Callable
 import zenoh
 
 from autopilot.app import Component
-from autopilot.telemetry import CONTROL_TOPIC, STATUS_TOPIC, StatusSample, control_sample
-from sim.bus import BusError, encode, endpoints_from_args, exposure_warning, key, open_session
+from autopilot.telemetry import control_sample
+from sim.wire.bus import BusError, encode, endpoints_from_args, exposure_warning, key, open_session
+from sim.wire.schemas import CONTROL_TOPIC, STATUS_TOPIC, StatusSample
 
 __all__ = ["STATUS_PERIOD_S", "BusPublisher", "open_bus"]
 

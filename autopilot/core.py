@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.bumpless import BumplessController, controllers_for
-from autopilot.control import CONTROLLERS, ControlSettings, ControlStep, make_controller
-from autopilot.control.allocation import Allocator
+from autopilot.control import ControlSettings, ControlStep, make_controller
+from autopilot.control.allocation import Allocator, pilot_wrench_scale
 from autopilot.control.step import ZEROS_6
 from autopilot.limits import DISARM, FENCE_ACTIONS, HOLD, SURFACE, Limits
 from autopilot.modes import (
@@ -23,15 +23,14 @@ from autopilot.modes import (
     FREE_XYZ,
     FREE_YAW,
     HOLD_ALL,
-    Mode,
     Setpoint,
     heading_frame,
-    pilot_wrench_scale,
 )
 from autopilot.navigation import Circle, approach, steered
-from sim.vehicle import Vehicle
+from sim.model.vehicle import Vehicle
+from sim.wire.names import CONTROLLERS, Mode
 
-__all__ = ["AutopilotCore", "Mode", "Result", "Target", "Waypoint"]
+__all__ = ["AutopilotCore", "Result", "Target", "Waypoint"]
 
 # MAV_SEVERITY of the events
 CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
@@ -195,7 +194,7 @@ class AutopilotCore:
         return self.thrust_n
 
     def _thrust(self, dt_s: float, finite: bool) -> np.ndarray:
-        """This frame's thrust: zero when disarmed, in failsafe, on a non-finite state or a controller fault."""
+        """This frame's thrust: zero when disarmed, in failsafe, on a non-finite state or controller fault."""
         if not self.armed or self.failsafe is not None or not finite:
             self._stop_thrusters()
             return self.thrust_n

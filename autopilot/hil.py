@@ -21,9 +21,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.core import AutopilotCore
-from sim.hil import pack, parse_datagram
-from sim.kinematics import euler_from_quat
-from sim.wire import (
+from sim.model.kinematics import euler_from_quat
+from sim.wire.datagram import pack, parse_datagram
+from sim.wire.fastpath import (
     ACTUATOR_CONTROLS,
     ACTUATOR_MODE,
     ACTUATOR_TIME,
@@ -44,8 +44,8 @@ log = logging.getLogger(__name__)
 
 
 def x12_from_odometry(values) -> np.ndarray:
-    """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of ODOMETRY's wire values (`sim.wire`;
-    nan if not a state in world NED / body FRD)."""
+    """The controllers' 12-state [x, y, z, φ, θ, ψ, u, v, w, p, q, r] of ODOMETRY's wire values
+    (`sim.wire.fastpath`; nan if not a state in world NED / body FRD)."""
     x, y, z, qw, qx, qy, qz, *nu = values[ODOMETRY_POSE]
     norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     frames = values[ODOMETRY_FRAMES[0]], values[ODOMETRY_FRAMES[1]]

@@ -6,18 +6,10 @@ the pilot's feed-forward wrench. The controller sees the pose error in the setpo
 body FRD, SI.
 """
 
-import enum
 import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from sim.dynamics import VehicleDynamics
-from sim.vehicle import Vehicle
-
-# Full stick on a vehicle with unlimited thrusters: the wrench that holds these speeds against its damping.
-PILOT_FULL_SPEED_M_S = 1.0
-PILOT_FULL_RATE_RAD_S = 0.5
 
 
 def _x12_mask(*indices: int) -> np.ndarray:
@@ -33,24 +25,6 @@ HOLD_ALL = _x12_mask()
 FREE_XY = _x12_mask(0, 1, 6, 7)
 FREE_XYZ = _x12_mask(0, 1, 2, 6, 7, 8)
 FREE_YAW = _x12_mask(5, 11)
-
-
-class Mode(enum.Enum):
-    """The autopilot's modes; the GCS identities map them to ArduSub or PX4 mode numbers."""
-
-    MANUAL = "MANUAL"  # pilot input → body wrench, no controller
-    STABILIZE = "STABILIZE"  # attitude held; pilot forces and yaw moment
-    DEPTH_HOLD = "DEPTH_HOLD"  # attitude and depth held; pilot surge/sway forces, yaw moment, depth rate
-    POSITION_HOLD = "POSITION_HOLD"  # the pose where the mode was entered
-    GUIDED = "GUIDED"  # the GCS's target
-    AUTO = "AUTO"  # the mission's waypoints
-    CIRCLE = "CIRCLE"  # round a centre ahead, facing it (ArduSub's CIRCLE)
-    SURFACE = "SURFACE"  # up to the surface, attitude held, no position control (ArduSub's SURFACE)
-
-    @property
-    def pilot(self) -> bool:
-        """Whether the pilot's sticks act in this mode (in POSITION_HOLD they move the held pose)."""
-        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD)
 
 
 @dataclass(frozen=True)
@@ -106,25 +80,3 @@ def heading_frame(
         if distance > leash_m:
             ref_h[:3] = x_h[:3] + offset * (leash_m / distance)
     return x_h, ref_h
-
-
-def pilot_wrench_scale(vehicle: Vehicle) -> np.ndarray:
-    """Body wrench of full stick on each axis, (6,) [N, N·m].
-
-    Limited thrusters: the largest wrench along each axis, in both directions, that the minimum-norm
-    allocation gives within the thrusters' limits. Unlimited thrusters (paper-auv): the wrench that holds
-    PILOT_FULL_SPEED_M_S (translation) or PILOT_FULL_RATE_RAD_S (rotation) against the vehicle's damping.
-    """
-    thrusters = vehicle.thrusters
-    if not thrusters.limited:
-        speed = np.array([PILOT_FULL_SPEED_M_S] * 3 + [PILOT_FULL_RATE_RAD_S] * 3)
-        dyn = VehicleDynamics(vehicle)
-        return np.array([(dyn.damping(nu) @ nu)[i] for i, nu in enumerate(np.diag(speed))])
-    per_unit = np.linalg.pinv(thrusters.allocation)  # (n, 6): thrust per unit wrench on each axis
-    hi, lo = thrusters.max_thrust_n[:, None], thrusters.min_thrust_n[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        up = np.where(per_unit > 0, hi / per_unit, lo / per_unit)  # +axis: f = t·per_unit within [lo, hi]
-        down = np.where(per_unit > 0, -lo / per_unit, -hi / per_unit)  # -axis
-    reach = np.where(np.abs(per_unit) > 1e-12, np.minimum(up, down), np.inf)
-    return reach.min(axis=0)
-

@@ -12,8 +12,9 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot.control import CONTROLLERS, ControlSettings
+from autopilot.control import ControlSettings
 from autopilot.limits import FENCE_ACTIONS, Limits
+from sim.wire.names import CONTROLLERS
 
 __all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core"]
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bus import ZenohEndpoints, open_session
+from sim.wire.bus import ZenohEndpoints, open_session
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM_FLAGS = [

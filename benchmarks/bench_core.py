@@ -21,12 +21,12 @@ import time
 import numpy as np
 
 from autopilot.control import ControlSettings, make_controller, solve_gains
-from sim.dynamics import VehicleDynamics
+from autopilot.steplog import ERROR_COLUMNS, THRUST_COLUMNS
 from sim.experiment.run import Run, run
+from sim.model.dynamics import VehicleDynamics
+from sim.model.vehicle import preset_names
 from sim.plant import Plant, PlantState
 from sim.scenario import Scenario, paper_scenario
-from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS
-from sim.vehicle import preset_names
 
 PASSES = 3  # replays of each 1999-step sequence
 EXPERIMENT_REPEATS = 3

@@ -15,10 +15,11 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import AutopilotCore, Mode
+from autopilot.core import AutopilotCore
 from autopilot.gcs_link.link import GcsLink, LinkConfig
 from autopilot.params import params_for_core
-from sim.vehicle import load_vehicle
+from sim.model.vehicle import load_vehicle
+from sim.wire.names import Mode
 
 CALLS = 20000
 TARGET_US = {"after_control_step": 5.0, "on_timer": 200.0, "on_timer (velocity target)": 200.0}

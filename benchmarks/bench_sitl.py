@@ -10,9 +10,9 @@ after a ping-pong and its ratio to that one, so each ratio sees one load of this
 loops are the real `tidehold-sim` and `tidehold-autopilot` processes (COC, armed in GUIDED), timed by the sim
 from its first answered step, idle beside the same work done in one process without sockets (the sim's and
 the autopilot's work in sequence: the two processes beat it by overlapping them). They go past the
-ping-pong because the per-step messages take `sim.wire`'s direct path and both sides poll while polling
-pays (`sim.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside one and
-two busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with
+ping-pong because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while
+polling pays (`sim.wire.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside
+one and two busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with
 polling off (`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy
 at 50 Hz, idle and beside one busy process; the autopilot reports its control-period jitter
 (|period − mean period|) and its CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong
@@ -38,12 +38,14 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import AutopilotCore, Mode, Target
+from autopilot.core import AutopilotCore, Target
 from autopilot.hil import x12_from_odometry
 from sim.__main__ import choose_scenario
-from sim.hil import StateFrameEncoder, parse_datagram
+from sim.hil import StateFrameEncoder
 from sim.plant import Plant
-from sim.wire import ACTUATOR_CONTROLS, HIL_ACTUATOR_CONTROLS, ODOMETRY
+from sim.wire.datagram import parse_datagram
+from sim.wire.fastpath import ACTUATOR_CONTROLS, HIL_ACTUATOR_CONTROLS, ODOMETRY
+from sim.wire.names import Mode
 
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000

@@ -23,11 +23,11 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from autopilot.control import ControlSettings, make_controller
+from autopilot.steplog import ERROR_COLUMNS
 from sim.experiment.campaign import integrator_for
 from sim.experiment.run import run
 from sim.plant import PlantState
 from sim.scenario import paper_scenario
-from sim.steplog import ERROR_COLUMNS
 
 ONSET_ROW = 999  # iteration 1000
 PROBE_ITERATIONS = (200, 1000, 1500)

@@ -19,9 +19,8 @@ from queue import Empty, SimpleQueue
 import msgspec
 import zenoh
 
-from autopilot.telemetry import ControlSample, StatusSample
-from sim.bus import BusError, add_zenoh_arguments, decoder_for, endpoints_from_args, open_session
-from sim.truth import TruthSample
+from sim.wire.bus import BusError, add_zenoh_arguments, decoder_for, endpoints_from_args, open_session
+from sim.wire.schemas import ControlSample, StatusSample, TruthSample
 
 __all__ = ["SCHEMAS", "decode_sample", "echo", "read_recording", "record", "replay"]
 

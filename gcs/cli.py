@@ -24,12 +24,12 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
-from autopilot.gcs_link.identity import IDENTITIES, Identity
-from autopilot.gcs_link.mission_items import Item
-from autopilot.gcs_link.signing import key_from_args
-from autopilot.modes import Mode
 from gcs import bus_tools, wpl
 from gcs.web.command import add_web_arguments, serve
+from sim.wire.identity import IDENTITIES, Identity
+from sim.wire.mission_items import Item
+from sim.wire.names import Mode
+from sim.wire.signing import key_from_args
 
 mavlink = mavutil.mavlink
 

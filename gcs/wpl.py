@@ -8,7 +8,7 @@ as MISSION_ITEM_INT carries them (x, y scaled by the frame: degE7, or m × 1e4).
 import math
 from pathlib import Path
 
-from autopilot.gcs_link.mission_items import Item, xy_scale
+from sim.wire.mission_items import Item, xy_scale
 
 __all__ = ["HEADER", "read", "write"]
 

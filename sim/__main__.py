@@ -19,16 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args
+from autopilot.steplog import THRUST_COLUMNS, StepLog
 from sim.hil import SimLink, StateFrameEncoder
-from sim.lockstep_wait import PollBudget
-from sim.net import is_loopback, port_refusal
+from sim.model.sensor_noise import SensorNoise
 from sim.plant import INTEGRATORS, Plant, PlantState
-from sim.process import main_loop, run_main
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
-from sim.sensor_noise import SensorNoise
-from sim.steplog import THRUST_COLUMNS, StepLog
 from sim.truth import TruthPublisher
+from sim.wire.bus import BusError, add_zenoh_arguments, endpoints_from_args
+from sim.wire.lockstep_wait import PollBudget
+from sim.wire.ports import is_loopback, port_refusal
+from sim.wire.process import main_loop, run_main
 
 HIL_PORT = 4560  # + 10 · instance
 STATE_COLUMNS = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]  # the true x12

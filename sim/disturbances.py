@@ -122,7 +122,8 @@ class RecordedCurrent:
             raise ValueError(f"current file {self.path} is empty")
         header = [h.strip() for h in rows[0]]
         if len(header) != 4 or header[0] not in ("iteration", "t") or header[1:] != ["cx", "cy", "cz"]:
-            raise ValueError(f"{self.path}:1: header must be 'iteration,cx,cy,cz' or 't,cx,cy,cz', not {rows[0]}")
+            expected = "'iteration,cx,cy,cz' or 't,cx,cy,cz'"
+            raise ValueError(f"{self.path}:1: header must be {expected}, not {rows[0]}")
         self.by_time = header[0] == "t"
         keys, values = [], []
         for line_no, row in enumerate(rows[1:], start=2):
@@ -150,7 +151,7 @@ class RecordedCurrent:
 
 
 def load_change_mass_kg(n: int, initial_kg: float = 4825.0, final_kg: float = 2665.0) -> float:
-    """Supplementary S.6 mass schedule: initial until step ≈667, linear ramp down to final by ≈1333, then held."""
+    """Supplementary S.6 mass schedule: initial until step ≈667, ramp to final by ≈1333, then held."""
     start, end = 667, 1333
     if n <= start:
         return initial_kg

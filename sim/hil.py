@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim.lockstep_wait import PollBudget
 from sim.plant import PlantState
-from sim.wire import (
+from sim.wire.datagram import MAX_DATAGRAM_BYTES, parse_datagram
+from sim.wire.fastpath import (
     ACTUATOR_CONTROLS,
     ACTUATOR_MODE,
     ACTUATOR_TIME,
@@ -35,6 +35,7 @@ from sim.wire import (
     SENSOR_PRESSURE_ALT,
     SENSOR_TIME,
 )
+from sim.wire.lockstep_wait import PollBudget
 
 SEA_LEVEL_PRESSURE_HPA = 1013.25
 WATER_DENSITY_KG_M3 = 1025.0  # sea water
@@ -51,33 +52,7 @@ SENSOR_FIELDS = (
     | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
-MAX_DATAGRAM_BYTES = 2048
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
-
-
-def parse_datagram(mav: mavlink.MAVLink, data: bytes, rejected: list | None = None) -> list:
-    """The valid MAVLink messages of one whole datagram (bad bytes, CRC failures and unknown ids skipped).
-
-    The parser's buffer is emptied first: a datagram holds whole packets, so what a bad one leaves behind
-    must not corrupt the next. Unknown ids go because pymavlink cannot check their CRC, and its
-    `MAVLink_unknown.id` is 0, HEARTBEAT's. The skipped BAD_DATA entries (their `reason` says why, e.g. a bad
-    signature) are appended to `rejected` if given.
-    """
-    mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
-    try:
-        messages = mav.parse_buffer(data) or []
-    except mavlink.MAVError:
-        return []
-    if rejected is not None:
-        rejected.extend(m for m in messages if isinstance(m, mavlink.MAVLink_bad_data))
-    return [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown)]
-
-
-def pack(mav: mavlink.MAVLink, message) -> bytes:
-    """The wire bytes of `message` with the next sequence number of `mav`."""
-    data = message.pack(mav)
-    mav.seq = (mav.seq + 1) % 256
-    return data
 
 
 def pressure_hpa(depth_m: float, gravity_m_s2: float) -> float:
@@ -158,7 +133,7 @@ class SimLink:
     host, port : where to listen (port 0: any free port, see `address`)
     thruster_count : how many of HIL_ACTUATOR_CONTROLS.controls are thruster commands
     resend_timeout_s : wall time after which an unanswered state frame is sent again [s]
-    poll : how long to poll for an answer before blocking (`sim.lockstep_wait`; default: while it pays)
+    poll : how long to poll for an answer before blocking (`sim.wire.lockstep_wait`; default: while it pays)
     """
 
     def __init__(

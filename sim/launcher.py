@@ -1,10 +1,10 @@
 """`tidehold-sitl`: the whole SITL with one command. Starts the sim, the autopilot and the web ground station
 as child processes, says where to connect, forwards Ctrl-C and stops every child.
 
-With no arguments it runs the paper's vehicle and scenario with COC (Tidehold's well-posed `coc`) at 11× real time (the
-paper's 1999-step experiment in about three minutes), armed in GUIDED at the scenario's target, and then keeps
-hovering and accepting setpoints. Exits 0 after --duration sim seconds or on Ctrl-C, and non-zero with a
-message when a child dies. See docs/sitl.md.
+With no arguments it runs the paper's vehicle and scenario with COC (Tidehold's well-posed `coc`) at 11× real
+time (the paper's 1999-step experiment in about three minutes), armed in GUIDED at the scenario's target, and
+then keeps hovering and accepting setpoints. Exits 0 after --duration sim seconds or on Ctrl-C, and non-zero
+with a message when a child dies. See docs/sitl.md.
 """
 
 import argparse
@@ -25,9 +25,9 @@ from autopilot.gcs_link.options import (
 )
 from gcs.web.guard import TOKEN_ENV, new_token
 from sim.__main__ import HIL_PORT, SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
-from sim.bus import DEFAULT_PORT as ZENOH_PORT
 from sim.impair import ImpairedRelay, Impairment
-from sim.net import port_refusal, sysid_refusal
+from sim.wire.bus import DEFAULT_PORT as ZENOH_PORT
+from sim.wire.ports import port_refusal, sysid_refusal
 
 WEB_PORT = 8080
 WEB_MAVLINK_PORT = 14551  # the web GCS's (ArduPilot's second output): clear of 14540/14550 + 10·N

@@ -1,9 +1,10 @@
 """The plant: one vehicle's 6-DOF state advanced under held thruster commands and environment.
 
-Two integrators share the same model (`sim.dynamics`):
+Two integrators share the same model (`sim.model.dynamics`):
 
 * ``"nonlinear"``: RK4 on x = [p_ned, q, ν] with the full Fossen model re-evaluated at every stage and the
-  quaternion renormalised after each sub-step (attitude never passes through Euler angles), `sim.rigid_body`.
+  quaternion renormalised after each sub-step (attitude never passes through Euler angles),
+  `sim.model.rigid_body`.
   Where the step is short for the linear damping's fastest mode (dt·λ ≤ 1: bluerov2-heavy at 50 Hz), classical
   RK4, cut into equal sub-steps short enough for the quadratic damping too (h·λ ≤ 1), in plain float
   arithmetic. Where it is not (paper-auv's yaw damping decays at 259 1/s, its step is 1 s), RK4 would need
@@ -24,8 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from sim.dynamics import VehicleDynamics
-from sim.kinematics import (
+from sim.model.dynamics import PAPER_DRAG_N_PER_M2_S2, VehicleDynamics
+from sim.model.kinematics import (
     down_axis_from_quat,
     euler_floats_from_quat,
     euler_from_quat,
@@ -33,9 +34,9 @@ from sim.kinematics import (
     quat_from_euler,
     rotation_from_quat,
 )
-from sim.rigid_body import RigidBody
-from sim.thrusters import ThrusterBank
-from sim.vehicle import Vehicle
+from sim.model.rigid_body import RigidBody
+from sim.model.thrusters import ThrusterBank
+from sim.model.vehicle import Vehicle
 
 INTEGRATORS = ("nonlinear", "paper")
 
@@ -94,9 +95,6 @@ class Environment:
 
 
 STILL_WATER = Environment()
-
-PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])  # GRM:229-237
-
 
 def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
     """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z

@@ -2,7 +2,7 @@
 
 `paper_scenario(kind)` builds the paper's hover experiment (REFERENCE-IMPLEMENTATION S3, S4, S11): 1999
 iterations of 1 s from x₀ = [45, 45, 110, 0, 0, 0 | 1, 1, 1, 0, 0, 0] to the target [50, 50, 100, 0, 0, 0].
-`hover_scenario(vehicle, kind)` is the SITL's default for other vehicles: hold 10 m depth from a start 1 m away.
+`hover_scenario(vehicle, kind)` is the SITL's default for other vehicles: hold 10 m depth from 1 m away.
 `Scenario.environment(n, t_s)` tells the plant what acts during step n.
 """
 
@@ -12,11 +12,17 @@ from pathlib import Path
 import numpy as np
 
 from sim import disturbances as dist
+from sim.model.vehicle import Vehicle, load_vehicle
 from sim.plant import Environment, PlantState
-from sim.vehicle import Vehicle, load_vehicle
 
 PAPER_KINDS = (
-    "current", "increasing", "load-change", "ocean-current", "constant", "gauss-markov", "gauss-markov-strong",
+    "current",
+    "increasing",
+    "load-change",
+    "ocean-current",
+    "constant",
+    "gauss-markov",
+    "gauss-markov-strong",
 )
 PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
@@ -122,7 +128,8 @@ def paper_scenario(
         current = dist.GaussMarkovCurrent(0.5 * dist.UNIT_CURRENT_DIRECTION, std, 100.0, dt_s, seed)
     if current_file is not None:
         current = dist.RecordedCurrent(current_file)
-    noise = dist.ThrusterNoise(vehicle.thrusters.count, thrust_noise_std_n, seed + 1) if thrust_noise_std_n else None
+    count = vehicle.thrusters.count
+    noise = dist.ThrusterNoise(count, thrust_noise_std_n, seed + 1) if thrust_noise_std_n else None
     return Scenario(
         name=f"paper-{kind}",
         vehicle=vehicle,

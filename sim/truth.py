@@ -9,47 +9,19 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import msgspec
 import numpy as np
 import zenoh
 
-from sim.bus import SessionLater, ZenohEndpoints, encode, key
-from sim.dynamics import VehicleDynamics
-from sim.kinematics import rotation_from_quat
-from sim.vehicle import Vehicle
+from sim.model.dynamics import VehicleDynamics
+from sim.model.kinematics import rotation_from_quat
+from sim.model.vehicle import Vehicle
+from sim.wire.bus import SessionLater, ZenohEndpoints, encode, key
+from sim.wire.schemas import TRUTH_TOPIC, TruthSample
 
 if TYPE_CHECKING:  # for annotations only: the ground tools import the schema without the plant (scipy)
     from sim.plant import Environment, Plant, PlantState
 
-__all__ = ["TRUTH_TOPIC", "TruthPublisher", "TruthSample", "disturbance_wrench"]
-
-TRUTH_TOPIC = "sim/truth"
-
-
-class TruthSample(msgspec.Struct, array_like=True, tag="truth/1", frozen=True):
-    """The plant after one sim step.
-
-    seq : sim steps published since the process started; time_usec : sim time of this state [µs]
-    pos_ned_m : (3,) position, world NED [m]; quat : (4,) attitude body FRD → NED [w, x, y, z]
-    nu_body : (6,) body FRD velocity [u, v, w (m/s), p, q, r (rad/s)]
-    current_ned_m_s : (3,) water velocity over the step, world NED [m/s]
-    disturbance_body : (6,) the environment's wrench on the vehicle over the step, body FRD [N, N·m]: the
-        explicit wrench of the paper's drag model, or for a current acting through the relative velocity the
-        equivalent M (ν̇ − ν̇ in still water) at the step's start
-    thrust_n : (n,) thruster forces produced at the end of the step, after lag and saturation [N]
-    armed : the autopilot's actuator frame said armed
-    """
-
-    seq: int
-    time_usec: int
-    pos_ned_m: list[float]
-    quat: list[float]
-    nu_body: list[float]
-    current_ned_m_s: list[float]
-    disturbance_body: list[float]
-    thrust_n: list[float]
-    armed: bool
-
+__all__ = ["TruthPublisher", "disturbance_wrench"]
 
 def disturbance_wrench(dyn: VehicleDynamics, plant: Plant, env: Environment, start: PlantState) -> np.ndarray:
     """The environment's wrench on the vehicle over the step that began at `start`, body FRD [N, N·m]."""

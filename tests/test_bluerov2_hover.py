@@ -7,10 +7,11 @@ preset's own [control] tuning.
 import numpy as np
 import pytest
 
-from autopilot.control import CONTROLLERS, make_controller
+from autopilot.control import make_controller
 from autopilot.control.allocation import Allocator
+from sim.model.vehicle import load_vehicle
 from sim.plant import Environment, Plant, PlantState
-from sim.vehicle import load_vehicle
+from sim.wire.names import CONTROLLERS
 
 VEHICLE = load_vehicle("bluerov2-heavy")
 TARGET = np.zeros(12)  # hover at the NED origin, heading north, at rest

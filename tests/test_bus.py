@@ -16,10 +16,9 @@ import numpy as np
 import pytest
 from sitl_support import ROOT, free_tcp_port, free_udp_port, start, stop
 
-from autopilot.telemetry import ControlSample
 from gcs.bus_tools import RECORDING_HEADER, decode_sample, read_recording
-from sim.bus import BusError, ZenohEndpoints, encode, key, open_session, sysid_of, zenoh_config
-from sim.truth import TruthSample
+from sim.wire.bus import BusError, ZenohEndpoints, encode, key, open_session, sysid_of, zenoh_config
+from sim.wire.schemas import ControlSample, TruthSample
 
 TIMEOUT_S = 60.0
 

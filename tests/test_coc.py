@@ -10,13 +10,14 @@ import numpy as np
 import pytest
 
 from autopilot.control import ControlSettings
-from autopilot.core import AutopilotCore, Mode, Target
-from sim.dynamics import VehicleDynamics
+from autopilot.core import AutopilotCore, Target
 from sim.experiment.run import run, segment_sums
-from sim.kinematics import rotation_from_quat
+from sim.model.dynamics import VehicleDynamics
+from sim.model.kinematics import rotation_from_quat
+from sim.model.vehicle import load_vehicle
 from sim.plant import Environment, Plant, PlantState
 from sim.scenario import hover_scenario, paper_scenario
-from sim.vehicle import load_vehicle
+from sim.wire.names import Mode
 
 ONSET_ROW = 999
 POSITION = ["e_x", "e_y", "e_z"]

@@ -13,8 +13,8 @@ import pytest
 from autopilot.control import ControlSettings, make_controller, solve_gains, tracking_error
 from autopilot.control.coc_paper import pinv_times
 from autopilot.modes import HOLD_ALL, Setpoint, heading_frame
-from sim.dynamics import VehicleDynamics
 from sim.experiment.run import ERROR_COLUMNS, run
+from sim.model.dynamics import VehicleDynamics
 from sim.scenario import paper_scenario
 
 STEPS = 400  # of the paper experiment: the warm-up, then both of COC's regimes

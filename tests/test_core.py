@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from autopilot.control import ControlSettings, make_controller
-from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Mode, Target, Waypoint
-from autopilot.modes import Setpoint, heading_frame, pilot_wrench_scale
+from autopilot.control.allocation import pilot_wrench_scale
+from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Target, Waypoint
+from autopilot.modes import Setpoint, heading_frame
 from sim.experiment.run import run
+from sim.model.vehicle import load_vehicle
 from sim.plant import Plant, PlantState
 from sim.scenario import paper_scenario
-from sim.vehicle import load_vehicle
+from sim.wire.names import Mode
 
 BLUEROV = load_vehicle("bluerov2-heavy")
 PAPER_AUV = load_vehicle("paper-auv")
@@ -119,7 +121,8 @@ def test_every_refused_request_leaves_the_state_unchanged():
                 dict(smc_c=0.0), dict(coc_warmup="none"), dict(dt_s=0.0)):
         assert_refused(core, core.set_settings, dataclasses.replace(core.settings, **bad))
     assert_refused(core, core.set_settings, {"r_weight": 1.0})
-    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, q_diag=np.ones(12)))  # no tuple
+    # an array, not a tuple
+    assert_refused(core, core.set_settings, dataclasses.replace(core.settings, q_diag=np.ones(12)))
     core.set_mode(Mode.AUTO)
     assert_refused(core, core.set_mission, [])  # cannot clear the mission it is flying
 

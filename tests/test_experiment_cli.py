@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.steplog import COLUMNS, LEADING_COLUMNS, StepLog
 from sim.experiment.cli import Progress, main
-from sim.steplog import COLUMNS, LEADING_COLUMNS, StepLog
 
 PAPER_LQR_LOG10 = [5.820, 5.270, 5.066, 4.865, 4.668]
 INITIAL_ERROR = [-5.0, -5.0, 10.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]

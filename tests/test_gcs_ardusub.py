@@ -13,7 +13,7 @@ from gcs_support import Client, Launched, Sitl, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
-from sim.kinematics import quat_from_euler
+from sim.model.kinematics import quat_from_euler
 
 GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults

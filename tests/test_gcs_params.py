@@ -6,10 +6,10 @@ import math
 import pytest
 from gcs_support import Client, Sitl, mavlink
 
-from autopilot.control import CONTROLLERS
 from autopilot.core import AutopilotCore
 from autopilot.params import Params, apply_params, params_for_core
-from sim.vehicle import load_vehicle
+from sim.model.vehicle import load_vehicle
+from sim.wire.names import CONTROLLERS
 
 
 @pytest.fixture(scope="module")

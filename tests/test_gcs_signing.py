@@ -7,7 +7,7 @@ import pytest
 from gcs_support import Client, MavProxy, Sitl, acks, mavlink
 from pymavlink.dialects.v20 import common
 
-from autopilot.gcs_link.signing import key_from_passphrase
+from sim.wire.signing import key_from_passphrase
 
 KEY = bytes(range(32))
 

@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode
 from autopilot.gcs_link import setpoints
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.identity import IDENTITIES
-from autopilot.gcs_link.mission_items import Item
 from autopilot.gcs_link.mission_plan import Plan, compile_plan
-from sim.thrusters import thrust_to_pwm as pwm_us
-from sim.vehicle import load_vehicle
+from sim.model.thrusters import thrust_to_pwm as pwm_us
+from sim.model.vehicle import load_vehicle
+from sim.wire.identity import IDENTITIES
+from sim.wire.mission_items import Item
+from sim.wire.names import Mode
 
 ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]
 

@@ -7,8 +7,8 @@ import numpy as np
 from autopilot.core import AutopilotCore
 from autopilot.hil import HilLink
 from sim.hil import StateFrameEncoder
+from sim.model.vehicle import load_vehicle
 from sim.plant import PlantState
-from sim.vehicle import load_vehicle
 
 VEHICLE = load_vehicle("bluerov2-heavy")
 SIM = ("127.0.0.1", 9)  # never sent to: the frames are handed to on_datagram

@@ -10,11 +10,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.core import CRITICAL, WARNING, AutopilotCore, Mode, Target, Waypoint
+from autopilot.core import CRITICAL, WARNING, AutopilotCore, Target, Waypoint
 from autopilot.limits import DISARM, HOLD, REPORT, SURFACE, Limits
 from autopilot.params import Params, apply_params, definitions
+from sim.model.vehicle import load_vehicle
 from sim.plant import PlantState
-from sim.vehicle import load_vehicle
+from sim.wire.names import Mode
 
 BLUEROV = load_vehicle("bluerov2-heavy")
 START = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)

@@ -1,6 +1,6 @@
 """The lockstep's choice between polling and blocking (`sim.lockstep_wait.PollBudget`), on synthetic waits."""
 
-from sim.lockstep_wait import FAST_STEPS_S, MAX_POLL_GAP, POLL_MAX_S, PollBudget
+from sim.wire.lockstep_wait import FAST_STEPS_S, MAX_POLL_GAP, POLL_MAX_S, PollBudget
 
 STEP_S = 0.001  # waits start this far apart: a fast lockstep
 

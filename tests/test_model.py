@@ -7,9 +7,9 @@ import pytest
 from scipy.linalg import expm
 
 from autopilot.control.allocation import Allocator
-from sim.dynamics import VehicleDynamics, coriolis_from_mass
 from sim.experiment.run import run
-from sim.kinematics import (
+from sim.model.dynamics import VehicleDynamics, coriolis_from_mass
+from sim.model.kinematics import (
     euler_from_quat,
     euler_rate_matrix,
     kinematics_matrix,
@@ -18,10 +18,10 @@ from sim.kinematics import (
     rotation_from_quat,
     wrap_angle,
 )
+from sim.model.rigid_body import RigidBody
+from sim.model.vehicle import load_vehicle
 from sim.plant import Environment, Plant, PlantState
-from sim.rigid_body import RigidBody
 from sim.scenario import paper_scenario
-from sim.vehicle import load_vehicle
 
 PRESETS = ["paper-auv", "bluerov2-heavy"]
 

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from autopilot.control import ControlSettings, solve_gains
-from sim.dynamics import VehicleDynamics
 from sim.experiment.run import ERROR_COLUMNS, run, segment_sums
+from sim.model.dynamics import VehicleDynamics
+from sim.model.vehicle import load_vehicle
 from sim.scenario import PAPER_CURRENT_ONSET_STEP, paper_scenario
-from sim.vehicle import load_vehicle
 
 REFERENCE = Path(__file__).parent / "reference"
 PAPER_LQR_LOG10 = [5.820, 5.270, 5.066, 4.865, 4.668]
@@ -41,7 +41,7 @@ def runs():
     return {c: run(paper_scenario("current", seed=0), c) for c in ("lqr", "smc", "coc-paper")}
 
 
-def test_paper_mass_matrix_is_the_codes_non_symmetric_M():
+def test_paper_mass_matrix_is_the_codes_non_symmetric_matrix():
     M = load_vehicle("paper-auv").mass_matrix
     assert M[0, 4] == pytest.approx(-48.704)
     assert M[4, 0] == pytest.approx(-56.48)
@@ -50,7 +50,7 @@ def test_paper_mass_matrix_is_the_codes_non_symmetric_M():
     assert not np.allclose(M, M.T)
 
 
-def test_linearisation_matches_the_authors_A_and_B(paper_gains):
+def test_linearisation_matches_the_authors_a_and_b(paper_gains):
     assert relative_error(paper_gains.A, load("A")) < 1e-6
     assert relative_error(paper_gains.B, load("B")) < 1e-6
     # The κ^(2y) quirk is what couples attitude into force (S5): e.g. A(7,5) = 0.388, A(9,4) = 0.181.
@@ -60,7 +60,8 @@ def test_linearisation_matches_the_authors_A_and_B(paper_gains):
 
 def test_linearisation_without_the_quirk_differs_in_the_attitude_columns():
     vehicle = load_vehicle("paper-auv")
-    gains = solve_gains(VehicleDynamics(vehicle), ControlSettings.for_vehicle(vehicle, paper_power_quirk=False))
+    settings = ControlSettings.for_vehicle(vehicle, paper_power_quirk=False)
+    gains = solve_gains(VehicleDynamics(vehicle), settings)
     A_ref = load("A")
     assert np.allclose(gains.A[:, :3], A_ref[:, :3]) and np.allclose(gains.A[:, 6:], A_ref[:, 6:])
     assert not np.allclose(gains.A[6:, 3:6], A_ref[6:, 3:6])

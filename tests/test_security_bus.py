@@ -7,10 +7,9 @@ import time
 import pytest
 from sitl_support import free_tcp_port
 
-from autopilot.telemetry import ControlSample, StatusSample
 from gcs.web.feed import BusFeed
-from sim.bus import ZenohEndpoints, encode, exposure_warning, key, open_session
-from sim.truth import TruthSample
+from sim.wire.bus import ZenohEndpoints, encode, exposure_warning, key, open_session
+from sim.wire.schemas import ControlSample, StatusSample, TruthSample
 
 Z12, Z6 = [0.0] * 12, [0.0] * 6
 

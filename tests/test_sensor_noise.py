@@ -13,13 +13,13 @@ from sitl_support import (
     wait_until,
 )
 
+from autopilot.steplog import ERROR_COLUMNS
 from sim.experiment.cli import main
 from sim.experiment.run import run
 from sim.launcher import child_commands, parse_args
+from sim.model.sensor_noise import SensorNoise, SensorNoiseSpec
+from sim.model.vehicle import load_vehicle
 from sim.scenario import HOVER_TARGET, paper_scenario
-from sim.sensor_noise import SensorNoise, SensorNoiseSpec
-from sim.steplog import ERROR_COLUMNS
-from sim.vehicle import load_vehicle
 
 BLUEROV2 = load_vehicle("bluerov2-heavy")
 DT_S = 0.02

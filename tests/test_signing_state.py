@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.gcs_link.signing import SAVE_PERIOD_S, TICKS_PER_S, Signing, now_timestamp
-from sim.hil import parse_datagram
+from sim.wire.datagram import parse_datagram
+from sim.wire.signing import SAVE_PERIOD_S, TICKS_PER_S, Signing, now_timestamp
 
 KEY = bytes(range(32))
 

@@ -5,10 +5,11 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.hil import x12_from_odometry
-from autopilot.tlog import packets
-from sim.hil import StateFrameEncoder, pack, parse_datagram, pressure_hpa
+from sim.hil import StateFrameEncoder, pressure_hpa
 from sim.plant import PlantState
-from sim.wire import ODOMETRY
+from sim.wire.datagram import pack, parse_datagram
+from sim.wire.fastpath import ODOMETRY
+from sim.wire.tlog import packets
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ from gcs_support import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_support import free_tcp_port, free_udp_port, read_csv, spawn, stop, stop_all, wait_until
 
-from sim.hil import parse_datagram
+from sim.wire.datagram import parse_datagram
 
 pytestmark = pytest.mark.slow
 

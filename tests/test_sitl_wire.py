@@ -1,4 +1,4 @@
-"""The HIL link's hot path (`sim.wire`) against pymavlink: the same bytes out, the same values in."""
+"""The HIL link's hot path (`sim.wire.fastpath`) against pymavlink: the same bytes out, the same values in."""
 
 import math
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim.hil import pack, parse_datagram
-from sim.wire import HIL_ACTUATOR_CONTROLS, HIL_SENSOR, ODOMETRY, WireMessage
+from sim.wire.datagram import pack, parse_datagram
+from sim.wire.fastpath import HIL_ACTUATOR_CONTROLS, HIL_SENSOR, ODOMETRY, WireMessage
 
 
 def messages(rng: np.random.Generator):

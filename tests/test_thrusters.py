@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from sim.thrusters import ThrusterBank, pwm_to_thrust, thrust_to_pwm
-from sim.vehicle import load_vehicle
+from sim.model.thrusters import ThrusterBank, pwm_to_thrust, thrust_to_pwm
+from sim.model.vehicle import load_vehicle
 
 T200 = load_vehicle("bluerov2-heavy").thrusters
 IDEAL = load_vehicle("paper-auv").thrusters

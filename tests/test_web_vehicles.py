@@ -9,12 +9,12 @@ import pytest
 import viser
 from sitl_support import free_tcp_port, free_udp_port, wait_until
 
-from autopilot.telemetry import ControlSample, StatusSample
 from gcs.web.app import WebGcs
 from gcs.web.feed import BusFeed
 from gcs.web.frames import position_to_viewer
 from gcs.web.link import GroundLink
-from sim.bus import ZenohEndpoints, encode, key, open_session
+from sim.wire.bus import ZenohEndpoints, encode, key, open_session
+from sim.wire.schemas import ControlSample, StatusSample
 
 VEHICLES = {1: ("bluerov2-heavy", [1.0, 2.0, 10.0]), 2: ("paper-auv", [50.0, 50.0, 100.0])}
 

@@ -13,20 +13,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.allocation import pilot_wrench_scale
 from autopilot.control.coc import COC
 from autopilot.control.coc_paper import COCPaper
 from autopilot.control.linearize import linearize
 from autopilot.control.lqr import LQR, continuous_lqr, discrete_lqr
 from autopilot.control.smc import SMC
 from autopilot.control.step import ControlStep, tracking_error
-from autopilot.modes import pilot_wrench_scale
-from sim.dynamics import VehicleDynamics
-from sim.vehicle import PRESET_DIR, Vehicle
-
-CONTROLLERS = ("lqr", "smc", "coc-paper", "coc")
+from sim.model.dynamics import VehicleDynamics
+from sim.model.vehicle import PRESET_DIR, Vehicle
+from sim.wire.names import CONTROLLERS
 
 __all__ = [
-    "CONTROLLERS",
     "ControlSettings",
     "ControlStep",
     "Gains",
@@ -47,7 +45,7 @@ class ControlSettings:
     smc_rho); coc_samples, the effective sample count of its residual variance estimates [steps]; coc_memory,
     the longest time constant of its disturbance estimate [steps]; coc_z_on, coc_z_full, its activation ramp
     [standard errors of the estimate]; coc_floor, the residual resolution as a fraction of each axis' full
-    pilot wrench (`autopilot.modes.pilot_wrench_scale`); coc_split, False for the ablation "LQR + the
+    pilot wrench (`allocation.pilot_wrench_scale`); coc_split, False for the ablation "LQR + the
     estimate" (no split, no SMC branch)."""
 
     q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)

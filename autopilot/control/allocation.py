@@ -13,7 +13,8 @@ import operator
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from sim.vehicle import Thrusters
+from sim.model.dynamics import VehicleDynamics
+from sim.model.vehicle import Thrusters, Vehicle
 
 ATTITUDE_PRIORITY = 10.0
 
@@ -40,3 +41,29 @@ class Allocator:
         if all(map(operator.le, self._lo_floats, f_n)) and all(map(operator.le, f_n, self._hi_floats)):
             return f
         return lsq_linear(self._WB, self._W * tau, bounds=(self.lo, self.hi), method="bvls").x
+
+
+# Full stick on a vehicle with unlimited thrusters: the wrench that holds these speeds against its damping.
+PILOT_FULL_SPEED_M_S = 1.0
+PILOT_FULL_RATE_RAD_S = 0.5
+
+
+def pilot_wrench_scale(vehicle: Vehicle) -> np.ndarray:
+    """Body wrench of full stick on each axis, (6,) [N, N·m].
+
+    Limited thrusters: the largest wrench along each axis, in both directions, that the minimum-norm
+    allocation gives within the thrusters' limits. Unlimited thrusters (paper-auv): the wrench that holds
+    PILOT_FULL_SPEED_M_S (translation) or PILOT_FULL_RATE_RAD_S (rotation) against the vehicle's damping.
+    """
+    thrusters = vehicle.thrusters
+    if not thrusters.limited:
+        speed = np.array([PILOT_FULL_SPEED_M_S] * 3 + [PILOT_FULL_RATE_RAD_S] * 3)
+        dyn = VehicleDynamics(vehicle)
+        return np.array([(dyn.damping(nu) @ nu)[i] for i, nu in enumerate(np.diag(speed))])
+    per_unit = np.linalg.pinv(thrusters.allocation)  # (n, 6): thrust per unit wrench on each axis
+    hi, lo = thrusters.max_thrust_n[:, None], thrusters.min_thrust_n[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        up = np.where(per_unit > 0, hi / per_unit, lo / per_unit)  # +axis: f = t·per_unit within [lo, hi]
+        down = np.where(per_unit > 0, -lo / per_unit, -hi / per_unit)  # -axis
+    reach = np.where(np.abs(per_unit) > 1e-12, np.minimum(up, down), np.inf)
+    return reach.min(axis=0)

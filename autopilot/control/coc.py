@@ -31,10 +31,10 @@ import numpy as np
 from autopilot.control.lqr import zoh_discretize
 from autopilot.control.smc import sat
 from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
-from sim.dynamics import FloatMatrix, VehicleDynamics
-from sim.kinematics import down_axis_from_euler
-from sim.thrusters import ThrusterBank
-from sim.vehicle import Thrusters
+from sim.model.dynamics import FloatMatrix, VehicleDynamics
+from sim.model.kinematics import down_axis_from_euler
+from sim.model.thrusters import ThrusterBank
+from sim.model.vehicle import Thrusters
 
 
 class MomentumResidual:

@@ -1,7 +1,8 @@
 """The nominal model used by the controllers, and its linearisation about the hover point.
 
 f(x, τ) = [J(η) ν ; M⁻¹(τ - w(η) - C(ν)ν - D(ν)ν - g(η))] on the 12-state x = [η; ν] (η with zyx Euler
-angles), from the vehicle preset's Fossen model (`sim.dynamics`). w(η) is the reference's current term for a
+angles), from the vehicle preset's Fossen model (`sim.model.dynamics`). w(η) is the reference's current term
+for a
 design current d* (REFERENCE-IMPLEMENTATION S5): w_i = κ_i y_i² with y = J(η)⁻¹ [d*; 0; 0; 0], or, with
 `paper_power_quirk`, the element-wise power κ_i^(2 y_i) that the authors' symbolic code evaluated (it adds
 attitude → force coupling to A, and so changes K; needed to match their `data.mat`).
@@ -9,9 +10,8 @@ attitude → force coupling to A, and so changes K; needed to match their `data.
 
 import numpy as np
 
-from sim.dynamics import VehicleDynamics
-from sim.kinematics import kinematics_matrix, rotation_from_euler
-from sim.plant import PAPER_DRAG_N_PER_M2_S2
+from sim.model.dynamics import PAPER_DRAG_N_PER_M2_S2, VehicleDynamics
+from sim.model.kinematics import kinematics_matrix, rotation_from_euler
 
 
 def nominal_derivative(
@@ -39,7 +39,7 @@ def linearize(
     paper_power_quirk: bool = False,
     step: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous-time Jacobians A = ∂f/∂x (12×12), B = ∂f/∂τ (12×6) at (x_ref, τ = 0), central differences."""
+    """Continuous-time Jacobians A = ∂f/∂x (12×12), B = ∂f/∂τ (12×6) at (x_ref, τ = 0), central diff.."""
     args = (design_current_ned_m_s, paper_power_quirk)
     tau0 = np.zeros(6)
     A = np.zeros((12, 12))

@@ -14,8 +14,8 @@ building the matrices): numpy's per-call cost on 6-vectors would dominate.
 import numpy as np
 
 from autopilot.control.step import ZEROS_6, ZEROS_12, ControlStep, tracking_error
-from sim.dynamics import FloatMatrix, VehicleDynamics
-from sim.kinematics import down_axis_from_euler, eta_dot
+from sim.model.dynamics import FloatMatrix, VehicleDynamics
+from sim.model.kinematics import down_axis_from_euler, eta_dot
 
 
 def _sgn(x: float) -> float:

@@ -10,9 +10,9 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
-from autopilot.core import Mode
 from autopilot.gcs_link import guided, nav_commands, streams
-from autopilot.gcs_link.identity import STANDARD_MODES
+from sim.wire.identity import STANDARD_MODES
+from sim.wire.names import Mode
 
 __all__ = ["handle_command"]
 

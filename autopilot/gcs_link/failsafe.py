@@ -10,7 +10,8 @@ its SURFACE mode, which Tidehold has not).
 
 import numpy as np
 
-from autopilot.core import Mode, Target
+from autopilot.core import Target
+from sim.wire.names import Mode
 
 __all__ = ["ACTIONS", "GcsFailsafe"]
 

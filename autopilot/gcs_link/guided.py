@@ -14,10 +14,11 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode, Target
+from autopilot.core import Target
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.mission_items import GLOBAL_SCALE, MISSION, Item
 from autopilot.gcs_link.mission_plan import item_location
+from sim.wire.mission_items import GLOBAL_SCALE, MISSION, Item
+from sim.wire.names import Mode
 
 __all__ = ["condition_yaw", "do_reposition", "guided_item", "is_guided_item", "location_ned"]
 

@@ -12,7 +12,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode
+from sim.wire.names import Mode
 
 __all__ = ["sensors", "state_ok"]
 

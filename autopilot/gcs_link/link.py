@@ -19,16 +19,18 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
-from autopilot.core import Mode, Target
-from autopilot.gcs_link import commands, guided, nav_commands, setpoints, signing, streams
+from autopilot.core import Target
+from autopilot.gcs_link import commands, guided, nav_commands, setpoints, streams
 from autopilot.gcs_link.battery import Battery
 from autopilot.gcs_link.failsafe import GcsFailsafe
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.identity import IDENTITIES
 from autopilot.gcs_link.mission import MissionProtocol
 from autopilot.gcs_link.mission_store import MissionStore
 from autopilot.params import Params, apply_params
-from sim.hil import parse_datagram
+from sim.wire import signing
+from sim.wire.datagram import parse_datagram
+from sim.wire.identity import IDENTITIES
+from sim.wire.names import Mode
 
 __all__ = ["COMPONENT_ID", "GcsLink", "LinkConfig"]
 

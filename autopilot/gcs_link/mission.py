@@ -5,7 +5,7 @@ component ids) and returns the messages to send it. An upload is assembled item 
 only when complete and valid, so a malformed or abandoned upload leaves the stored mission as it was; a
 refused item is named in a STATUSTEXT to the requester.
 
-The items and what can be flown: `autopilot.gcs_link.mission_items`; how a plan becomes the core's waypoints:
+The items and what can be flown: `sim.wire.mission_items`; how a plan becomes the core's waypoints:
 `autopilot.gcs_link.mission_plan` (each waypoint keeps its item's sequence number: `seq_of`, `waypoint_of`).
 Fence and rally lists are always empty.
 """
@@ -16,8 +16,8 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.mission_items import GLOBAL_SCALE, MISSION, Item
 from autopilot.gcs_link.mission_plan import compile_plan
+from sim.wire.mission_items import GLOBAL_SCALE, MISSION, Item
 
 __all__ = ["MissionProtocol"]
 

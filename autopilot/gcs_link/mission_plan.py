@@ -30,7 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import Waypoint
 from autopilot.gcs_link.geodetic import Origin
-from autopilot.gcs_link.mission_items import ABSOLUTE_ALT_FRAMES, GLOBAL_SCALE, LOCAL_SCALE, Item
+from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, GLOBAL_SCALE, LOCAL_SCALE, Item
 
 __all__ = ["MAX_WAYPOINTS", "Plan", "compile_plan", "item_location"]
 

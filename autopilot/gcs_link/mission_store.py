@@ -1,5 +1,5 @@
 """The mission kept across restarts: the items as uploaded, in `<state dir>/mission.json`, written
-atomically after every accepted upload or clear (`autopilot.state_file`). A restarted autopilot loads them
+atomically after every accepted upload or clear (`sim.wire.state_file`). A restarted autopilot loads them
 into its core again (checked as an upload is: an item it would refuse now, e.g. outside a fence made
 smaller, drops the whole mission) and holds where it is, unless it was flying it in AUTO and AUTO_RESUME is
 1: then it enters AUTO again at the waypoint it was flying to (`progress.json`, written on every mode or
@@ -8,8 +8,8 @@ waypoint change), still disarmed unless armed otherwise."""
 import dataclasses
 from pathlib import Path
 
-from autopilot.gcs_link.mission_items import Item
-from autopilot.state_file import StateFileError, read_json, write_json
+from sim.wire.mission_items import Item
+from sim.wire.state_file import StateFileError, read_json, write_json
 
 __all__ = ["MissionStore"]
 

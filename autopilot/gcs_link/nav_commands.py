@@ -14,10 +14,11 @@ import math
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode, Target
+from autopilot.core import Target
 from autopilot.gcs_link import streams
 from autopilot.gcs_link.guided import location_ned
 from autopilot.params import apply_params
+from sim.wire.names import Mode
 
 __all__ = ["change_speed", "do_set_home", "land", "loiter_unlim", "return_to_launch", "set_gps_global_origin"]
 

@@ -5,13 +5,14 @@ import sys
 import time
 from pathlib import Path
 
-from autopilot.control import CONTROLLERS, ControlSettings
-from autopilot.gcs_link.identity import IDENTITIES
+from autopilot.control import ControlSettings
 from autopilot.gcs_link.link import GcsLink, LinkConfig
-from autopilot.gcs_link.signing import key_from_args
 from autopilot.params import Params, definitions, params_for_core
-from sim.net import is_loopback, port_refusal
-from sim.vehicle import Vehicle
+from sim.model.vehicle import Vehicle
+from sim.wire.identity import IDENTITIES
+from sim.wire.names import CONTROLLERS
+from sim.wire.ports import is_loopback, port_refusal
+from sim.wire.signing import key_from_args
 
 __all__ = [
     "API_PORT",

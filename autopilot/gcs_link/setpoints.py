@@ -13,7 +13,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.gcs_link.geodetic import Origin
-from sim.kinematics import euler_from_quat
+from sim.model.kinematics import euler_from_quat
 
 __all__ = ["Command", "attitude_target", "from_global_int", "from_local_ned", "pilot_sticks"]
 

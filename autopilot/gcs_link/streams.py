@@ -14,11 +14,11 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega, development
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Mode
 from autopilot.gcs_link import health
-from autopilot.gcs_link.identity import STANDARD_MODES
-from sim.kinematics import quat_from_euler, rotation_from_euler
-from sim.thrusters import thrust_to_pwm
+from sim.model.kinematics import quat_from_euler, rotation_from_euler
+from sim.model.thrusters import thrust_to_pwm
+from sim.wire.identity import STANDARD_MODES
+from sim.wire.names import Mode
 
 __all__ = ["BUILDERS", "DEFAULT_RATES_HZ", "autopilot_version", "available_modes", "heartbeat"]
 

@@ -15,13 +15,12 @@ import numpy as np
 import viser
 import viser.uplot
 
-from autopilot.control import CONTROLLERS
-from autopilot.core import Mode
 from gcs.web.feed import BusFeed, VehicleFeed
 from gcs.web.frames import position_from_viewer, position_to_viewer, yaw_from_viewer, yaw_to_viewer
 from gcs.web.link import GroundLink, Reply
 from gcs.web.scene import VehicleScene, target_marker
-from sim.vehicle import load_vehicle
+from sim.model.vehicle import load_vehicle
+from sim.wire.names import CONTROLLERS, Mode
 
 __all__ = ["FRAME_RATE_HZ", "WebGcs"]
 

@@ -9,9 +9,9 @@ import os
 import signal
 import sys
 
-from autopilot.gcs_link.signing import key_from_args
-from sim.bus import BusError, add_zenoh_arguments, endpoints_from_args, open_session
-from sim.net import is_loopback
+from sim.wire.bus import BusError, add_zenoh_arguments, endpoints_from_args, open_session
+from sim.wire.ports import is_loopback
+from sim.wire.signing import key_from_args
 
 __all__ = ["HTTP_PORT", "MAVLINK_PORT", "add_web_arguments", "serve"]
 

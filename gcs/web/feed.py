@@ -16,12 +16,18 @@ import msgspec
 import numpy as np
 import zenoh
 
-from autopilot.telemetry import CONTROL_TOPIC, STATUS_TOPIC, ControlSample, StatusSample
 from gcs.bus_tools import decode_sample
-from sim.bus import key, sysid_of
-from sim.kinematics import quat_from_euler
-from sim.truth import TRUTH_TOPIC, TruthSample
-from sim.vehicle import preset_names
+from sim.model.kinematics import quat_from_euler
+from sim.model.vehicle import preset_names
+from sim.wire.bus import key, sysid_of
+from sim.wire.schemas import (
+    CONTROL_TOPIC,
+    STATUS_TOPIC,
+    TRUTH_TOPIC,
+    ControlSample,
+    StatusSample,
+    TruthSample,
+)
 
 __all__ = ["BusFeed", "VehicleFeed", "well_formed"]
 

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from sim.kinematics import rotation_from_quat
+from sim.model.kinematics import rotation_from_quat
 
 __all__ = [
     "NED_TO_VIEWER",

@@ -10,7 +10,7 @@ A background thread receives; the requests block their caller (a viser callback 
 arrives or the tries run out.
 
 With a signing key it signs what it sends and hears only correctly signed messages
-(`autopilot.gcs_link.signing`).
+(`sim.wire.signing`).
 """
 
 import contextlib
@@ -23,11 +23,10 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.control import CONTROLLERS
-from autopilot.core import Mode
-from autopilot.gcs_link.identity import IDENTITIES, Identity
-from autopilot.gcs_link.signing import Signing
-from sim.hil import pack, parse_datagram
+from sim.wire.datagram import pack, parse_datagram
+from sim.wire.identity import IDENTITIES, Identity
+from sim.wire.names import CONTROLLERS, Mode
+from sim.wire.signing import Signing
 
 __all__ = ["GroundLink", "Reply", "VehicleLinkState"]
 

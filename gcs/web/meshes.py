@@ -10,7 +10,7 @@ import math
 import numpy as np
 import trimesh
 
-from sim.vehicle import Vehicle
+from sim.model.vehicle import Vehicle
 
 __all__ = ["HULL_RGB", "thruster_geometry", "vehicle_length_m", "vehicle_mesh"]
 

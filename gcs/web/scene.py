@@ -11,7 +11,7 @@ import viser
 
 from gcs.web.frames import attitude_to_viewer, position_to_viewer, vector_to_viewer
 from gcs.web.meshes import thruster_geometry, vehicle_length_m, vehicle_mesh
-from sim.vehicle import Vehicle
+from sim.model.vehicle import Vehicle
 
 __all__ = ["TARGET_RGB", "VehicleScene", "target_marker"]
 

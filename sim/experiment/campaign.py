@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.steplog import THRUST_COLUMNS
 from sim.experiment.run import Run, run, segment_sums
-from sim.kinematics import wrap_angle
+from sim.model.kinematics import wrap_angle
+from sim.model.vehicle import load_vehicle
 from sim.scenario import Scenario, paper_scenario
-from sim.steplog import THRUST_COLUMNS
-from sim.vehicle import load_vehicle
 
 PAPER_VEHICLE = "paper-auv"
 AFTER_ONSET_STEP = 1000  # the first iteration counted as "after onset"

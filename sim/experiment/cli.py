@@ -21,16 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.control import CONTROLLERS
+from autopilot.steplog import StepLog
 from sim.experiment import campaign
 from sim.experiment.campaign import PAPER_VEHICLE, SENSOR_NOISE_MODES, integrator_for
 from sim.experiment.report import Setup, authors_segment_costs, build_report
 from sim.experiment.run import Run, run, segment_sums
 from sim.experiment.summary import build_summary
+from sim.model.vehicle import preset_names
 from sim.plant import INTEGRATORS
 from sim.scenario import PAPER_KINDS, Scenario, paper_scenario
-from sim.steplog import StepLog
-from sim.vehicle import preset_names
+from sim.wire.names import CONTROLLERS
 
 PROG = "tidehold-experiment"
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.steplog import ERROR_COLUMNS, THRUST_COLUMNS
 from sim.experiment.report import PAPER_NAME
 from sim.experiment.run import Run
-from sim.steplog import ERROR_COLUMNS, THRUST_COLUMNS
 
 COLOURS = {"smc": "tab:green", "coc-paper": "tab:red", "lqr": "tab:blue", "coc": "tab:orange"}
 BAR_ORDER = ("smc", "coc-paper", "lqr", "coc")  # Fig. 6's order, then Tidehold's coc

@@ -4,8 +4,8 @@ The loop is the reference's (REFERENCE-IMPLEMENTATION S0): at iteration n = 1 �
 τ_n, allocate it to the thrusters, and integrate the plant over dt. The control side is the autopilot's own
 `AutopilotCore`, armed in GUIDED at the scenario's target, so an experiment runs exactly the code the SITL
 runs. The per-step cost is J_step = e_nᵀ (q_factor·Q) e_n + R ‖τ_n‖² (S9), over the error the controller
-sees. With sensor noise the controller sees a measured state (`sim.sensor_noise`); the true state of every
-step is kept beside the table, in `Run.true_x12`.
+sees. With sensor noise the controller sees a measured state (`sim.model.sensor_noise`); the true state of
+every step is kept beside the table, in `Run.true_x12`.
 """
 
 from dataclasses import dataclass
@@ -13,11 +13,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control import ControlSettings
-from autopilot.core import AutopilotCore, Mode, Target
+from autopilot.core import AutopilotCore, Target
+from autopilot.steplog import COLUMNS, ERROR_COLUMNS, step_row
+from sim.model.sensor_noise import SensorNoise
 from sim.plant import Plant
 from sim.scenario import Scenario
-from sim.sensor_noise import SensorNoise
-from sim.steplog import COLUMNS, ERROR_COLUMNS, step_row
+from sim.wire.names import Mode
 
 __all__ = ["COLUMNS", "ERROR_COLUMNS", "Run", "run", "segment_sums"]
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.control import CONTROLLERS
 from sim.experiment.report import _table
+from sim.wire.names import CONTROLLERS
 
 CANDIDATE = "coc"
 # Cells where the disturbance can be compensated (target 1: ≤ 0.5 × LQR's error; target 3: ≤ LQR's − 0.1)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from sim.vehicle import NEUTRAL_PWM_US, Thrusters
+from sim.model.vehicle import NEUTRAL_PWM_US, Thrusters
 
 PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  # ArduSub's motor range (MOT_PWM_MIN/MAX, Blue Robotics Basic ESC)
 

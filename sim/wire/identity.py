@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.modes import Mode
+from sim.wire.names import Mode
 
 __all__ = ["IDENTITIES", "Identity"]
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.state_file import StateFileError, read_json, write_json
+from sim.wire.state_file import StateFileError, read_json, write_json
 
 __all__ = [
     "KEY_BYTES",

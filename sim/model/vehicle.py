@@ -1,4 +1,5 @@
-"""Vehicle presets: rigid body, hydrodynamics and thrusters, read from the data files in `sim/vehicles/`.
+"""Vehicle presets: rigid body, hydrodynamics and thrusters, read from the data files in
+`sim/model/vehicles/`.
 
 A preset is a TOML file whose every number cites its source. `load_vehicle("paper-auv")` returns an immutable
 `Vehicle`; `with_thrust_limits` gives a copy with saturation turned on. Frames: body FRD about the body
@@ -14,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from sim.kinematics import skew
-from sim.sensor_noise import SensorNoiseSpec
+from sim.model.kinematics import skew
+from sim.model.sensor_noise import SensorNoiseSpec
 
 PRESET_DIR = Path(__file__).parent / "vehicles"
 NEUTRAL_PWM_US = 1500.0  # ESC neutral: no thrust (ArduSub, Blue Robotics Basic ESC)
@@ -64,7 +65,8 @@ class Vehicle:
     """Fossen 6-DOF vehicle model data (Fossen 2021, eqs. 3.44, 6.3, 4.6).
 
     mass_rb, added_mass : (6, 6) ndarray
-        Rigid-body mass matrix M_RB about CO and added mass M_A (positive-definite convention, M_A = -[X_u̇ …]).
+        Rigid-body mass matrix M_RB about CO and added mass M_A (positive-definite convention,
+        M_A = -[X_u̇ …]).
     linear_damping : (6, 6) ndarray
         D_L, so the linear damping force is -D_L ν_r.
     quadratic_damping : (6,) ndarray
@@ -112,14 +114,16 @@ class Vehicle:
         return self.mass_rb + self.added_mass
 
     def with_mass(self, mass_kg: float) -> "Vehicle":
-        """The same vehicle with another mass, kept neutrally trimmed (B = m g), as the paper's load change."""
+        """The same vehicle with another mass, kept neutrally trimmed (B = m g): the paper's load change."""
         return dataclasses.replace(self, mass_kg=mass_kg, buoyancy_n=mass_kg * self.gravity_m_s2)
 
     def with_thrust_limits(self, min_thrust_n: float, max_thrust_n: float) -> "Vehicle":
         """The same vehicle with every thruster saturated to [min_thrust_n, max_thrust_n] N."""
         n = self.thrusters.count
         thrusters = dataclasses.replace(
-            self.thrusters, min_thrust_n=np.full(n, float(min_thrust_n)), max_thrust_n=np.full(n, float(max_thrust_n))
+            self.thrusters,
+            min_thrust_n=np.full(n, float(min_thrust_n)),
+            max_thrust_n=np.full(n, float(max_thrust_n)),
         )
         return dataclasses.replace(self, thrusters=thrusters)
 

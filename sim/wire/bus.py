@@ -23,7 +23,7 @@ from typing import Union
 import msgspec
 import zenoh
 
-from sim.net import is_loopback
+from sim.wire.ports import is_loopback
 
 __all__ = [
     "DEFAULT_PORT",

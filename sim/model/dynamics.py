@@ -14,8 +14,11 @@ import operator
 
 import numpy as np
 
-from sim.kinematics import skew
-from sim.vehicle import Vehicle
+from sim.model.kinematics import skew
+from sim.model.vehicle import Vehicle
+
+# The paper's drag coefficients ½ρC_dA per translation axis [N/(m/s)²] (GRM:229-237)
+PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])
 
 
 def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -125,9 +128,9 @@ class VehicleDynamics:
         self._restoring_arm = tuple(float(x) for x in arm)
 
     def nu_dot_constants(self) -> tuple:
-        """What `nu_dot` multiplies with, for kernels that write it out (`sim.rigid_body`): the `FloatMatrix`
-        parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3 floats);
-        W - B."""
+        """What `nu_dot` multiplies with, for kernels that write it out (`sim.model.rigid_body`): the
+        `FloatMatrix` parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3
+        floats); W - B."""
         matrices = (self._Ms_rb, self._Ms_a, self._D_lin, self._M_inv, self._M_a_linear)
         return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n)
 

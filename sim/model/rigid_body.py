@@ -12,8 +12,8 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from sim.dynamics import VehicleDynamics
-from sim.kinematics import rotation_from_quat
+from sim.model.dynamics import VehicleDynamics
+from sim.model.kinematics import rotation_from_quat
 
 
 def _plus_off(y, off, x) -> list[float]:

@@ -1,0 +1,1 @@
+"""The plant model: vehicle presets, kinematics, rigid-body dynamics, thrusters, sensors. Pure: no I/O."""
