@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import expm
 
-from sim.model.dynamics import PAPER_DRAG_N_PER_M2_S2, VehicleDynamics
+from sim.model.dynamics import VehicleDynamics
 from sim.model.kinematics import (
     down_axis_from_quat,
     euler_floats_from_quat,
@@ -83,7 +83,7 @@ class Environment:
 
     current_ned_m_s : (3,) water velocity in world NED [m/s]
     coupling : "relative-velocity" (Fossen: hydrodynamics act on ν_r = ν - ν_c) or "paper-drag" (the reference
-        code's sign-less drag τ_c = κ ⊙ (Rᵀ c)², subtracted, κ = ½·1050·0.38·[π/4, 1.5, π/4] N/(m/s)²)
+        code's sign-less drag τ_c = κ ⊙ (Rᵀ c)², subtracted, κ the preset's current_drag_n_per_m2_s2)
     mass_kg : the vehicle's mass during this step (None: the preset's)
     thrust_noise_n : (n,) additive noise on the produced thruster forces [N] (None: none)
     """
@@ -96,11 +96,11 @@ class Environment:
 
 STILL_WATER = Environment()
 
-def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray) -> np.ndarray:
+def paper_drag_wrench(R_body_to_ned: np.ndarray, current_ned_m_s: np.ndarray, drag_n_per_m2_s2) -> np.ndarray:
     """The reference's current force as a wrench on the vehicle: -κ ⊙ (Rᵀ c)² (always along -x, -y, -z
-    body)."""
+    body), κ = drag_n_per_m2_s2 (3,) [N/(m/s)²]."""
     c1, c2, c3 = (R_body_to_ned.T @ current_ned_m_s).tolist()
-    k1, k2, k3 = PAPER_DRAG_N_PER_M2_S2.tolist()
+    k1, k2, k3 = drag_n_per_m2_s2.tolist()
     return np.array([-k1 * (c1 * c1), -k2 * (c2 * c2), -k3 * (c3 * c3), 0.0, 0.0, 0.0])
 
 
@@ -162,7 +162,11 @@ class Plant:
         env = env or STILL_WATER
         dyn = self.dynamics_for(env.mass_kg)
         if env.coupling == "paper-drag":
-            tau_env = paper_drag_wrench(rotation_from_quat(self.state.quat), env.current_ned_m_s)
+            drag = self.vehicle.current_drag_n_per_m2_s2
+            if drag is None:
+                raise ValueError("current coupling 'paper-drag' needs current_drag_n_per_m2_s2 in the "
+                                 f"preset; {self.vehicle.name} has none")
+            tau_env = paper_drag_wrench(rotation_from_quat(self.state.quat), env.current_ned_m_s, drag)
             current = None
         elif env.coupling == "relative-velocity":
             current = np.asarray(env.current_ned_m_s, float)

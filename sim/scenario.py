@@ -86,7 +86,9 @@ def paper_scenario(
     The experiment keeps the paper's 1999 iterations (current from iteration 999, ten 200-iteration cost
     segments) on any vehicle; an iteration is one control step, 1 / `vehicle.control_rate_hz` (1 s for
     paper-auv, 0.02 s, so 40 s in all, for a 50 Hz ROV). The current acts through the code's sign-less drag
-    on paper-auv, whose hull its coefficients describe, and through the relative velocity (Fossen) on others.
+    on a preset with the code's drag coefficients (paper-auv's current_drag_n_per_m2_s2, its hull's), and
+    through the relative velocity (Fossen) on others; ocean-current's design current (the controllers' model
+    of the current) needs those coefficients too, so only such a preset has one.
 
     current: the main experiment's current (generated with the statistics of the stored series, or replayed
     from `current_file`), on from step 999; increasing: the [INC] variant (R = 1e-3, zero-thrust warm-up);
@@ -100,6 +102,7 @@ def paper_scenario(
         raise ValueError(f"unknown scenario {kind!r}; choose from {', '.join(PAPER_KINDS)}")
     vehicle = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     is_paper_auv = vehicle.name == "paper-auv"
+    has_paper_drag = vehicle.current_drag_n_per_m2_s2 is not None
     if kind == "load-change" and not is_paper_auv:
         raise ValueError("scenario 'load-change' is paper-auv's mass schedule (4825 → 2665 kg); not for "
                          f"{vehicle.name}")
@@ -115,8 +118,9 @@ def paper_scenario(
         current, overrides = dist.IncreasingCurrent(seed), variant_r
     elif kind == "ocean-current":
         current = dist.OceanCurrent(seed)
-        overrides = {**variant_r, "coc_det_threshold": 1e-80,
-                     "design_current_ned_m_s": tuple(0.5 * dist.UNIT_CURRENT_DIRECTION)}
+        overrides = {**variant_r, "coc_det_threshold": 1e-80}
+        if has_paper_drag:  # the design current's term is κ y², κ the preset's drag coefficients
+            overrides["design_current_ned_m_s"] = tuple(0.5 * dist.UNIT_CURRENT_DIRECTION)
         q_factor = 1000.0
     elif kind == "load-change":
         current, onset, mass_schedule = dist.UniformCurrent(seed), 1, dist.load_change_mass_kg
@@ -138,7 +142,7 @@ def paper_scenario(
         initial=PlantState.from_eta(PAPER_X0[:6], PAPER_X0[6:]),
         target_pose=PAPER_TARGET.copy(),
         current=current,
-        current_coupling="paper-drag" if is_paper_auv else "relative-velocity",
+        current_coupling="paper-drag" if has_paper_drag else "relative-velocity",
         current_onset_step=onset,
         mass_schedule=mass_schedule,
         thrust_noise=noise,

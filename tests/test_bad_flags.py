@@ -11,8 +11,6 @@ from sitl_support import ROOT, free_udp_port
 TIMEOUT_S = 60
 
 
-
-
 @pytest.fixture(scope="module")
 def files(tmp_path_factory):
     d = tmp_path_factory.mktemp("bad")
@@ -23,10 +21,23 @@ def files(tmp_path_factory):
     (d / "frame.waypoints").write_text("QGC WPL 110\n0\t1\t300\t16\t0\t0\t0\t0\t47\t8\t0\t1\n")
     (d / "binary.waypoints").write_bytes(b"\xff\xfe\x00junk")
     (d / "dir.waypoints").mkdir()
+    paper = (ROOT / "sim" / "model" / "vehicles" / "paper-auv.toml").read_text()
+    (d / "unknown-key.toml").write_text(paper.replace("r_weight = 1e-4", "r_weight = 1e-4\nq_weight = 1.0"))
+    (d / "wrong-type.toml").write_text(paper.replace("mass_kg = 4825.0", 'mass_kg = "4825 kg"'))
     return d
 
 
+UNKNOWN_KEY = "unknown-key.toml: unknown 'q_weight' in [control]"
+WRONG_TYPE = "wrong-type.toml: 'mass_kg' in [rigid_body] must be a number, not a string"
+PRESET_CASES = [  # every command line that takes --vehicle: exit 2, one line naming the file and the key
+    *(
+        ((module, "--vehicle", "{d}/unknown-key.toml"), UNKNOWN_KEY)
+        for module in ("autopilot", "sim", "sim.launcher")
+    ),
+    (("autopilot", "--vehicle", "{d}/wrong-type.toml"), WRONG_TYPE),
+]
 CASES = [
+    *PRESET_CASES,
     (("autopilot", "--sysid", "300"), "system ids are 1..255"),
     (("autopilot", "--sysid", "0"), "system ids are 1..255"),
     (("autopilot", "--instance", "7000"), "--instance 7000"),
@@ -80,6 +91,11 @@ def test_a_bad_flag_or_file_gives_one_line_and_a_non_zero_exit(outcomes, args, s
     lines = err.strip().splitlines()
     assert code != 0 and "Traceback" not in err
     assert len(lines) == 1 and says in lines[0], err
+
+
+@pytest.mark.parametrize(("args", "says"), PRESET_CASES, ids=[" ".join(a) for a, _ in PRESET_CASES])
+def test_a_bad_preset_is_a_usage_error(outcomes, args, says):
+    assert outcomes[args][0] == 2
 
 
 @pytest.mark.parametrize("module", ["autopilot", "sim"])

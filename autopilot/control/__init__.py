@@ -7,8 +7,6 @@ zyx Euler angles. Settings default to the vehicle preset's `[control]` table.
 """
 
 import dataclasses
-import math
-import tomllib
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +19,7 @@ from autopilot.control.lqr import LQR, continuous_lqr, discrete_lqr
 from autopilot.control.smc import SMC
 from autopilot.control.step import ControlStep, tracking_error
 from sim.model.dynamics import VehicleDynamics
-from sim.model.vehicle import PRESET_DIR, Vehicle
+from sim.model.vehicle import ControlTuning, Vehicle
 from sim.wire.names import CONTROLLERS
 
 __all__ = [
@@ -35,53 +33,18 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class ControlSettings:
-    """Controller tuning. q_diag: LQR state weights (12,); r_weight: scalar R (R·I); riccati: "continuous"
-    (CARE, as the reference) or "discrete" (DARE on the ZOH model at dt_s); design current d* and the
-    reference's linearisation quirk (see `linearize`); position_leash_m: the largest position error the
-    controller is shown, farther setpoints are approached along the line (`autopilot.modes.heading_frame`).
+class ControlSettings(ControlTuning):
+    """Controller tuning: a preset's `ControlTuning` (its fields are documented there) and the control step
+    dt_s [s]."""
 
-    `coc` (docs/coc.md): coc_boundary_layer φ of its disturbance branch [m, rad] (c and ρ are smc_c and
-    smc_rho); coc_samples, the effective sample count of its residual variance estimates [steps]; coc_memory,
-    the longest time constant of its disturbance estimate [steps]; coc_z_on, coc_z_full, its activation ramp
-    [standard errors of the estimate]; coc_floor, the residual resolution as a fraction of each axis' full
-    pilot wrench (`allocation.pilot_wrench_scale`); coc_split, False for the ablation "LQR + the
-    estimate" (no split, no SMC branch)."""
-
-    q_diag: tuple[float, ...] = (25.0, 100.0, 100.0, 1e4, 1e4, 1e4, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    r_weight: float = 1e-4
-    riccati: str = "continuous"
     dt_s: float = 1.0
-    smc_c: float = 2.5
-    smc_rho: float = 0.2
-    smc_boundary_layer: float = 0.0
-    coc_window: int = 12
-    coc_det_threshold: float = 1e-75
-    coc_warmup: str = "lqr"
-    coc_boundary_layer: float = 0.5
-    coc_samples: float = 100.0
-    coc_memory: float = 200.0
-    coc_z_on: float = 2.5
-    coc_z_full: float = 4.5
-    coc_floor: float = 5e-4
-    coc_split: bool = True
-    design_current_ned_m_s: tuple[float, float, float] | None = None
-    paper_power_quirk: bool = False
-    position_leash_m: float = math.inf
 
     @staticmethod
     def for_vehicle(vehicle: Vehicle, **overrides) -> "ControlSettings":
-        """The preset's `[control]` table, then `overrides`; dt_s defaults to 1 / its control rate."""
-        path = PRESET_DIR / f"{vehicle.name}.toml"
-        table = {}
-        if path.exists():
-            with path.open("rb") as f:
-                table = tomllib.load(f).get("control", {})
-        fields = {f.name for f in dataclasses.fields(ControlSettings)}
-        values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in table.items() if k in fields}
-        values.setdefault("dt_s", 1.0 / vehicle.control_rate_hz)
-        values.update(overrides)
-        return ControlSettings(**values)
+        """The vehicle's tuning (its preset's `[control]` table), then `overrides`; dt_s defaults to 1 / its
+        control rate."""
+        values = {"dt_s": 1.0 / vehicle.control_rate_hz, **overrides}
+        return ControlSettings(**{**dataclasses.asdict(vehicle.control), **values})
 
 
 @dataclass(frozen=True)

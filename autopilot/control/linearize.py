@@ -2,15 +2,15 @@
 
 f(x, τ) = [J(η) ν ; M⁻¹(τ - w(η) - C(ν)ν - D(ν)ν - g(η))] on the 12-state x = [η; ν] (η with zyx Euler
 angles), from the vehicle preset's Fossen model (`sim.model.dynamics`). w(η) is the reference's current term
-for a
-design current d* (REFERENCE-IMPLEMENTATION S5): w_i = κ_i y_i² with y = J(η)⁻¹ [d*; 0; 0; 0], or, with
+for a design current d* (REFERENCE-IMPLEMENTATION S5): w_i = κ_i y_i² with κ the preset's
+current_drag_n_per_m2_s2 and y = J(η)⁻¹ [d*; 0; 0; 0], or, with
 `paper_power_quirk`, the element-wise power κ_i^(2 y_i) that the authors' symbolic code evaluated (it adds
 attitude → force coupling to A, and so changes K; needed to match their `data.mat`).
 """
 
 import numpy as np
 
-from sim.model.dynamics import PAPER_DRAG_N_PER_M2_S2, VehicleDynamics
+from sim.model.dynamics import VehicleDynamics
 from sim.model.kinematics import kinematics_matrix, rotation_from_euler
 
 
@@ -26,8 +26,8 @@ def nominal_derivative(
     R = rotation_from_euler(*eta[3:])
     w = np.zeros(6)
     if design_current_ned_m_s is not None:
-        y = R.T @ design_current_ned_m_s
-        w[:3] = PAPER_DRAG_N_PER_M2_S2 ** (2 * y) if paper_power_quirk else PAPER_DRAG_N_PER_M2_S2 * y**2
+        y, kappa = R.T @ design_current_ned_m_s, dyn.vehicle.current_drag_n_per_m2_s2
+        w[:3] = kappa ** (2 * y) if paper_power_quirk else kappa * y**2
     nu_dot = dyn.M_inv @ (tau - w - dyn.coriolis(nu) @ nu - dyn.damping(nu) @ nu - dyn.restoring(R))
     return np.concatenate([kinematics_matrix(eta) @ nu, nu_dot])
 
@@ -40,6 +40,9 @@ def linearize(
     step: float = 1e-6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Continuous-time Jacobians A = ∂f/∂x (12×12), B = ∂f/∂τ (12×6) at (x_ref, τ = 0), central diff.."""
+    if design_current_ned_m_s is not None and dyn.vehicle.current_drag_n_per_m2_s2 is None:
+        raise ValueError(f"a design current needs current_drag_n_per_m2_s2 in the preset; {dyn.vehicle.name} "
+                         "has none")
     args = (design_current_ned_m_s, paper_power_quirk)
     tau0 = np.zeros(6)
     A = np.zeros((12, 12))

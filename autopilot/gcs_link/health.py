@@ -5,7 +5,9 @@ The sim's state stands in for every sensor (IMU, depth sensor, and a position fi
 simulated GPS gives one under water), so they are healthy or not together: before the first state frame, on
 a non-finite frame and while the sim-link failsafe holds, none is. The pre-arm bit is the core's arming check
 (`AutopilotCore.arm`), which MAVSDK's `health.is_armable` reads; GPS present and healthy is what its
-`is_global_position_ok` / `is_local_position_ok` read.
+`is_global_position_ok` / `is_local_position_ok` read. The battery is always present, and enabled and healthy
+only when the vehicle preset has one (`[battery]`), as ArduPilot's `GCS::update_sensor_status_flags` sets it
+for a configured monitor or none.
 """
 
 import math
@@ -53,4 +55,7 @@ def sensors(core) -> tuple[int, int, int]:
     if core.armed:
         enabled |= S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     health = ALWAYS_HEALTHY | (SENSED if state_ok(core) else 0)
+    if core.vehicle.battery is None:  # ArduPilot without a battery monitor: present, not enabled nor healthy
+        enabled &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
+        health &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
     return PRESENT, enabled, health

@@ -111,7 +111,7 @@ class GcsLink(Component):
         self.core, self.params, self.config = core, params, config
         self.identity = IDENTITIES[config.identity]
         self.sysid = config.sysid
-        self.battery = Battery()
+        self.battery = None if core.vehicle.battery is None else Battery(core.vehicle.battery)
         self.mission = MissionProtocol(core, self.identity.home_item)
         self.reboot_requested = False  # PREFLIGHT_REBOOT_SHUTDOWN accepted: the process stops to restart
         self.signing = signing.Signing(config.signing_key, config.state_dir)
@@ -229,7 +229,8 @@ class GcsLink(Component):
             problem = self.signing.save()
             if problem:
                 self.refuse(problem[-STATUSTEXT_BYTES:], now_s)
-        self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
+        if self.battery is not None:
+            self.battery.update(self.core.time_usec, self.core.thrust_n, self.core.vehicle.thrusters.rating_n)
         self._send_streams(now_s)
         for addr, msg in self.mission.on_timer(now_s):
             if addr in self._peers:

@@ -1,10 +1,10 @@
 """Telemetry messages built from the autopilot's state, and their default stream rates.
 
 Each builder takes the link's view of the vehicle (`ctx`: `.core` the AutopilotCore, `.identity`, `.origin`
-the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission` the
-MissionProtocol, `.sysid`, `.home_ned_m`) and returns one message, or None while there is nothing to tell (no
-state from the sim yet). Timestamps are sim time (`core.time_usec`), the clock of the control loop; the
-stream rates are wall clock.
+the geodetic Origin, `.battery` (None: no battery monitor), `.dropped` the count of messages refused by
+signing, `.mission` the MissionProtocol, `.sysid`, `.home_ned_m`) and returns one message, or None while
+there is nothing to tell (no state from the sim yet, no battery). Timestamps are sim time (`core.time_usec`),
+the clock of the control loop; the stream rates are wall clock.
 """
 
 import math
@@ -14,7 +14,7 @@ import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega, development
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.gcs_link import health
+from autopilot.gcs_link import battery, health
 from sim.model.kinematics import quat_from_euler, rotation_from_euler
 from sim.model.thrusters import thrust_to_pwm
 from sim.wire.identity import STANDARD_MODES
@@ -112,13 +112,10 @@ def current_mode(ctx):
 
 
 def sys_status(ctx):
-    b = ctx.battery
     return mavlink.MAVLink_sys_status_message(
         *health.sensors(ctx.core),
         0,
-        round(b.voltage_v * 1000),
-        round(b.current_a * 100),
-        b.remaining_pct,
+        *(battery.NO_BATTERY if ctx.battery is None else ctx.battery.reading),
         0,
         min(ctx.dropped, 0xFFFF),
         0,
@@ -135,17 +132,20 @@ def extended_sys_state(ctx):
 
 def battery_status(ctx):
     b = ctx.battery
-    cells = [round(b.voltage_v * 1000)] + [0xFFFF] * 9
+    if b is None:  # no battery monitor: ArduPilot sends no BATTERY_STATUS
+        return None
+    reading = b.reading
+    cells = [reading.voltage_mv] + [0xFFFF] * 9
     return mavlink.MAVLink_battery_status_message(
         0,
         mavlink.MAV_BATTERY_FUNCTION_ALL,
         mavlink.MAV_BATTERY_TYPE_LION,
         0x7FFF,
         cells,
-        round(b.current_a * 100),
+        reading.current_ca,
         round(b.consumed_mah),
         -1,
-        b.remaining_pct,
+        reading.remaining_pct,
     )
 
 

@@ -17,9 +17,6 @@ import numpy as np
 from sim.model.kinematics import skew
 from sim.model.vehicle import Vehicle
 
-# The paper's drag coefficients ½ρC_dA per translation axis [N/(m/s)²] (GRM:229-237)
-PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])
-
 
 def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(ν) = [[0, -S(M11 ν1 + M12 ν2)], [-S(M11 ν1 + M12 ν2), -S(M21 ν1 + M22 ν2)]] (Fossen eq. 6.43).
