@@ -9,8 +9,10 @@ parameters) before they are stored; a refused value leaves the registry as it wa
 import dataclasses
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from autopilot.control import ControlSettings
 from autopilot.limits import FENCE_ACTIONS, Limits
@@ -20,7 +22,6 @@ __all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core
 
 NAME_MAX_CHARS = 16
 Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
-SETTINGS_PREFIXES = ("LQR_", "SMC_", "COC_", "POS_")
 GCS_ACTIONS = "0 none, 1 warn, 2 disarm, 3 depth hold, 4 surface"  # ArduSub's (gcs_link/failsafe.py)
 
 
@@ -38,6 +39,132 @@ class ParamDef:
     restart: bool = False  # takes effect at the next start only
 
 
+@dataclass(frozen=True)
+class FieldParam:
+    """A parameter that is one field of a settings record (`ControlSettings`, `Limits`): its definition and
+    the conversion each way (field value -> parameter value, parameter value -> field value). `index`
+    picks one element of a tuple field."""
+
+    name: str
+    field: str
+    min: float
+    max: float
+    integer: bool = False
+    units: str = ""
+    description: str = ""
+    to_param: Callable[[Any], float] = float
+    from_param: Callable[[float], Any] = float
+    index: int | None = None
+
+    def definition(self, record) -> ParamDef:
+        """This parameter, defaulting to `record`'s field."""
+        value = getattr(record, self.field)
+        value = value if self.index is None else value[self.index]
+        return ParamDef(
+            self.name, self.to_param(value), self.min, self.max, self.integer, self.units, self.description
+        )
+
+
+def fields_from(table: tuple[FieldParam, ...], value: Callable[[str], float]) -> dict[str, Any]:
+    """The record fields that the parameters of `table` set, given each parameter's value."""
+    fields: dict[str, Any] = {}
+    for p in table:
+        v = p.from_param(value(p.name))
+        if p.index is None:
+            fields[p.field] = v
+        else:
+            fields.setdefault(p.field, []).append(v)  # a tuple field's elements come in index order
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
+
+
+# The tuning parameters and the ControlSettings field each one is.
+SETTINGS_PARAMS = (
+    *(
+        FieldParam(f"LQR_Q_{axis}", "q_diag", 0.0, 1e9, description=f"LQR state weight Q on {axis.lower()}",
+                   index=i)
+        for i, axis in enumerate(Q_NAMES)
+    ),
+    FieldParam("LQR_R", "r_weight", 1e-9, 1e6, description="LQR input weight (R = LQR_R I)"),
+    FieldParam("SMC_C", "smc_c", 0.01, 100.0, units="s", description="SMC surface s = e + c nu"),
+    FieldParam("SMC_RHO", "smc_rho", 0.0, 100.0, description="SMC switching gain rho"),
+    FieldParam(
+        "SMC_BLAYER", "smc_boundary_layer", 0.0, 10.0, description="SMC boundary layer (0: sign)"
+    ),
+    # The reference's separation takes det() of the square window: 12 rows for the 12-state.
+    FieldParam(
+        "COC_WINDOW", "coc_window", 12, 12, True, description="COC window rows (fixed: 12)", from_param=int
+    ),
+    FieldParam(
+        "COC_DET_LOG10", "coc_det_threshold", -300.0, 300.0,
+        description="COC switch threshold: log10 of det(L)",
+        to_param=math.log10, from_param=lambda v: 10.0**v,
+    ),
+    # coc (docs/coc.md); its c and ρ are SMC_C and SMC_RHO
+    FieldParam(
+        "COC_BLAYER", "coc_boundary_layer", 1e-4, 100.0, units="m",
+        description="coc: boundary layer of its disturbance branch",
+    ),
+    FieldParam(
+        "COC_SAMPLES", "coc_samples", 2.0, 1e5, units="steps",
+        description="coc: window of its residual statistics",
+    ),
+    FieldParam(
+        "COC_MEMORY", "coc_memory", 2.0, 1e6, units="steps",
+        description="coc: longest time constant of its estimate",
+    ),
+    FieldParam(
+        "COC_Z_ON", "coc_z_on", 0.0, 100.0, units="sigma",
+        description="coc: estimate used from this many std errors",
+    ),
+    FieldParam(
+        "COC_Z_FULL", "coc_z_full", 0.01, 100.0, units="sigma",
+        description="coc: estimate used fully from this many std errors",
+    ),
+    FieldParam(
+        "COC_FLOOR", "coc_floor", 0.0, 1.0,
+        description="coc: residual resolution, share of full stick",
+    ),
+    FieldParam(
+        "COC_SPLIT", "coc_split", 0, 1, True,
+        description="coc: 1 split e (default), 0 LQR + estimate only", from_param=bool,
+    ),
+    FieldParam(
+        "POS_LEASH_M", "position_leash_m", 0.0, 1e4, units="m",
+        description="largest position error shown to the controller (0: none)",
+        to_param=lambda m: m if math.isfinite(m) else 0.0, from_param=lambda v: v or math.inf,
+    ),
+)
+
+# The limits of `autopilot.limits` (ArduSub's names and units where it has them) and the Limits field of each.
+LIMIT_PARAMS = (
+    FieldParam(
+        "FENCE_ENABLE", "enabled", 0, 1, True, description="limits checked (0: only float32 range)",
+        from_param=bool,
+    ),
+    FieldParam(
+        "FENCE_ALT_MIN", "max_depth_m", -1.1e4, 0.0, units="m", description="deepest target, < 0",
+        to_param=lambda m: -m, from_param=lambda v: -v,
+    ),
+    FieldParam("FENCE_RADIUS", "fence_radius_m", 1.0, 1e5, units="m", description="fence round home"),
+    FieldParam(
+        "FENCE_ACTION", "action", 0, 3, True,
+        description="on a breach: " + ", ".join(f"{k} {v}" for k, v in FENCE_ACTIONS.items()),
+        from_param=int,
+    ),
+    FieldParam(
+        "SURFACE_DEPTH", "surface_depth_m", -100, 0, units="cm", description="shallowest",
+        to_param=lambda m: -100 * m, from_param=lambda v: -v / 100,
+    ),
+    FieldParam(
+        "SETPT_MAX_DIST_M", "max_setpoint_m", 0, 1e5, units="m", description="largest jump, 0 any"
+    ),
+    FieldParam(
+        "WPNAV_SPEED", "max_speed_m_s", 1.0, 1e3, units="cm/s", description="velocity cap",
+        to_param=lambda m_s: 100 * m_s, from_param=lambda v: v / 100,
+    ),
+)
+
+
 def definitions(
     settings: ControlSettings,
     controller: str,
@@ -46,12 +173,6 @@ def definitions(
     blend_s: float = 1.0,
 ) -> list[ParamDef]:
     """The autopilot's parameters, defaulting to the given controller tuning and core settings."""
-    q = [
-        ParamDef(
-            f"LQR_Q_{axis}", settings.q_diag[i], 0.0, 1e9, description=f"LQR state weight Q on {axis.lower()}"
-        )
-        for i, axis in enumerate(Q_NAMES)
-    ]
     return [
         ParamDef(
             "CTRL_TYPE",
@@ -64,59 +185,7 @@ def definitions(
         ParamDef(
             "CTRL_BLEND_S", blend_s, 0.0, 10.0, units="s", description="crossfade on a controller change"
         ),
-        *q,
-        ParamDef("LQR_R", settings.r_weight, 1e-9, 1e6, description="LQR input weight (R = LQR_R I)"),
-        ParamDef("SMC_C", settings.smc_c, 0.01, 100.0, units="s", description="SMC surface s = e + c nu"),
-        ParamDef("SMC_RHO", settings.smc_rho, 0.0, 100.0, description="SMC switching gain rho"),
-        ParamDef(
-            "SMC_BLAYER", settings.smc_boundary_layer, 0.0, 10.0, description="SMC boundary layer (0: sign)"
-        ),
-        # The reference's separation takes det() of the square window: 12 rows for the 12-state.
-        ParamDef("COC_WINDOW", settings.coc_window, 12, 12, True, description="COC window rows (fixed: 12)"),
-        ParamDef(
-            "COC_DET_LOG10",
-            math.log10(settings.coc_det_threshold),
-            -300.0,
-            300.0,
-            description="COC switch threshold: log10 of det(L)",
-        ),
-        # coc (docs/coc.md); its c and ρ are SMC_C and SMC_RHO
-        ParamDef(
-            "COC_BLAYER", settings.coc_boundary_layer, 1e-4, 100.0, units="m",
-            description="coc: boundary layer of its disturbance branch",
-        ),
-        ParamDef(
-            "COC_SAMPLES", settings.coc_samples, 2.0, 1e5, units="steps",
-            description="coc: window of its residual statistics",
-        ),
-        ParamDef(
-            "COC_MEMORY", settings.coc_memory, 2.0, 1e6, units="steps",
-            description="coc: longest time constant of its estimate",
-        ),
-        ParamDef(
-            "COC_Z_ON", settings.coc_z_on, 0.0, 100.0, units="sigma",
-            description="coc: estimate used from this many std errors",
-        ),
-        ParamDef(
-            "COC_Z_FULL", settings.coc_z_full, 0.01, 100.0, units="sigma",
-            description="coc: estimate used fully from this many std errors",
-        ),
-        ParamDef(
-            "COC_FLOOR", settings.coc_floor, 0.0, 1.0,
-            description="coc: residual resolution, share of full stick",
-        ),
-        ParamDef(
-            "COC_SPLIT", float(settings.coc_split), 0, 1, True,
-            description="coc: 1 split e (default), 0 LQR + estimate only",
-        ),
-        ParamDef(
-            "POS_LEASH_M",
-            settings.position_leash_m if math.isfinite(settings.position_leash_m) else 0.0,
-            0.0,
-            1e4,
-            units="m",
-            description="largest position error shown to the controller (0: none)",
-        ),
+        *(p.definition(settings) for p in SETTINGS_PARAMS),
         ParamDef(
             "THR_MIN_N",
             0.0,
@@ -186,22 +255,7 @@ def definitions(
         ),
         ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
         ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
-        *limit_definitions(),
-    ]
-
-
-def limit_definitions() -> list[ParamDef]:
-    """The limits of `autopilot.limits` (ArduSub's names and units where it has them)."""
-    d = Limits()
-    actions = ", ".join(f"{k} {v}" for k, v in FENCE_ACTIONS.items())
-    return [
-        ParamDef("FENCE_ENABLE", 1, 0, 1, True, description="limits checked (0: only float32 range)"),
-        ParamDef("FENCE_ALT_MIN", -d.max_depth_m, -1.1e4, 0.0, units="m", description="deepest target, < 0"),
-        ParamDef("FENCE_RADIUS", d.fence_radius_m, 1.0, 1e5, units="m", description="fence round home"),
-        ParamDef("FENCE_ACTION", d.action, 0, 3, True, description=f"on a breach: {actions}"),
-        ParamDef("SURFACE_DEPTH", -100 * d.surface_depth_m, -100, 0, units="cm", description="shallowest"),
-        ParamDef("SETPT_MAX_DIST_M", d.max_setpoint_m, 0, 1e5, units="m", description="largest jump, 0 any"),
-        ParamDef("WPNAV_SPEED", 100 * d.max_speed_m_s, 1.0, 1e3, units="cm/s", description="velocity cap"),
+        *(p.definition(Limits()) for p in LIMIT_PARAMS),
     ]
 
 
@@ -297,42 +351,14 @@ class Params:
 
     def control_settings(self, base: ControlSettings) -> ControlSettings:
         """`base` with the tuning parameters' values."""
-        v = self.value
-        return dataclasses.replace(
-            base,
-            q_diag=tuple(v(f"LQR_Q_{axis}") for axis in Q_NAMES),
-            r_weight=v("LQR_R"),
-            smc_c=v("SMC_C"),
-            smc_rho=v("SMC_RHO"),
-            smc_boundary_layer=v("SMC_BLAYER"),
-            coc_window=int(v("COC_WINDOW")),
-            coc_det_threshold=10.0 ** v("COC_DET_LOG10"),
-            coc_boundary_layer=v("COC_BLAYER"),
-            coc_samples=v("COC_SAMPLES"),
-            coc_memory=v("COC_MEMORY"),
-            coc_z_on=v("COC_Z_ON"),
-            coc_z_full=v("COC_Z_FULL"),
-            coc_floor=v("COC_FLOOR"),
-            coc_split=bool(v("COC_SPLIT")),
-            position_leash_m=v("POS_LEASH_M") or math.inf,
-        )
+        return dataclasses.replace(base, **fields_from(SETTINGS_PARAMS, self.value))
 
     def controller(self) -> str:
         return CONTROLLERS[int(self.value("CTRL_TYPE"))]
 
     def limits(self, home_ned_m=(0.0, 0.0, 0.0)) -> Limits:
         """The vehicle's limits as the parameters set them."""
-        v = self.value
-        return Limits(
-            bool(v("FENCE_ENABLE")),
-            -v("FENCE_ALT_MIN"),
-            -v("SURFACE_DEPTH") / 100,
-            v("FENCE_RADIUS"),
-            v("SETPT_MAX_DIST_M"),
-            v("WPNAV_SPEED") / 100,
-            int(v("FENCE_ACTION")),
-            tuple(home_ned_m),
-        )
+        return Limits(**fields_from(LIMIT_PARAMS, self.value), home_ned_m=tuple(home_ned_m))
 
     def thrust_limits_n(self) -> tuple[float | None, float | None]:
         """(reverse, forward) thruster limits [N], None where the preset's own apply."""
@@ -347,7 +373,7 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
     restart-only and link-side parameters (failsafe timeouts, origin) are read where they are used.
     """
     names = [d.name for d in params.defs] if names is None else names
-    if any(n.startswith(SETTINGS_PREFIXES) for n in names):
+    if {p.name for p in SETTINGS_PARAMS} & set(names):
         settings = params.control_settings(core.settings)
         if settings != core.settings:
             result = core.set_settings(settings)
@@ -363,7 +389,7 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.default_acceptance_radius_m = params.value("WP_RADIUS_M")
     if "PILOT_DEPTH_RATE" in names:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
-    if {d.name for d in limit_definitions()} & set(names):
+    if {p.name for p in LIMIT_PARAMS} & set(names):
         limits = params.limits(core.limits.home_ned_m)
         if limits.max_depth_m < limits.surface_depth_m:
             return "FENCE_ALT_MIN: above SURFACE_DEPTH"
