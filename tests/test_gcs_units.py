@@ -4,6 +4,7 @@ mission items. No sockets: the end-to-end behaviour is in the other test_gcs_* f
 import math
 
 import numpy as np
+import pymap3d
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -63,6 +64,22 @@ def test_geodetic_round_trip():
     assert alt == -12.25 and lat > 47.0 and lon < 8.0
     assert origin.to_ned(lat, lon, alt) == pytest.approx(pos, abs=1e-6)
     assert (lat - 47.0) * 111_200 == pytest.approx(120.0, rel=0.01)  # about 111 km per degree
+
+
+@pytest.mark.parametrize("origin", [Origin(47.0, 8.0, 0.0), Origin(-71.5, 179.9, -250.0), Origin(0.0, 0.0, 0.0)])
+def test_geodetic_north_and_east_are_pymap3d_within_a_centimetre_at_a_kilometre(origin):
+    """pymap3d is the oracle: its WGS-84 tangent plane (geodetic2ned) gives north and east; down is the
+    altitude below the origin's by definition (ArduPilot's, the sim's flat world), not the tangent plane's."""
+    for bearing in np.radians(np.arange(0, 360, 22.5)):
+        ned = np.array([1000.0 * math.cos(bearing), 1000.0 * math.sin(bearing), 30.0])
+        lat, lon, alt = origin.to_geodetic(ned)
+        north, east, _ = pymap3d.geodetic2ned(lat, lon, alt, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        assert math.hypot(north - ned[0], east - ned[1]) < 0.01
+        assert alt == origin.alt_m - 30.0
+        assert origin.to_ned(lat, lon, alt) == pytest.approx(ned, abs=1e-3)
+        # and the other way: a point pymap3d places 1 km away
+        p_lat, p_lon, p_alt = pymap3d.ned2geodetic(*ned, origin.lat_deg, origin.lon_deg, origin.alt_m)
+        assert np.abs(origin.to_ned(p_lat, p_lon, p_alt)[:2] - ned[:2]).max() < 0.01
 
 
 def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=0x9F8, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0), yaw=0.5):
@@ -164,7 +181,7 @@ def test_mission_items_checked_and_converted():
         and (wp.hold_s, wp.acceptance_radius_m) == (1.0, 0.5)
     )
     absolute = item(frame=mavlink.MAV_FRAME_GLOBAL_INT, x=470000000, y=80000000, z=-11.0, param4=90.0)
-    assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10]) and absolute.check() == 0
+    assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10], abs=1e-6) and absolute.check() == 0
     assert waypoint(absolute, origin).yaw_rad == pytest.approx(math.pi / 2)
     assert item(command=mavlink.MAV_CMD_NAV_TAKEOFF).check() == mavlink.MAV_MISSION_UNSUPPORTED
     assert item(frame=mavlink.MAV_FRAME_LOCAL_ENU).check() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME

@@ -1,7 +1,10 @@
 """Local NED ↔ geodetic coordinates about the origin (params ORIGIN_LAT, ORIGIN_LON, ORIGIN_ALT_M).
 
-A flat-earth (tangent plane) approximation on the WGS-84 radii of curvature at the origin: exact enough over
-the few kilometres a hovering vehicle covers (error grows with the square of the distance, < 1 cm at 1 km).
+North and east are those of the WGS-84 tangent plane at the origin, through Earth-centred Earth-fixed
+coordinates (pymap3d's `geodetic2ned`, < 1 mm at any distance a vehicle covers). Down is the altitude below
+the origin's, as ArduPilot's `Location` takes it and as the sim's flat world has it (depth 0 is the surface
+everywhere), not the tangent plane's down, which leaves the surface by the Earth's curvature (d²/2R: 7.8 cm
+at 1 km). Altitudes count as heights above the ellipsoid: the origin's altitude is the only reference.
 """
 
 import math
@@ -11,6 +14,28 @@ import numpy as np
 
 WGS84_A_M = 6378137.0
 WGS84_E2 = 6.69437999014e-3
+LATITUDE_ITERATIONS = 6  # the fixed point gains a factor e² (~7e-3) each: 6 reach 1e-13 rad, < 1 µm
+ALTITUDE_ITERATIONS = 3  # each divides the altitude error by ~1e8 at 10 km
+
+
+def _ecef_m(lat_rad: float, lon_rad: float, h_m: float) -> tuple[float, float, float]:
+    s = math.sin(lat_rad)
+    n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * s * s)  # prime-vertical radius of curvature
+    r = (n + h_m) * math.cos(lat_rad)
+    return r * math.cos(lon_rad), r * math.sin(lon_rad), (n * (1.0 - WGS84_E2) + h_m) * s
+
+
+def _geodetic(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """(lat [rad], lon [rad], height [m]) of an ECEF point."""
+    p = math.hypot(x, y)
+    lat = math.atan2(z, p * (1.0 - WGS84_E2))
+    for _ in range(LATITUDE_ITERATIONS):
+        s = math.sin(lat)
+        n = WGS84_A_M / math.sqrt(1.0 - WGS84_E2 * s * s)
+        lat = math.atan2(z + WGS84_E2 * n * s, p)
+    s = math.sin(lat)
+    h = p * math.cos(lat) + z * s - WGS84_A_M * math.sqrt(1.0 - WGS84_E2 * s * s)  # valid at the poles too
+    return lat, math.atan2(y, x), h
 
 
 @dataclass(frozen=True)
@@ -21,22 +46,30 @@ class Origin:
     lon_deg: float
     alt_m: float
 
-    def _radii_m(self) -> tuple[float, float]:
-        """Meridian and prime-vertical radii of curvature at the origin's latitude [m]."""
-        s = math.sin(math.radians(self.lat_deg))
-        w = math.sqrt(1.0 - WGS84_E2 * s * s)
-        return WGS84_A_M * (1.0 - WGS84_E2) / w**3, WGS84_A_M / w
+    def _frame(self) -> tuple[tuple[float, float, float], tuple[tuple[float, ...], ...]]:
+        """The origin in ECEF [m] and the rows of the ECEF -> (north, east, tangent-plane down) rotation."""
+        lat, lon = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+        rows = ((-sl * co, -sl * so, cl), (-so, co, 0.0), (-cl * co, -cl * so, -sl))
+        return _ecef_m(lat, lon, self.alt_m), rows
 
     def to_geodetic(self, pos_ned_m: np.ndarray) -> tuple[float, float, float]:
         """(lat [deg], lon [deg], alt AMSL [m]) of a local NED position."""
-        r_m, r_n = self._radii_m()
-        lat = self.lat_deg + math.degrees(pos_ned_m[0] / r_m)
-        lon = self.lon_deg + math.degrees(pos_ned_m[1] / (r_n * math.cos(math.radians(self.lat_deg))))
-        return lat, lon, self.alt_m - float(pos_ned_m[2])
+        north, east, down = (float(v) for v in pos_ned_m[:3])
+        alt = self.alt_m - down
+        o, rows = self._frame()
+        plane_down = down  # the tangent plane's down of the point at altitude `alt`, found by iteration
+        for _ in range(ALTITUDE_ITERATIONS):
+            ned = (north, east, plane_down)
+            x, y, z = (o[i] + sum(rows[k][i] * ned[k] for k in range(3)) for i in range(3))
+            lat, lon, h = _geodetic(x, y, z)
+            plane_down += h - alt
+        return math.degrees(lat), math.degrees(lon), alt
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> np.ndarray:
         """Local NED position [m] of a geodetic position (altitude AMSL)."""
-        r_m, r_n = self._radii_m()
-        north = math.radians(lat_deg - self.lat_deg) * r_m
-        east = math.radians(lon_deg - self.lon_deg) * r_n * math.cos(math.radians(self.lat_deg))
+        o, rows = self._frame()
+        p = _ecef_m(math.radians(lat_deg), math.radians(lon_deg), alt_m)
+        d = [p[i] - o[i] for i in range(3)]
+        north, east = (sum(r[i] * d[i] for i in range(3)) for r in rows[:2])
         return np.array([north, east, self.alt_m - alt_m])
