@@ -36,6 +36,19 @@ def test_a_bad_datagram_does_not_spoil_the_next(mav):
         assert [m.get_type() for m in parse_datagram(mav, good)] == ["HEARTBEAT"]
 
 
+def test_the_parser_fields_parse_datagram_resets_are_pymavlinks(mav):
+    """parse_datagram empties pymavlink's parser through its private fields (buf, buf_index,
+    expected_length; pymavlink has no public reset, hence the version range pinned in pyproject.toml): they
+    exist, a fresh parser holds what parse_datagram puts there, and a cut packet's bytes do not outlive it."""
+    fresh = mavlink.MAVLink(None)
+    assert (fresh.buf, fresh.buf_index, fresh.expected_length) == (bytearray(), 0, mavlink.HEADER_LEN_V1 + 2)
+    good = heartbeat(mav)
+    assert parse_datagram(mav, good[:-3]) == []
+    assert mav.buf_len() == len(good) - 3  # pymavlink keeps the cut packet, waiting for the rest
+    assert [m.get_type() for m in parse_datagram(mav, good)] == ["HEARTBEAT"]
+    assert mav.buf_len() == 0
+
+
 def test_the_state_frame_carries_the_state_in_its_frames_and_units(mav):
     state = PlantState.from_eta(
         np.array([1.0, -2.0, 10.0, 0.1, -0.2, 0.3]), np.array([0.5, 0, 0, 0, 0, 0.05])

@@ -9,7 +9,9 @@ def parse_datagram(mav: mavlink.MAVLink, data: bytes, rejected: list | None = No
     """The valid MAVLink messages of one whole datagram (bad bytes, CRC failures and unknown ids skipped).
 
     The parser's buffer is emptied first: a datagram holds whole packets, so what a bad one leaves behind
-    must not corrupt the next. Unknown ids go because pymavlink cannot check their CRC, and its
+    must not corrupt the next; pymavlink has no public way to empty it, so its private fields are set to what
+    a fresh parser holds (the pymavlink range is pinned in pyproject.toml, the fields tested in
+    tests/test_sitl_hil.py). Unknown ids go because pymavlink cannot check their CRC, and its
     `MAVLink_unknown.id` is 0, HEARTBEAT's. The skipped BAD_DATA entries (their `reason` says why, e.g. a bad
     signature) are appended to `rejected` if given.
     """
