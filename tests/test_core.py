@@ -6,10 +6,9 @@ import numpy as np
 import pytest
 
 from autopilot.control import ControlSettings, make_controller
-from autopilot.control.allocation import pilot_wrench_scale
+from autopilot.control.allocation import Allocator, pilot_wrench_scale
 from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Target, Waypoint
 from autopilot.modes import Setpoint, heading_frame
-from sim.experiment.run import run
 from sim.model.vehicle import load_vehicle
 from sim.plant import Plant, PlantState
 from sim.scenario import paper_scenario
@@ -163,25 +162,41 @@ def test_guided_reaches_a_target_with_yaw_90_degrees():
 
 
 @pytest.mark.parametrize("controller", ["lqr", "coc-paper"])
-def test_the_paper_experiment_through_the_core_gives_the_runners_thrusts_exactly(controller):
+def test_the_paper_experiment_through_the_core_is_its_controller_and_allocation_by_hand(controller):
+    """The oracle is the experiment's loop written out: the controller and the allocator called directly on
+    the plant's state, every thrust heard by the controller. The core, armed in GUIDED at the paper's target
+    (yaw 0, no leash: the heading frame is the identity), must give exactly its wrenches and thrusts."""
     scenario = paper_scenario("current")
-    steps = scenario.steps
-    expected = run(scenario, controller).columns(["tau_X", "tau_Y", "tau_Z", "tau_K", "tau_M", "tau_N"])
     vehicle = scenario.vehicle
     settings = ControlSettings.for_vehicle(vehicle, dt_s=scenario.dt_s, **scenario.control_overrides)
-    core = AutopilotCore(vehicle, controller, settings)
-    plant = Plant(vehicle, scenario.initial, "paper")
-    core.control_step(0, plant.state.x12)
-    core.set_mode(Mode.GUIDED)
-    core.arm()
-    assert core.set_target(Target(np.array([50.0, 50.0, 100.0]), 0.0)).ok
-    taus = []
-    for n in range(1, steps + 1):
-        state = plant.state
-        thrust = core.control_step(usec(state.t_s), state.x12)
-        taus.append(core.last_step.tau)
-        plant.step(thrust, scenario.dt_s, scenario.environment(n, state.t_s))
-    np.testing.assert_array_equal(np.array(taus), expected)
+    assert settings.position_leash_m == np.inf
+
+    def by_hand():
+        control, allocator = make_controller(controller, vehicle, settings), Allocator(vehicle.thrusters)
+        plant = Plant(vehicle, scenario.initial, "paper")
+        for n in range(1, scenario.steps + 1):
+            state = plant.state
+            tau = control.step(state.x12, scenario.x_ref).tau
+            thrust = allocator.allocate(tau)
+            control.applied(thrust)
+            yield tau, thrust
+            plant.step(thrust, scenario.dt_s, scenario.environment(n, state.t_s))
+
+    def through_the_core():
+        core = AutopilotCore(vehicle, controller, settings)
+        plant = Plant(vehicle, scenario.initial, "paper")
+        core.control_step(0, plant.state.x12)
+        assert core.set_mode(Mode.GUIDED).ok and core.arm().ok
+        assert core.set_target(Target(scenario.target_pose[:3], scenario.target_pose[5])).ok
+        for n in range(1, scenario.steps + 1):
+            state = plant.state
+            thrust = core.control_step(usec(state.t_s), state.x12)
+            yield core.last_step.tau, thrust
+            plant.step(thrust, scenario.dt_s, scenario.environment(n, state.t_s))
+
+    expected, actual = zip(*by_hand(), strict=True), zip(*through_the_core(), strict=True)
+    for wanted, got in zip(expected, actual, strict=True):
+        np.testing.assert_array_equal(np.array(got), np.array(wanted))
 
 
 def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_controller():
