@@ -66,7 +66,9 @@ def test_geodetic_round_trip():
     assert (lat - 47.0) * 111_200 == pytest.approx(120.0, rel=0.01)  # about 111 km per degree
 
 
-@pytest.mark.parametrize("origin", [Origin(47.0, 8.0, 0.0), Origin(-71.5, 179.9, -250.0), Origin(0.0, 0.0, 0.0)])
+@pytest.mark.parametrize(
+    "origin", [Origin(47.0, 8.0, 0.0), Origin(-71.5, 179.9, -250.0), Origin(0.0, 0.0, 0.0)]
+)
 def test_geodetic_north_and_east_are_pymap3d_within_a_centimetre_at_a_kilometre(origin):
     """pymap3d is the oracle: its WGS-84 tangent plane (geodetic2ned) gives north and east; down is the
     altitude below the origin's by definition (ArduPilot's, the sim's flat world), not the tangent plane's."""
@@ -181,7 +183,8 @@ def test_mission_items_checked_and_converted():
         and (wp.hold_s, wp.acceptance_radius_m) == (1.0, 0.5)
     )
     absolute = item(frame=mavlink.MAV_FRAME_GLOBAL_INT, x=470000000, y=80000000, z=-11.0, param4=90.0)
-    assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10], abs=1e-6) and absolute.check() == 0
+    assert absolute.check() == 0
+    assert waypoint(absolute, origin).pos_ned_m == pytest.approx([0, 0, 10], abs=1e-6)  # ECEF rounds at 1 nm
     assert waypoint(absolute, origin).yaw_rad == pytest.approx(math.pi / 2)
     assert item(command=mavlink.MAV_CMD_NAV_TAKEOFF).check() == mavlink.MAV_MISSION_UNSUPPORTED
     assert item(frame=mavlink.MAV_FRAME_LOCAL_ENU).check() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
