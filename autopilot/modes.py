@@ -71,12 +71,8 @@ def heading_frame(
         ref_h[setpoint.free] = x_h[setpoint.free]
         rx, ry, rz = ref_h[:3].tolist()
     ox, oy, oz = rx - hx, ry - hy, rz - z
-    # Well inside the leash (or none) the float sum decides; near or beyond it numpy's dot gives the distance,
-    # as it always did: its rounding differs from the float sum's in the last bit, and the leashed reference
-    # inherits those bits. The margin is far above the two sums' difference (a few ulp).
-    if not ox * ox + oy * oy + oz * oz < leash_m * leash_m * (1.0 - 1e-9):
-        offset = ref_h[:3] - x_h[:3]
-        distance = math.sqrt(offset @ offset)
-        if distance > leash_m:
-            ref_h[:3] = x_h[:3] + offset * (leash_m / distance)
+    distance = math.sqrt(ox * ox + oy * oy + oz * oz)
+    if distance > leash_m:
+        k = leash_m / distance
+        ref_h[0], ref_h[1], ref_h[2] = hx + ox * k, hy + oy * k, z + oz * k
     return x_h, ref_h

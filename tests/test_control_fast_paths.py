@@ -108,7 +108,8 @@ def numpy_heading_frame(x12, setpoint, leash_m):
 
 @pytest.mark.parametrize("leash_m", [1.0, 0.37, math.inf])
 def test_heading_frame_leash_at_its_edge_is_the_numpy_expressions(leash_m):
-    """Targets within a few ulp of the leash, where the float sum and numpy's dot may round apart."""
+    """Targets within a few ulp of the leash, where the float sum and numpy's dot may round apart: the same
+    numbers to a few ulp (the leashed reference within 1e-15 m, the state exactly)."""
     rng = np.random.default_rng(1)
     for _ in range(2000):
         x12 = rng.normal(size=12)
@@ -120,4 +121,5 @@ def test_heading_frame_leash_at_its_edge_is_the_numpy_expressions(leash_m):
         setpoint = Setpoint(x12[:3] + direction / np.linalg.norm(direction) * distance_m,
                             rng.uniform(-4, 4), HOLD_ALL, np.zeros(6))
         actual, expected = heading_frame(x12, setpoint, leash_m), numpy_heading_frame(x12, setpoint, leash_m)
-        assert [a.tobytes() for a in actual] == [b.tobytes() for b in expected]
+        np.testing.assert_array_equal(actual[0], expected[0])
+        np.testing.assert_allclose(actual[1], expected[1], rtol=0, atol=1e-15 * (1 + np.abs(x12[:3]).max()))

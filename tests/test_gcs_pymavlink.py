@@ -48,10 +48,18 @@ def test_heartbeat_identifies_an_ardusub_autopilot_at_1_hz(gcs):
     assert hb.system_status in (mavlink.MAV_STATE_STANDBY, mavlink.MAV_STATE_ACTIVE)
     gcs.drain()  # heartbeats already waiting would arrive all at once
     gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
-    t0 = time.monotonic()
-    for _ in range(3):
-        gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1)
-    assert 1.5 < time.monotonic() - t0 < 4.5  # 1 Hz on the wall clock although the sim runs many times faster
+    t0, heartbeats, sim_ms = time.monotonic(), 0, []
+    while heartbeats < 3 and time.monotonic() < t0 + 30:
+        m = gcs.recv(0.2)
+        kind = m and m.get_type()
+        heartbeats += kind == "HEARTBEAT" and m.get_srcComponent() == 1
+        if kind == "SYSTEM_TIME":
+            sim_ms.append(m.time_boot_ms)
+    # 1 Hz on the wall clock, not the sim's: three periods take at least 1.5 s (a loaded machine only delays
+    # them), and hold the 2 Hz SYSTEM_TIME stream's six, paced by the same wall-clock timer, however fast
+    # the sim runs (its boot time, sim time, advances meanwhile at the speed-up)
+    assert heartbeats == 3 and time.monotonic() - t0 > 1.5
+    assert 4 <= len(sim_ms) <= 8 and sim_ms == sorted(sim_ms), sim_ms
 
 
 def test_default_streams_arrive_and_no_hil_traffic(gcs):

@@ -58,13 +58,6 @@ def restoring_from_down(weight_n: float, buoyancy_n: float, r_g_m, r_b_m, down_b
     ]
 
 
-def restoring_forces(vehicle: Vehicle, R_body_to_ned: np.ndarray) -> np.ndarray:
-    """g(η) (Fossen eq. 4.6): gravity and buoyancy at r_g and r_b, body FRD [N, N·m], on the left side."""
-    down_body = R_body_to_ned[2, :].tolist()  # Rᵀ [0, 0, 1]
-    r_g, r_b = vehicle.r_g_m.tolist(), vehicle.r_b_m.tolist()
-    return np.array(restoring_from_down(vehicle.weight_n, vehicle.buoyancy_n, r_g, r_b, down_body))
-
-
 class FloatMatrix:
     """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros.
     Fossen's matrices are mostly diagonal, and in float arithmetic only the entries there cost time."""
