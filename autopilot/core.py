@@ -35,6 +35,7 @@ __all__ = ["AutopilotCore", "Result", "Target", "Waypoint"]
 # MAV_SEVERITY of the events
 CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
 SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
+CONTROLLER_FAULT = "controller fault"  # what a raising or non-finite controller latches until disarmed
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -228,7 +229,7 @@ class AutopilotCore:
         """Latched until disarmed: zero thrust, and arming refused while it lasts."""
         self._stop_thrusters()
         if self.failsafe is None:
-            self.failsafe = "controller fault"
+            self.failsafe = CONTROLLER_FAULT
             self._event(CRITICAL, f"Failsafe: controller {what}"[:50])
 
     def _check_fence(self) -> None:
@@ -290,7 +291,7 @@ class AutopilotCore:
             self.armed = False
             self._stop_thrusters()
             self._event(INFO, "Disarmed")
-        if self.failsafe == "controller fault":
+        if self.failsafe == CONTROLLER_FAULT:
             self.failsafe = None
             self._control.reset()
             self._event(NOTICE, "Failsafe cleared: disarmed")

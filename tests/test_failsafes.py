@@ -2,6 +2,9 @@
 vehicle take FS_GCS_ENABLE's action after FS_GCS_TIMEOUT and say so, and sees the state when it comes back
 and takes over; pilot input that stops with FS_PILOT_INPUT = 2 disarms."""
 
+import sys
+from pathlib import Path
+
 import pytest
 from gcs_support import Client, Sitl, mavlink
 
@@ -71,3 +74,49 @@ def test_pilot_input_loss_disarms_when_asked(gcs):
     gcs.wait_text("Pilot input lost: disarmed", 5)
     gcs.wait("HEARTBEAT", lambda m: vehicle(m) and not armed(m), 5)
     set_param(gcs, "FS_PILOT_INPUT", 1)
+
+
+CONTROL_LOOPS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+)
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_AHRS
+)
+RAISING_AUTOPILOT = Path(__file__).with_name("raising_autopilot.py")
+WITH_THE_CONTROLLER = CONTROL_LOOPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK  # unhealthy while it faults
+
+
+def test_a_raising_controller_latches_a_failsafe_reported_on_the_wire_until_the_operator_disarms():
+    """A controller that raises at every step (tests/raising_autopilot.py): zero thrust, a CRITICAL
+    STATUSTEXT, HEARTBEAT CRITICAL, SYS_STATUS's control loops and pre-arm check unhealthy while the sensors
+    stay healthy (GPS fix kept); latched until the operator disarms, and again at the next arm."""
+    sitl = Sitl()
+    command = sitl.autopilot_command()
+    sitl.autopilot_command = lambda: [sys.executable, str(RAISING_AUTOPILOT), *command[3:]]
+    with sitl:
+        gcs = Client(sitl.gcs_port)
+        gcs.wait("LOCAL_POSITION_NED", timeout_s=30)
+        status = gcs.wait("SYS_STATUS", timeout_s=5)
+        assert status.onboard_control_sensors_health & WITH_THE_CONTROLLER == WITH_THE_CONTROLLER
+        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
+        for _ in range(2):  # the failsafe latches at every arm: the controller still raises
+            assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+            text = gcs.wait_text("Failsafe: controller", 10)
+            assert text == "Failsafe: controller raised FloatingPointError"
+            for _ in range(2):  # latched: thrust zero, the operator decides
+                hb = gcs.wait("HEARTBEAT", vehicle, 5)
+                assert hb.system_status == mavlink.MAV_STATE_CRITICAL and armed(hb)
+            status = gcs.wait("SYS_STATUS", timeout_s=5)
+            assert status.onboard_control_sensors_health & WITH_THE_CONTROLLER == 0
+            assert status.onboard_control_sensors_health & SENSORS == SENSORS
+            assert gcs.wait("GPS_RAW_INT", timeout_s=5).fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
+            assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
+            gcs.wait_text("Failsafe cleared: disarmed", 5)
+            gcs.wait("HEARTBEAT", lambda m: vehicle(m) and m.system_status == mavlink.MAV_STATE_STANDBY, 5)
+            status = gcs.wait("SYS_STATUS", timeout_s=5)
+            assert status.onboard_control_sensors_health & WITH_THE_CONTROLLER == WITH_THE_CONTROLLER
+        gcs.close()

@@ -6,12 +6,17 @@ simulated GPS gives one under water), so they are healthy or not together: befor
 a non-finite frame and while the sim-link failsafe holds, none is. The pre-arm bit is the core's arming check
 (`AutopilotCore.arm`), which MAVSDK's `health.is_armable` reads; GPS present and healthy is what its
 `is_global_position_ok` / `is_local_position_ok` read.
+
+A controller fault (the latched failsafe of `AutopilotCore`) leaves the sensors healthy and marks what failed:
+the control loops (rate, attitude, yaw, depth and position control) and the pre-arm check, until disarmed.
+ArduSub reports its control loops always healthy, having no such fault.
 """
 
 import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.core import CONTROLLER_FAULT
 from sim.wire.names import Mode
 
 __all__ = ["sensors", "state_ok"]
@@ -37,12 +42,18 @@ PRESENT = (
 )
 # Healthy geofence although we have none: MAVProxy reports a "fence breach" otherwise.
 ALWAYS_HEALTHY = (PRESENT & ~SENSED) | S.MAV_SYS_STATUS_GEOFENCE
+CONTROL_LOOPS = (  # unhealthy while a controller fault holds
+    S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | CONTROLS
+)
 HOLD_MODES = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO)  # ArduSub: depth and xy control
 
 
 def state_ok(core) -> bool:
     """Whether the sensors (the sim's state frames) are good: received, finite, link alive."""
-    return core.failsafe is None and all(map(math.isfinite, core.x12.tolist()))
+    return core.failsafe in (None, CONTROLLER_FAULT) and all(map(math.isfinite, core.x12.tolist()))
 
 
 def sensors(core) -> tuple[int, int, int]:
@@ -53,4 +64,6 @@ def sensors(core) -> tuple[int, int, int]:
     if core.armed:
         enabled |= S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     health = ALWAYS_HEALTHY | (SENSED if state_ok(core) else 0)
+    if core.failsafe == CONTROLLER_FAULT:
+        health &= ~(CONTROL_LOOPS | S.MAV_SYS_STATUS_PREARM_CHECK)
     return PRESENT, enabled, health
