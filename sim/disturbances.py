@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-UNIT_CURRENT_DIRECTION = np.ones(3) / math.sqrt(3.0)  # Wave_basic of the reference (MLX:52-53)
+UNIT_CURRENT_DIRECTION = np.ones(3) / math.sqrt(3.0)  # the reference's d* (docs/reference.md, linearisation)
 
 
 class _Sequential:
@@ -39,7 +39,7 @@ def _paper_sine(n: int) -> float:
 
 
 class PaperCurrent(_Sequential):
-    """Statistics of the stored series of the main experiment (REFERENCE-IMPLEMENTATION S4):
+    """Statistics of the stored series of the main experiment (docs/reference.md, the current):
     c_n = (1/√3)·sin(2π·5·t_n) + N(0, σ²) per axis, σ = 1.21 m/s."""
 
     def __init__(self, seed: int = 0, noise_std_m_s: float = 1.21):
@@ -51,8 +51,9 @@ class PaperCurrent(_Sequential):
 
 
 class IncreasingCurrent(_Sequential):
-    """The increasing current of the [INC] variant (S4/S11): constant 0.28868 m/s before step 999, then a sine
-    plus noise whose std grows as 0.004·(n-999) m/s until step 1499, then 1.65 m/s."""
+    """The increasing current of the [INC] variant (docs/reference.md, the current): constant 0.28868 m/s
+    before step 999, then a sine plus noise whose std grows as 0.004·(n-999) m/s until step 1499, then
+    1.65 m/s."""
 
     def _next(self, n: int) -> np.ndarray:
         i = n + 1  # the reference's MATLAB column index

@@ -12,8 +12,8 @@ Two integrators share the same model (`sim.model.dynamics`):
   start short enough to follow its fastest transient (h·λ = EXPONENTIAL_FIRST_H_LAMBDA) and double up to
   dt / EXPONENTIAL_MIN_SUBSTEPS: 7 sub-steps for paper-auv, 4·10⁻⁵ m and 6·10⁻⁷ in the quaternion from a
   fine-step reference over each 1 s step (docs/internals.md).
-* ``"paper"``: as the reference implementation steps (REFERENCE-IMPLEMENTATION S2): at the start of each step
-  freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
+* ``"paper"``: as the reference implementation steps (docs/reference.md, the plant step): at the start of
+  each step freeze J(η_n), C(ν_n), D(ν_n), g(η_n) and the environment, and solve the resulting linear ODE
   ẋ = [[0, J_n], [0, -M⁻¹(C_n + D_n)]] x + [0; M⁻¹(τ - g_n + τ_env)] on x = [η; ν] exactly with a matrix
   exponential. The thrusters' τ enters that solution linearly, so the exponential is taken before the
   commands are known (`Plant.prepare`; the SITL's sim does it while the autopilot computes them).

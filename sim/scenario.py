@@ -1,7 +1,8 @@
 """Scenarios: a vehicle, where it starts, where it should hover, and what disturbs it, step by step.
 
-`paper_scenario(kind)` builds the paper's hover experiment (REFERENCE-IMPLEMENTATION S3, S4, S11): 1999
-iterations of 1 s from x₀ = [45, 45, 110, 0, 0, 0 | 1, 1, 1, 0, 0, 0] to the target [50, 50, 100, 0, 0, 0].
+`paper_scenario(kind)` builds the paper's hover experiment (docs/reference.md: the scenario, the current):
+1999 iterations of 1 s from x₀ = [45, 45, 110, 0, 0, 0 | 1, 1, 1, 0, 0, 0] to the target
+[50, 50, 100, 0, 0, 0].
 `hover_scenario(vehicle, kind)` is the SITL's default for other vehicles: hold 10 m depth from 1 m away.
 `Scenario.environment(n, t_s)` tells the plant what acts during step n.
 """
@@ -26,7 +27,7 @@ PAPER_KINDS = (
 )
 PAPER_X0 = np.array([45.0, 45.0, 110.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0])
 PAPER_TARGET = np.array([50.0, 50.0, 100.0, 0.0, 0.0, 0.0])
-PAPER_CURRENT_ONSET_STEP = 999  # the drag is applied for MATLAB index i > 999 (GRM:229-237)
+PAPER_CURRENT_ONSET_STEP = 999  # the drag acts for MATLAB index i > 999 (docs/reference.md, the current)
 GAUSS_MARKOV_STD_M_S = {"gauss-markov": 0.3, "gauss-markov-strong": 0.5}  # the current's σ about its mean
 HOVER_KINDS = ("hover", "hover-current", "hover-gauss-markov")
 HOVER_TARGET = np.array([0.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # 10 m deep, heading north [m, rad]

@@ -1,7 +1,7 @@
 """`tidehold-experiment paper` as a user runs it: a subprocess writing logs, segment costs, figures, report.
 
-Reference numbers: the authors' LQR log10 segment costs 1-5 (REFERENCE-RESULTS §2, 2025-01-11 = Fig. 6);
-segments 1-5 see no current (it starts at iteration 999), so LQR is deterministic there.
+Reference numbers: the authors' LQR log10 segment costs 1-5 (docs/reference.md, the authors' results:
+2025-01-11 = Fig. 6); segments 1-5 see no current (it starts at iteration 999), so LQR is deterministic there.
 """
 
 import csv

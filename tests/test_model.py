@@ -25,7 +25,7 @@ from sim.scenario import paper_scenario
 
 PRESETS = ["paper-auv", "bluerov2-heavy"]
 
-# REFERENCE-IMPLEMENTATION S7: pinv(B_a) of ThrustAllocation.m, rows F1 … F8, columns X Y Z K M N.
+# docs/reference.md, the thrust allocation: pinv(B_a) of the authors' TA, rows F1 … F8, columns X Y Z K M N.
 PAPER_PINV_B = np.array(
     [
         [0.5, 0, 0, 0, -0.60606, 0],
@@ -39,7 +39,8 @@ PAPER_PINV_B = np.array(
     ]
 )
 
-# The BlueROV2 Heavy allocation in ArduSub's sign convention, columns MOT1 … MOT8 (vehicles.md §1.3).
+# The BlueROV2 Heavy allocation in ArduSub's sign convention, columns MOT1 … MOT8: B = [d; r × d] of the
+# preset's thrusters (von Benzon's placements), negated to ArduSub's positive motor output.
 BLUEROV2_ALLOCATION = np.array(
     [
         [-0.7071, -0.7071, 0.7071, 0.7071, 0, 0, 0, 0],
@@ -322,7 +323,7 @@ def test_current_wrench_is_the_mass_times_the_change_of_acceleration(preset):
 @pytest.mark.parametrize("coupling", ["paper-drag", "relative-velocity"])
 def test_the_paper_integrators_flow_is_the_reference_exponential(coupling):
     """Plant.prepare's flow, finished with the commands, gives the reference's step: expm of the 13×13
-    [[0, J, 0], [0, -M⁻¹(C + D), M⁻¹(τ - g + τ_env)], [0, 0, 0]] (REFERENCE-IMPLEMENTATION S2)."""
+    [[0, J, 0], [0, -M⁻¹(C + D), M⁻¹(τ - g + τ_env)], [0, 0, 0]] (docs/reference.md, the plant step)."""
     vehicle = load_vehicle("paper-auv")
     rng = np.random.default_rng(9)
     for _ in range(5):

@@ -1,8 +1,8 @@
 """The paper reproduced in process: linearisation, LQR gain and the deterministic part of the experiment.
 
-Reference numbers: `tests/reference/{A,B,K,P}.csv` are the authors' `data.mat` (REFERENCE-RESULTS §7); the
-segment costs are REFERENCE-RESULTS §2 (authors 2025-01-11 = Fig. 6). Segments 1-5 contain no disturbance
-(the current starts at iteration 999), so they are deterministic.
+Reference numbers: `tests/reference/{A,B,K,P}.csv` are the authors' `data.mat`; the segment costs
+are those of docs/reference.md, the authors' results (authors 2025-01-11 = Fig. 6). Segments 1-5 contain no
+disturbance (the current starts at iteration 999), so they are deterministic.
 """
 
 from pathlib import Path
@@ -53,7 +53,8 @@ def test_paper_mass_matrix_is_the_codes_non_symmetric_matrix():
 def test_linearisation_matches_the_authors_a_and_b(paper_gains):
     assert relative_error(paper_gains.A, load("A")) < 1e-6
     assert relative_error(paper_gains.B, load("B")) < 1e-6
-    # The κ^(2y) quirk is what couples attitude into force (S5): e.g. A(7,5) = 0.388, A(9,4) = 0.181.
+    # The κ^(2y) quirk is what couples attitude into force (docs/reference.md, the linearisation):
+    # e.g. A(7,5) = 0.388, A(9,4) = 0.181.
     assert paper_gains.A[6, 4] == pytest.approx(0.388, abs=5e-4)
     assert paper_gains.A[8, 3] == pytest.approx(0.181, abs=5e-4)
 
@@ -113,7 +114,7 @@ def test_coc_paper_separation_is_binary_before_the_disturbance(runs):
     calm = slice(0, PAPER_CURRENT_ONSET_STEP - 1)
     x_delta, e = coc.columns(XDELTA_COLUMNS)[calm], coc.columns(ERROR_COLUMNS)[calm]
     active = coc.column("active")[calm].astype(bool)
-    assert active.sum() > 50, "the disturbance branch should switch on in the first segments (S5: 93, 73, …)"
+    assert active.sum() > 50, "the disturbance branch should switch on early (the authors': 93, 73, …)"
     np.testing.assert_array_equal(x_delta[~active], 0.0)
     np.testing.assert_array_equal(x_delta[active], e[active])
     assert (coc.column("det_L")[calm][active] >= 1e-75).all()

@@ -1,4 +1,4 @@
-"""COC exactly as the reference implementation behaves (REFERENCE-IMPLEMENTATION S8.3): the faithful copy.
+"""COC exactly as the reference implementation behaves (docs/reference.md, the COC): the faithful copy.
 
 Each step n, with the previous output τ_{n-1} and error e_{n-1} (zero at n = 1):
 

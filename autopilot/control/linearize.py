@@ -3,9 +3,9 @@
 f(x, τ) = [J(η) ν ; M⁻¹(τ - w(η) - C(ν)ν - D(ν)ν - g(η))] on the 12-state x = [η; ν] (η with zyx Euler
 angles), from the vehicle preset's Fossen model (`sim.model.dynamics`). w(η) is the reference's current term
 for a
-design current d* (REFERENCE-IMPLEMENTATION S5): w_i = κ_i y_i² with y = J(η)⁻¹ [d*; 0; 0; 0], or, with
-`paper_power_quirk`, the element-wise power κ_i^(2 y_i) that the authors' symbolic code evaluated (it adds
-attitude → force coupling to A, and so changes K; needed to match their `data.mat`).
+design current d* (docs/reference.md, the linearisation): w_i = κ_i y_i² with y = J(η)⁻¹ [d*; 0; 0; 0],
+or, with `paper_power_quirk`, the element-wise power κ_i^(2 y_i) that the authors' symbolic code evaluated
+(it adds attitude → force coupling to A, and so changes K; needed to match their `data.mat`).
 """
 
 import numpy as np

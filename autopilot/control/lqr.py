@@ -1,9 +1,9 @@
 """Linear-quadratic regulator on the linearised hover model.
 
 `continuous_lqr` solves the continuous-time algebraic Riccati equation, as the reference's MATLAB
-`lqr(A, B, Q, R)` does with a scalar R expanded to R·I (REFERENCE-IMPLEMENTATION S6); `discrete_lqr` solves
-the discrete one on the exact zero-order-hold model, for control rates where the continuous gain is no longer
-right.
+`lqr(A, B, Q, R)` does with a scalar R expanded to R·I (docs/reference.md, the LQR gain); `discrete_lqr`
+solves the discrete one on the exact zero-order-hold model, for control rates where the continuous gain is
+no longer right.
 """
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Sliding-mode controller as the reference codes it (REFERENCE-IMPLEMENTATION S8.2).
+"""Sliding-mode controller as the reference codes it (docs/reference.md, the SMC).
 
 Surface s = ẽ₁:₆ + c ν (ν the measured body velocity), and
 

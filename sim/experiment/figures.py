@@ -14,9 +14,9 @@ from sim.experiment.run import Run
 COLOURS = {"smc": "tab:green", "coc-paper": "tab:red", "lqr": "tab:blue", "coc": "tab:orange"}
 BAR_ORDER = ("smc", "coc-paper", "lqr", "coc")  # Fig. 6's order, then Tidehold's coc
 POSE_LABELS = ["x [m]", "y [m]", "z [m]", "φ [deg]", "θ [deg]", "ψ [deg]"]
-# Fig. 4 smoothing: k̄_n = 0.95 k̄_{n-1} + 0.05 k_n, k̄_1 = 1 (REFERENCE-IMPLEMENTATION S10)
+# Fig. 4 smoothing: k̄_n = 0.95 k̄_{n-1} + 0.05 k_n, k̄_1 = 1 (docs/reference.md, the Fig. 4 smoothing)
 EMA_WEIGHT = 0.05
-PAPER_THRUST_DIVISOR = 500.0  # the paper's Fig. 5 plots F/500 (MLX:218)
+PAPER_THRUST_DIVISOR = 500.0  # the paper's Fig. 5 plots F/500 (docs/reference.md, the thrust allocation)
 
 
 def _pose_error(run: Run) -> np.ndarray:

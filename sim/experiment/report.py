@@ -1,8 +1,8 @@
 """The experiment's report (Markdown): this run's numbers beside the paper's, and why they differ.
 
-Pure: `build_report` turns runs into text; the CLI writes it. The paper's numbers below are copied from the
-reference notes (REFERENCE-RESULTS.md §2, §3 and §5; raw sums in its data/segment_costs.csv): the authors'
-2025-01-11 MATLAB run, whose `data.mat` holds exactly the bar heights of the published Fig. 6.
+Pure: `build_report` turns runs into text; the CLI writes it. The paper's numbers below are those of
+docs/reference.md (the authors' results): the authors' 2025-01-11 MATLAB run, whose `data.mat` holds exactly
+the bar heights of the published Fig. 6.
 """
 
 from dataclasses import dataclass
@@ -13,13 +13,13 @@ from sim.experiment.run import Run, segment_sums
 
 PAPER_NAME = {"lqr": "LQR", "smc": "SMC", "coc-paper": "COC", "coc": "coc (well-posed)"}
 
-# log10 of the per-segment cost sums, authors 2025-01-11 (= Fig. 6; REFERENCE-RESULTS §2, segment_costs.csv).
+# log10 of the per-segment cost sums, authors 2025-01-11 (= Fig. 6; docs/reference.md).
 AUTHORS_LOG10_SEGMENT_COST = {
     "lqr": (5.8201, 5.2696, 5.0659, 4.8655, 4.6677, 4.6405, 4.5916, 4.4900, 4.3527, 4.2851),
     "smc": (8.5689, 8.1445, 7.9380, 7.7631, 7.3070, 6.5993, 7.0392, 6.8042, 6.5094, 6.3045),
     "coc-paper": (7.0721, 5.8904, 1.3502, 1.0741, 0.7953, 4.0717, 4.2570, 4.2379, 4.1451, 4.1397),
 }
-# The same for the paper's variants on paper-auv (REFERENCE-RESULTS §4 and segment_costs.csv), each with its
+# The same for the paper's variants on paper-auv (docs/reference.md, the authors' results), each with its
 # source; their costs weight Q as the scenario does (S.4: 1000 Q, S.6: 200 Q).
 AUTHORS_VARIANT_LOG10_SEGMENT_COST = {
     "increasing": (
@@ -47,13 +47,13 @@ AUTHORS_VARIANT_LOG10_SEGMENT_COST = {
         },
     ),
 }
-# The authors' second run (2025-02-19, `Data/`): the same code, a COC 100× apart after step 1000 (§2).
+# The authors' second run (2025-02-19, `Data/`): the same code, a COC 100× apart after step 1000.
 AUTHORS_0219_LOG10_COC = (7.0219, 5.9455, 0.2115, 0.0033, -0.1957, 4.0703, 5.7624, 6.1153, 6.0259, 6.0047)
-# An independent Python re-implementation with the same exact (expm) step as ours (§2).
+# An independent Python re-implementation with the same exact (expm) step as ours.
 PYTHON_EXPM_LOG10_SMC = (8.5693, 8.1550, 7.9417, 7.8331, 7.5336, 6.9361, 7.0179, 6.7346, 6.6168, 6.4270)
-# COC steps with det(L_win) ≥ 1e-75 per segment, authors 2025-01-11 (§5).
+# COC steps with det(L_win) ≥ 1e-75 per segment, authors 2025-01-11.
 AUTHORS_COC_ACTIVE_PER_SEGMENT = (93, 73, 0, 0, 0, 0, 0, 0, 0, 0)
-# Final errors (iteration 1999) and max |F| over the 8 thrusters, authors 2025-01-11 (§3).
+# Final errors (iteration 1999) and max |F| over the 8 thrusters, authors 2025-01-11.
 AUTHORS_FINAL = {
     "lqr": ((-0.562, -0.422, -0.148), (-0.54, 2.17, -0.15), 4371.0),
     "smc": ((-0.090, -0.035, -0.068), (-0.04, 0.03, -0.11), 232193.0),
@@ -162,7 +162,7 @@ def _cost_section(setup: Setup, segments: dict[str, np.ndarray]) -> list[str]:
         "## Segment costs, log10",
         "",
         "Segment s sums J_step = eᵀQe + R‖τ‖² over iterations 200(s−1)+1 … 200s−1",
-        "(REFERENCE-IMPLEMENTATION S9); raw sums are in `segments.csv`.",
+        "(docs/reference.md, the cost); raw sums are in `segments.csv`.",
         "",
         *_table(header, rows),
     ]
@@ -201,7 +201,8 @@ def _smc_text(setup: Setup, ours: np.ndarray, runs: dict[str, Run]) -> str:
         f"to {diff[3:k].max():.3f} before the current: its sign() switching makes it sensitive to the "
         "integration error of each 1 s step, and the authors integrate with ode15s (RelTol 1e-3), where the "
         "paper integrator is exact. An independent Python re-implementation with the exact step "
-        f"(REFERENCE-RESULTS §2) is within {expm[:k].max():.4f} of this run in segments 1–{k} "
+        f"(docs/reference.md, the authors' results) is within {expm[:k].max():.4f} of this run in "
+        f"segments 1–{k} "
         f"({expm[k:].max():.3f} in segments {k + 1}–10, which also follow the current)."
     )
 

@@ -1,11 +1,11 @@
 """Run one controller through one scenario in process, recording every step.
 
-The loop is the reference's (REFERENCE-IMPLEMENTATION S0): at iteration n = 1 … steps, record e_n, compute
+The loop is the reference's (docs/reference.md, the loop): at iteration n = 1 … steps, record e_n, compute
 τ_n, allocate it to the thrusters, and integrate the plant over dt. The control side is the autopilot's own
 `AutopilotCore`, armed in GUIDED at the scenario's target, so an experiment runs exactly the code the SITL
-runs. The per-step cost is J_step = e_nᵀ (q_factor·Q) e_n + R ‖τ_n‖² (S9), over the error the controller
-sees. With sensor noise the controller sees a measured state (`sim.model.sensor_noise`); the true state of
-every step is kept beside the table, in `Run.true_x12`.
+runs. The per-step cost is J_step = e_nᵀ (q_factor·Q) e_n + R ‖τ_n‖² (docs/reference.md, the cost), over
+the error the controller sees. With sensor noise the controller sees a measured state
+(`sim.model.sensor_noise`); the true state of every step is kept beside the table, in `Run.true_x12`.
 """
 
 from dataclasses import dataclass
@@ -88,7 +88,8 @@ def run(
 def segment_sums(
     run: Run, segment_steps: int = 200, segments: int = 10, column: str = "J_step"
 ) -> np.ndarray:
-    """Per-segment sums of `column` (S9): segment s sums iterations 200(s-1)+1 … 200s-1.
+    """Per-segment sums of `column` (docs/reference.md, the cost): segment s sums iterations
+    200(s-1)+1 … 200s-1.
 
     The J_step sums are the raw Fig. 6 costs; over "active" they count COC's steps with its switch on.
     """

@@ -17,7 +17,7 @@ import numpy as np
 from sim.model.kinematics import skew
 from sim.model.vehicle import Vehicle
 
-# The paper's drag coefficients ½ρC_dA per translation axis [N/(m/s)²] (GRM:229-237)
+# The paper's drag coefficients ½ρC_dA per translation axis [N/(m/s)²] (docs/reference.md, the current)
 PAPER_DRAG_N_PER_M2_S2 = 0.5 * 1050 * 0.38 * np.array([np.pi / 4, 1.5, np.pi / 4])
 
 
