@@ -114,6 +114,8 @@ def test_a_raising_controller_latches_a_failsafe_reported_on_the_wire_until_the_
             assert status.onboard_control_sensors_health & WITH_THE_CONTROLLER == 0
             assert status.onboard_control_sensors_health & SENSORS == SENSORS
             assert gcs.wait("GPS_RAW_INT", timeout_s=5).fix_type == mavlink.GPS_FIX_TYPE_3D_FIX
+            servo = gcs.wait("SERVO_OUTPUT_RAW", timeout_s=5)
+            assert [getattr(servo, f"servo{k}_raw") for k in range(1, 9)] == [1500] * 8  # zero thrust
             assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == 0
             gcs.wait_text("Failsafe cleared: disarmed", 5)
             gcs.wait("HEARTBEAT", lambda m: vehicle(m) and m.system_status == mavlink.MAV_STATE_STANDBY, 5)
