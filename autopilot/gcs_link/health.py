@@ -8,12 +8,17 @@ a non-finite frame and while the sim-link failsafe holds, none is. The pre-arm b
 `is_global_position_ok` / `is_local_position_ok` read. The battery is always present, and enabled and healthy
 only when the vehicle preset has one (`[battery]`), as ArduPilot's `GCS::update_sensor_status_flags` sets it
 for a configured monitor or none.
+
+A controller fault (the latched failsafe of `AutopilotCore`) leaves the sensors healthy and marks what failed:
+the control loops (rate, attitude, yaw, depth and position control) and the pre-arm check, until disarmed.
+ArduSub reports its control loops always healthy, having no such fault.
 """
 
 import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.core import CONTROLLER_FAULT
 from sim.wire.names import Mode
 
 __all__ = ["sensors", "state_ok"]
@@ -39,12 +44,18 @@ PRESENT = (
 )
 # Healthy geofence although we have none: MAVProxy reports a "fence breach" otherwise.
 ALWAYS_HEALTHY = (PRESENT & ~SENSED) | S.MAV_SYS_STATUS_GEOFENCE
+CONTROL_LOOPS = (  # unhealthy while a controller fault holds
+    S.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | S.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | CONTROLS
+)
 HOLD_MODES = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO)  # ArduSub: depth and xy control
 
 
 def state_ok(core) -> bool:
     """Whether the sensors (the sim's state frames) are good: received, finite, link alive."""
-    return core.failsafe is None and all(map(math.isfinite, core.x12.tolist()))
+    return core.failsafe in (None, CONTROLLER_FAULT) and all(map(math.isfinite, core.x12.tolist()))
 
 
 def sensors(core) -> tuple[int, int, int]:
@@ -58,4 +69,6 @@ def sensors(core) -> tuple[int, int, int]:
     if core.vehicle.battery is None:  # ArduPilot without a battery monitor: present, not enabled nor healthy
         enabled &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
         health &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
+    if core.failsafe == CONTROLLER_FAULT:
+        health &= ~(CONTROL_LOOPS | S.MAV_SYS_STATUS_PREARM_CHECK)
     return PRESENT, enabled, health
