@@ -1,5 +1,6 @@
 """The limits a vehicle keeps, whoever asks: depth between the surface and a maximum, a horizontal fence round
-home, a largest jump per setpoint, a largest commanded speed. Pure functions of numbers (world NED, SI).
+home, the fence's polygons and circles (`autopilot.zones`, uploaded as the fence list), a largest jump per
+setpoint, a largest commanded speed. Pure functions of numbers (world NED, SI).
 
 ArduSub's names and meanings (AC_Fence, ArduSub Parameters.cpp) where they exist: FENCE_ENABLE, FENCE_ALT_MIN
 (the deepest the vehicle may go, as a negative altitude: -300 m is 300 m deep), FENCE_RADIUS (m from home),
@@ -14,12 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.zones import Zone
+
 __all__ = ["FENCE_ACTIONS", "Limits"]
 
 FLOAT32_MAX = 3.4e38
 # FENCE_ACTION: what a breach while armed does
 REPORT, HOLD, SURFACE, DISARM = 0, 1, 2, 3
 FENCE_ACTIONS = {REPORT: "report only", HOLD: "hold at the fence", SURFACE: "surface", DISARM: "disarm"}
+ZONE_MARGIN_M = 0.5  # a point moved inside a zone goes this far past its boundary
+INSIDE_PASSES = 16  # pushes into one zone after another before the nearest single push is taken
 
 
 @dataclass(frozen=True)
@@ -29,7 +34,7 @@ class Limits:
     max_depth_m : deepest target [m, NED z]; surface_depth_m : shallowest target [m] (ArduSub SURFACE_DEPTH);
     fence_radius_m : horizontal distance from home [m]; max_setpoint_m : largest distance of a new target
     from the vehicle [m] (0: none); max_speed_m_s : velocity setpoints are clamped to this;
-    action : FENCE_ACTION
+    action : FENCE_ACTION; zones : the fence's inclusion and exclusion zones (world NED)
     """
 
     enabled: bool = True
@@ -40,6 +45,7 @@ class Limits:
     max_speed_m_s: float = 1.0
     action: int = HOLD
     home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    zones: tuple[Zone, ...] = ()
 
     def position_refusal(self, pos_ned_m: np.ndarray) -> str | None:
         """Why a target at `pos_ned_m` is refused (naming the limit), or None."""
@@ -54,6 +60,9 @@ class Limits:
             return f"above SURFACE_DEPTH {-self.surface_depth_m * 100:g} cm"
         if self.horizontal_m(pos) > self.fence_radius_m:
             return f"outside FENCE_RADIUS {self.fence_radius_m:g} m"
+        zone = self.zone_violated(float(pos[0]), float(pos[1]))
+        if zone is not None:
+            return f"{'outside' if zone.inclusion else 'inside'} {zone.name}"
         return None
 
     def setpoint_refusal(self, pos_ned_m: np.ndarray, vehicle_ned_m: np.ndarray) -> str | None:
@@ -69,18 +78,48 @@ class Limits:
     def horizontal_m(self, pos_ned_m: np.ndarray) -> float:
         return math.hypot(pos_ned_m[0] - self.home_ned_m[0], pos_ned_m[1] - self.home_ned_m[1])
 
+    def zone_violated(self, n: float, e: float):
+        """The first zone the point (n, e) is not allowed in, or None."""
+        return next((z for z in self.zones if z.violated_by(n, e)), None)
+
     def inside(self, pos_ned_m: np.ndarray) -> np.ndarray:
-        """The point of the allowed volume nearest `pos_ned_m` (itself when inside)."""
+        """A point of the allowed volume near `pos_ned_m` (itself when inside): the nearest one for the depth
+        and FENCE_RADIUS; across a zone's boundary, ZONE_MARGIN_M in, for the zones."""
         pos = np.clip(np.asarray(pos_ned_m, float), -FLOAT32_MAX / 2, FLOAT32_MAX / 2)
         if not self.enabled:
             return pos
         out = pos.copy()
         out[2] = min(max(out[2], self.surface_depth_m), self.max_depth_m)
-        r = self.horizontal_m(out)
-        if r > self.fence_radius_m:
-            home = np.array(self.home_ned_m[:2])
-            out[:2] = home + (out[:2] - home) * (self.fence_radius_m / r)
+        out[:2] = self._within_radius(*out[:2])
+        if self.zones:
+            out[:2] = self._within_zones(float(out[0]), float(out[1]))
         return out
+
+    def _within_radius(self, n: float, e: float) -> tuple[float, float]:
+        hn, he = self.home_ned_m[:2]
+        r = math.hypot(n - hn, e - he)
+        if r <= self.fence_radius_m:
+            return n, e
+        return hn + (n - hn) * (self.fence_radius_m / r), he + (e - he) * (self.fence_radius_m / r)
+
+    def _allowed(self, n: float, e: float) -> bool:
+        hn, he = self.home_ned_m[:2]
+        return math.hypot(n - hn, e - he) <= self.fence_radius_m and self.zone_violated(n, e) is None
+
+    def _within_zones(self, n: float, e: float) -> tuple[float, float]:
+        """Pushed into each zone it breaks in turn (and back within FENCE_RADIUS); where that does not settle
+        (zones that overlap awkwardly), the nearest allowed point among one push into each zone and points
+        along every zone's boundary; else as is (no point is allowed)."""
+        p = (n, e)
+        for _ in range(INSIDE_PASSES):
+            zone = self.zone_violated(*p)
+            if zone is None:
+                return p
+            p = self._within_radius(*zone.pushed_in(*p, ZONE_MARGIN_M))
+        candidates = [z.pushed_in(n, e, ZONE_MARGIN_M) for z in self.zones]
+        candidates += [q for z in self.zones for q in z.boundary_points(ZONE_MARGIN_M)]
+        allowed = [q for q in (self._within_radius(*c) for c in candidates) if self._allowed(*q)]
+        return min(allowed, key=lambda q: math.hypot(q[0] - n, q[1] - e)) if allowed else p
 
     def breach(self, pos_ned_m: np.ndarray) -> str | None:
         """Which limit the vehicle at `pos_ned_m` is outside (None: inside, not finite, or limits off).
@@ -92,7 +131,10 @@ class Limits:
             return "max depth"
         if math.hypot(x - self.home_ned_m[0], y - self.home_ned_m[1]) > self.fence_radius_m:
             return "fence radius"
-        return None
+        if not math.isfinite(x + y):
+            return None
+        zone = self.zone_violated(x, y)
+        return None if zone is None else zone.name
 
     def clamp_velocity(self, vel_ned_m_s: np.ndarray) -> np.ndarray:
         """A velocity setpoint no faster than max_speed_m_s, same direction."""

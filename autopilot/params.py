@@ -320,8 +320,9 @@ class Params:
     def controller(self) -> str:
         return CONTROLLERS[int(self.value("CTRL_TYPE"))]
 
-    def limits(self, home_ned_m=(0.0, 0.0, 0.0)) -> Limits:
-        """The vehicle's limits as the parameters set them."""
+    def limits(self, home_ned_m=(0.0, 0.0, 0.0), zones=()) -> Limits:
+        """The vehicle's limits as the parameters set them, with the fence's `zones` (uploaded, not
+        parameters)."""
         v = self.value
         return Limits(
             bool(v("FENCE_ENABLE")),
@@ -332,6 +333,7 @@ class Params:
             v("WPNAV_SPEED") / 100,
             int(v("FENCE_ACTION")),
             tuple(home_ned_m),
+            tuple(zones),
         )
 
     def thrust_limits_n(self) -> tuple[float | None, float | None]:
@@ -364,7 +366,7 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
     if "PILOT_DEPTH_RATE" in names:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
     if {d.name for d in limit_definitions()} & set(names):
-        limits = params.limits(core.limits.home_ned_m)
+        limits = params.limits(core.limits.home_ned_m, core.limits.zones)
         if limits.max_depth_m < limits.surface_depth_m:
             return "FENCE_ALT_MIN: above SURFACE_DEPTH"
         core.limits = limits

@@ -18,6 +18,8 @@ from pathlib import Path
 
 from pymavlink import mavutil
 
+from autopilot.gcs_link.geodetic import Origin
+
 ROOT = Path(__file__).resolve().parents[1]
 mavlink = mavutil.mavlink
 
@@ -273,6 +275,19 @@ class Client:
         self.conn.close()
 
 
+def armed_in_guided(port: int) -> Client:
+    """A Client on `port`, once the vehicle streams its position, with it armed in GUIDED (ArduSub's 4)."""
+    c = Client(port)
+    try:
+        c.wait("LOCAL_POSITION_NED", timeout_s=30)
+        assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4).result == 0
+        assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    except BaseException:
+        c.close()
+        raise
+    return c
+
+
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
 MODULES = "mode,param,wp,arm,cmdlong,link,misc,rally,fence,log,signing"
 
@@ -327,3 +342,60 @@ class MavProxy:
             except subprocess.TimeoutExpired:  # its module threads can ignore SIGTERM
                 self.process.kill()
                 self.process.wait()
+
+
+# ---- the mission protocol's lists (mission, fence, rally) --------------------------------------------------
+
+ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
+MISSION, FENCE, RALLY = 0, mavlink.MAV_MISSION_TYPE_FENCE, mavlink.MAV_MISSION_TYPE_RALLY
+INCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+
+
+def list_item(
+    c, seq, command, n_m, e_m, p1=0.0, frame=mavlink.MAV_FRAME_GLOBAL_INT, z=0.0, mission_type=FENCE
+):
+    """A fence or rally item at (n_m, e_m) from the origin."""
+    lat, lon, _ = ORIGIN.to_geodetic([n_m, e_m, 0.0])
+    x, y = round(lat * 1e7), round(lon * 1e7)
+    return mavlink.MAVLink_mission_item_int_message(
+        c.sysid, 1, seq, frame, command, 0, 0, p1, 0, 0, 0, x, y, z, mission_type
+    )
+
+
+def square_fence(c, first_seq, n0, e0, side_m, command=INCLUSION) -> list:
+    """The four vertices of a square polygon, its south-west corner at (n0, e0)."""
+    corners = [(n0, e0), (n0 + side_m, e0), (n0 + side_m, e0 + side_m), (n0, e0 + side_m)]
+    return [list_item(c, first_seq + k, command, n, e, 4) for k, (n, e) in enumerate(corners)]
+
+
+def upload_list(c: Client, items, mission_type: int):
+    """Upload `items` as the list `mission_type`, answering each request; the final MISSION_ACK."""
+    c.mav.mission_count_send(c.sysid, 1, len(items), mission_type)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        m = c.recv(0.2)
+        if m is not None and m.get_type() == "MISSION_ACK" and m.mission_type == mission_type:
+            return m
+        if m is not None and m.get_type() == "MISSION_REQUEST_INT" and m.mission_type == mission_type:
+            c.mav.send(items[m.seq])
+    raise AssertionError("upload never finished")
+
+
+def list_count(c: Client, mission_type: int) -> int:
+    c.mav.mission_request_list_send(c.sysid, 1, mission_type)
+    return c.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type).count
+
+
+def download_list(c: Client, mission_type: int) -> list:
+    """The stored items of the list `mission_type` (MISSION_ITEM_INT)."""
+    items = []
+    for seq in range(list_count(c, mission_type)):
+        c.mav.mission_request_int_send(c.sysid, 1, seq, mission_type)
+        answer = c.wait("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s and m.mission_type == mission_type)
+        items.append(answer)
+    c.mav.mission_ack_send(c.sysid, 1, 0, mission_type)
+    return items
+
+
+def item_fields(items) -> list[tuple]:
+    return [(i.seq, i.frame, i.command, i.param1, i.x, i.y, i.z, i.mission_type) for i in items]

@@ -6,20 +6,16 @@ MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters 
 import math
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, armed_in_guided, mavlink
 
-GUIDED = 4  # ArduSub custom mode
 MASK_POSITION_YAW, MASK_VELOCITY = 0x9F8, 0x1C0 | 0x7 | 0x400
 
 
 @pytest.fixture(scope="module")
 def gcs():
     with Sitl(autopilot_args=("--controller", "lqr")) as sitl:
-        c = Client(sitl.gcs_port)
+        c = armed_in_guided(sitl.gcs_port)
         try:
-            c.wait("LOCAL_POSITION_NED", timeout_s=30)
-            assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
-            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
             yield c
         finally:
             c.close()

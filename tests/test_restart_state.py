@@ -1,8 +1,20 @@
-"""What a restarted autopilot keeps with `--state-dir`: the mission (written atomically on every accepted
-upload, read back at start, the vehicle holding rather than resuming AUTO), and a corrupt state file is
-reported with its path while the vehicle starts on defaults. Real autopilot processes."""
+"""What a restarted autopilot keeps with `--state-dir`: the mission, the fence and the rally points (written
+atomically on every accepted upload, read back at start, the vehicle holding rather than resuming AUTO; the
+fence kept by the mission uploaded after the restart), and a corrupt or invalid state file is reported with
+its path while the vehicle starts on defaults. Real autopilot processes."""
 
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import (
+    FENCE,
+    RALLY,
+    Client,
+    Sitl,
+    download_list,
+    item_fields,
+    list_item,
+    mavlink,
+    square_fence,
+    upload_list,
+)
 
 WAYPOINTS = [(2.0, 0.0, 10.0), (2.0, 3.0, 12.0)]
 AUTO = 3  # ArduSub custom mode
@@ -112,3 +124,50 @@ def test_a_vehicle_restarted_in_auto_resumes_only_when_auto_resume_says_so(tmp_p
         assert (mode == AUTO) == bool(resume)
         said = "resuming AUTO at item 1" if resume else "holding, AUTO not resumed"
         assert said in err
+
+
+def test_the_fence_and_rally_points_survive_a_restart_and_the_fence_still_holds(tmp_path):
+    sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        fence = square_fence(c, 0, -20, -20, 40)
+        rally = [list_item(c, 0, mavlink.MAV_CMD_NAV_RALLY_POINT, 5, 5, frame=6, z=-3.0, mission_type=RALLY)]
+        assert upload_list(c, fence, FENCE).type == mavlink.MAV_MISSION_ACCEPTED
+        assert upload_list(c, rally, RALLY).type == mavlink.MAV_MISSION_ACCEPTED
+    finally:
+        c.close()
+        sitl.stop_autopilot()
+    assert (tmp_path / "fence.json").exists() and (tmp_path / "rally.json").exists()
+
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        assert item_fields(download_list(c, FENCE)) == item_fields(fence)
+        assert item_fields(download_list(c, RALLY)) == item_fields(rally)
+        beyond = mission_items(c)
+        beyond[2] = list_item(c, 2, mavlink.MAV_CMD_NAV_WAYPOINT, 30, 0, frame=6, z=-10.0, mission_type=0)
+        c.statustexts.clear()
+        assert upload(c, beyond) == mavlink.MAV_MISSION_INVALID_PARAM5_X
+        assert c.wait_text("Mission item 2") == "Mission item 2: outside polygon #0"
+    finally:
+        c.close()
+        err = sitl.stop_autopilot()
+    assert "fence of 4 items restored" in err and "rally points of 1 item restored" in err
+
+
+def test_a_corrupt_or_invalid_fence_file_is_reported_and_the_vehicle_starts_with_none(tmp_path):
+    vertex = [0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 2, 0, 0, 0, 470000000, 80000000, 0, 1]
+    (tmp_path / "fence.json").write_text(f"[{vertex}]")  # a polygon of 2 vertices, one of them missing
+    (tmp_path / "rally.json").write_text("[[0, 5100")  # truncated
+    sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
+    sitl.start_autopilot()
+    c = Client(sitl.gcs_port)
+    try:
+        assert download_list(c, FENCE) == [] and download_list(c, RALLY) == []
+    finally:
+        c.close()
+        err = sitl.stop_autopilot()
+    assert "saved fence refused now (item 0: 2 vertices, < 3): not loaded" in err
+    assert f"{tmp_path / 'rally.json'}: not valid JSON (truncated or corrupt); no rally points loaded" in err
+    assert "Traceback" not in err

@@ -30,6 +30,7 @@ from autopilot.params import Params, apply_params
 from sim.wire import signing
 from sim.wire.datagram import parse_datagram
 from sim.wire.identity import IDENTITIES
+from sim.wire.mission_items import FENCE, RALLY
 from sim.wire.names import Mode
 
 __all__ = ["COMPONENT_ID", "GcsLink", "LinkConfig"]
@@ -455,6 +456,11 @@ class GcsLink(Component):
             self._send(peer, reply)
 
     def _restore_mission(self) -> None:
+        for kind in (FENCE, RALLY):  # the fence first: the mission must keep it
+            items, warning = self.mission_store.load(kind)
+            self.warnings += [warning] if warning else []
+            if items:
+                self.warnings.append(self.mission.restore(kind, items, self.origin, self.home_ned_m))
         items, warning = self.mission_store.load()
         if warning:
             self.warnings.append(warning)
@@ -477,16 +483,16 @@ class GcsLink(Component):
         if self.core.set_mission_current(seq).ok and self.core.set_mode(Mode.AUTO).ok:
             self._statustext(NOTICE, f"Restarted: AUTO resumed at item {self.mission.seq_of(seq)}")
 
-    def _kept(self, before: list) -> None:
-        """Save the mission when a request changed it: before the MISSION_ACK, so that accepted is kept."""
-        if self.mission.items is not before:
-            problem = self.mission_store.save(self.mission.items)
+    def _kept(self, before: dict) -> None:
+        """Save each list a request changed: before the MISSION_ACK, so that accepted is kept."""
+        for kind, items in self.mission.stored().items():
+            problem = self.mission_store.save(items, kind) if items is not before[kind] else None
             if problem:
                 self.refuse(problem)
 
     def _on_mission_count(self, peer, msg, now_s):
         if self._for_us(msg):
-            before = self.mission.items
+            before = self.mission.stored()
             replies = self.mission.on_count(peer.addr, self._source(msg), msg.count, msg.mission_type, now_s)
             self._kept(before)
             self._reply(peer, replies)
@@ -500,7 +506,7 @@ class GcsLink(Component):
                 peer, mavlink.MAVLink_mission_ack_message(*self._source(msg), result, msg.mission_type)
             )
             return
-        before = self.mission.items
+        before = self.mission.stored()
         replies = self.mission.on_item(peer.addr, msg, self.origin, self.home_ned_m, now_s)
         self._kept(before)
         self._reply(peer, replies)
@@ -520,7 +526,7 @@ class GcsLink(Component):
 
     def _on_mission_clear_all(self, peer, msg, now_s):
         if self._for_us(msg):
-            before = self.mission.items
+            before = self.mission.stored()
             reply = self.mission.clear(self._source(msg), msg.mission_type)
             self._kept(before)
             self._reply(peer, [reply])

@@ -12,9 +12,22 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["ABSOLUTE_ALT_FRAMES", "GLOBAL_SCALE", "LOCAL_SCALE", "MISSION", "Item", "xy_scale"]
+__all__ = [
+    "ABSOLUTE_ALT_FRAMES",
+    "FENCE",
+    "GLOBAL_SCALE",
+    "LOCAL_SCALE",
+    "MISSION",
+    "RALLY",
+    "Item",
+    "xy_scale",
+]
 
-MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+MISSION, FENCE, RALLY = (
+    mavlink.MAV_MISSION_TYPE_MISSION,
+    mavlink.MAV_MISSION_TYPE_FENCE,
+    mavlink.MAV_MISSION_TYPE_RALLY,
+)
 LOCAL_SCALE = 1e4  # MISSION_ITEM_INT x, y of local frames: m × 1e4
 GLOBAL_SCALE = 1e7  # degE7
 ABSOLUTE_ALT_FRAMES = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
@@ -112,7 +125,7 @@ class Item:
         return mavlink.MAV_MISSION_ACCEPTED
 
     def message(
-        self, target: tuple[int, int], seq: int, current: bool
+        self, target: tuple[int, int], seq: int, current: bool, mission_type: int = MISSION
     ) -> mavlink.MAVLink_mission_item_int_message:
         return mavlink.MAVLink_mission_item_int_message(
             *target,
@@ -128,5 +141,5 @@ class Item:
             self.x,
             self.y,
             self.z,
-            MISSION,
+            mission_type,
         )
