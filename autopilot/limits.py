@@ -78,7 +78,7 @@ class Limits:
     def horizontal_m(self, pos_ned_m: np.ndarray) -> float:
         return math.hypot(pos_ned_m[0] - self.home_ned_m[0], pos_ned_m[1] - self.home_ned_m[1])
 
-    def zone_violated(self, n: float, e: float):
+    def zone_violated(self, n: float, e: float) -> Zone | None:
         """The first zone the point (n, e) is not allowed in, or None."""
         return next((z for z in self.zones if z.violated_by(n, e)), None)
 
@@ -131,9 +131,7 @@ class Limits:
             return "max depth"
         if math.hypot(x - self.home_ned_m[0], y - self.home_ned_m[1]) > self.fence_radius_m:
             return "fence radius"
-        if not math.isfinite(x + y):
-            return None
-        zone = self.zone_violated(x, y)
+        zone = self.zone_violated(x, y) if self.zones and math.isfinite(x + y) else None
         return None if zone is None else zone.name
 
     def clamp_velocity(self, vel_ned_m_s: np.ndarray) -> np.ndarray:

@@ -144,9 +144,11 @@ def test_request_message_interval_and_capabilities(gcs):
         "PARAM_FLOAT",
         "SET_POSITION_TARGET_LOCAL_NED",
         "PARAM_ENCODE_C_CAST",
+        "MISSION_FENCE",  # QGroundControl offers its fence editor only then
+        "MISSION_RALLY",
     ):
         assert caps & getattr(mavlink, f"MAV_PROTOCOL_CAPABILITY_{bit}")
-    assert not caps & (mavlink.MAV_PROTOCOL_CAPABILITY_FTP | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE)
+    assert not caps & (mavlink.MAV_PROTOCOL_CAPABILITY_FTP | mavlink.MAV_PROTOCOL_CAPABILITY_TERRAIN)
     assert (
         gcs.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1).result == mavlink.MAV_RESULT_ACCEPTED
     )
