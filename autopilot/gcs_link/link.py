@@ -458,7 +458,8 @@ class GcsLink(Component):
     def _restore_mission(self) -> None:
         for kind in (FENCE, RALLY):  # the fence first: the mission must keep it
             items, warning = self.mission_store.load(kind)
-            self.warnings += [warning] if warning else []
+            if warning:
+                self.warnings.append(warning)
             if items:
                 self.warnings.append(self.mission.restore(kind, items, self.origin, self.home_ned_m))
         items, warning = self.mission_store.load()
