@@ -356,9 +356,11 @@ class Params:
     def controller(self) -> str:
         return CONTROLLERS[int(self.value("CTRL_TYPE"))]
 
-    def limits(self, home_ned_m=(0.0, 0.0, 0.0)) -> Limits:
-        """The vehicle's limits as the parameters set them."""
-        return Limits(**fields_from(LIMIT_PARAMS, self.value), home_ned_m=tuple(home_ned_m))
+    def limits(self, home_ned_m=(0.0, 0.0, 0.0), zones=()) -> Limits:
+        """The vehicle's limits as the parameters set them, with the fence's `zones` (uploaded, not
+        parameters)."""
+        fields = fields_from(LIMIT_PARAMS, self.value)
+        return Limits(**fields, home_ned_m=tuple(home_ned_m), zones=tuple(zones))
 
     def thrust_limits_n(self) -> tuple[float | None, float | None]:
         """(reverse, forward) thruster limits [N], None where the preset's own apply."""
@@ -390,7 +392,7 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
     if "PILOT_DEPTH_RATE" in names:
         core.depth_rate_m_s = params.value("PILOT_DEPTH_RATE")
     if {p.name for p in LIMIT_PARAMS} & set(names):
-        limits = params.limits(core.limits.home_ned_m)
+        limits = params.limits(core.limits.home_ned_m, core.limits.zones)
         if limits.max_depth_m < limits.surface_depth_m:
             return "FENCE_ALT_MIN: above SURFACE_DEPTH"
         core.limits = limits
