@@ -35,6 +35,8 @@ __all__ = ["AutopilotCore", "Result", "Target", "Waypoint"]
 # MAV_SEVERITY of the events
 CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
 SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
+GUIDED_VELOCITY_TIMEOUT_S = 3.0  # a velocity target moves the target this long [s of sim time], as ArduSub's
+# GUIDED (GUIDED_VEL_TIMEOUT_MS): a ground station streams it to keep moving
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -170,6 +172,7 @@ class AutopilotCore:
         self._breach: str | None = None  # the fence limit the vehicle is outside (reported once)
         self._carrot: np.ndarray | None = None  # GUIDED/AUTO's setpoint on its way to the target
         self._circle: tuple[Circle, float] | None = None  # CIRCLE's circle and angle on it
+        self._velocity: tuple[np.ndarray, int] | None = None  # GUIDED's target velocity [m/s], until [usec]
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -255,6 +258,7 @@ class AutopilotCore:
         """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
         self._control.reset()
         self._reached_usec = None
+        self._velocity = None  # its expiry was on the old clock
 
     def set_sim_link(self, alive: bool) -> None:
         """The HIL link's health: losing it raises the failsafe (zero thrust), its return clears it."""
@@ -312,7 +316,8 @@ class AutopilotCore:
         return OK
 
     def set_target(self, target: Target) -> Result:
-        """A new hover target (GUIDED only, finite values). The controller's memory carries over."""
+        """A new hover target (GUIDED only, finite values); it ends a velocity target, as a position target
+        ends ArduSub's velocity control. The controller's memory carries over."""
         if self.mode is not Mode.GUIDED:
             return self._refuse("Target refused: not in GUIDED")
         pos = _vector(getattr(target, "pos_ned_m", None), 3)
@@ -323,6 +328,22 @@ class AutopilotCore:
         if reason is not None:
             return self._refuse(f"Target refused: {reason}"[:50])
         self.target = Target(pos, yaw)
+        self._velocity = None
+        return OK
+
+    def set_target_velocity(self, vel_ned_m_s: np.ndarray, yaw_rad: float) -> Result:
+        """Move the GUIDED target at vel_ned_m_s (3,) [m/s, world NED], clamped to the limits' speed, for
+        GUIDED_VELOCITY_TIMEOUT_S of sim time from now (a new one starts it again), heading yaw_rad. The
+        target stops at the limits; zero holds it. A mode change or a new target ends it."""
+        if self.mode is not Mode.GUIDED:
+            return self._refuse("Velocity refused: not in GUIDED")
+        vel = _vector(vel_ned_m_s, 3)
+        yaw = _number(yaw_rad)
+        if vel is None or yaw is None or not math.isfinite(yaw):
+            return self._refuse("Velocity refused: not finite")
+        self.target = Target(self.target.pos_ned_m, yaw)
+        until_usec = self.time_usec + round(GUIDED_VELOCITY_TIMEOUT_S * 1e6)
+        self._velocity = (self.limits.clamp_velocity(vel), until_usec) if vel.any() else None
         return OK
 
     def set_manual_input(self, x: float, y: float, z: float, r: float) -> Result:
@@ -399,6 +420,7 @@ class AutopilotCore:
     def _enter(self, mode: Mode) -> None:
         """Set up the holds of `mode` from the current state."""
         self._carrot = None
+        self._velocity = None
         if mode is Mode.AUTO:
             self._start_waypoint(self.mission_current)
         else:
@@ -433,6 +455,8 @@ class AutopilotCore:
             circle, angle = self._circle
             self._circle = circle, angle + circle.rate_rad_s * dt_s
             self.target = Target(*circle.point(angle))
+        if self._velocity is not None:
+            self._move_target(dt_s)
         if self.mode in (Mode.GUIDED, Mode.AUTO) and math.isfinite(self.speed_m_s):
             carrot = self.x12[:3] if self._carrot is None else self._carrot
             self._carrot = approach(carrot, self.target.pos_ned_m, self.speed_m_s, dt_s)
@@ -455,6 +479,17 @@ class AutopilotCore:
             depth, free = self.x12[2], FREE_XYZ
         self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
+
+    def _move_target(self, dt_s: float) -> None:
+        """GUIDED's velocity target moves the target over the part of this step before it expires; at a limit
+        (or SETPT_MAX_DIST_M from the vehicle) it stops there."""
+        vel, until_usec = self._velocity
+        left_s = (until_usec - self.time_usec) * 1e-6 + dt_s  # from the previous frame to the expiry
+        if left_s <= dt_s:
+            self._velocity = None
+        moved = self.limits.inside(self.target.pos_ned_m + vel * max(min(dt_s, left_s), 0.0))
+        if self.limits.setpoint_refusal(moved, self.x12[:3]) is None:
+            self.target = Target(moved, self.target.yaw_rad)
 
     def _pilot_wrench(self) -> np.ndarray:
         """Body FRD wrench of the pilot's sticks x, y, z, r [N, N·m]."""

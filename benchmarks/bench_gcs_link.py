@@ -3,8 +3,9 @@
     python benchmarks/bench_gcs_link.py      (with the project installed, e.g. .venv/bin/python)
 
 `after_control_step` runs after every control step of a lockstep run, so it is the cost that limits the
-speed-up; `on_timer` runs every 10 ms of wall time (heartbeat, battery, a velocity setpoint moving the target,
-due streams to two ground stations, here unreachable UDP ports so nothing waits). Medians and p99 over many
+speed-up; `on_timer` runs every 10 ms of wall time (heartbeat, battery, the failsafes, due streams to two
+ground stations, here unreachable UDP ports so nothing waits). A velocity setpoint moves the target in the
+core's control step (sim time), not here. Medians and p99 over many
 calls on an armed bluerov2-heavy in GUIDED. Targets: after_control_step ≤ 5 µs (a lockstep step is a few
 hundred µs), on_timer ≤ 200 µs (2 % of its period).
 """
@@ -13,7 +14,6 @@ import statistics
 import time
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import AutopilotCore
 from autopilot.gcs_link.link import GcsLink, LinkConfig
@@ -22,7 +22,7 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.names import Mode
 
 CALLS = 20000
-TARGET_US = {"after_control_step": 5.0, "on_timer": 200.0, "on_timer (velocity target)": 200.0}
+TARGET_US = {"after_control_step": 5.0, "on_timer": 200.0}
 
 
 def timed(call, n: int) -> list[float]:
@@ -53,12 +53,6 @@ def main() -> None:
         link.on_timer(time.monotonic())
 
     results = {"after_control_step": timed(step, CALLS), "on_timer": timed(tick, CALLS // 10)}
-    gcs = mavlink.MAVLink(None, 255, 190)
-    sink_slowly = mavlink.MAVLink_set_position_target_local_ned_message(  # velocity only, 0.1 m/s down
-        0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0xDC7, 0, 0, 0, 0, 0, 0.1, 0, 0, 0, 0, 0
-    )
-    link.on_datagram(link.sock, sink_slowly.pack(gcs), ("127.0.0.1", 11), time.monotonic())
-    results["on_timer (velocity target)"] = timed(tick, CALLS // 10)
     link.close()
     print(f"{'call':40s} {'median µs':>10s} {'p99 µs':>8s} {'target':>7s}")
     for name, samples in results.items():

@@ -29,6 +29,7 @@ from gcs.web.command import add_web_arguments, serve
 from sim.wire.identity import IDENTITIES, Identity
 from sim.wire.mission_items import Item
 from sim.wire.names import Mode
+from sim.wire.position_target import MASK_POSITION_YAW
 from sim.wire.signing import key_from_args
 
 mavlink = mavutil.mavlink
@@ -39,7 +40,6 @@ EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 
 COMMAND_TRIES, COMMAND_WAIT_S = 3, 1.5
 SETPOINT_PERIOD_S = 0.5
 PROGRESS_PERIOD_S = 1.0
-MASK_POSITION_YAW = 0x9F8  # POSITION_TARGET_TYPEMASK: velocity, acceleration, yaw rate ignored
 MASK_POSITION = MASK_POSITION_YAW | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 
 

@@ -18,6 +18,8 @@ from collections.abc import Iterator
 from gcs_support import Client
 from pymavlink.dialects.v20 import common as mavlink
 
+from sim.wire.position_target import MASK_POSITION_YAW
+
 __all__ = ["autopilot_hil_port", "blast", "hostile_datagrams", "snapshot"]
 
 # Values no parameter, command or setpoint may take (a fence of 1e30 m or a depth of 3.4e38 m is no target).
@@ -55,7 +57,7 @@ def _hostile_messages(rng: random.Random, sysid: int) -> list:
         mavlink.MAVLink_mission_clear_all_message(other, 1, 0),
         mavlink.MAVLink_mission_set_current_message(sysid, 1, rng.randrange(1, 65535)),
         mavlink.MAVLink_set_position_target_local_ned_message(
-            0, sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, e(), e(), e(), 0, 0, 0, 0, 0, 0, e(), 0
+            0, sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, e(), e(), e(), *[0] * 6, e(), 0
         ),
         mavlink.MAVLink_manual_control_message(other, 1000, 1000, 1000, 1000, 0),
         mavlink.MAVLink_setup_signing_message(other, 1, [rng.randrange(256) for _ in range(32)], 0),

@@ -93,7 +93,10 @@ def test_every_refused_request_leaves_the_state_unchanged():
     assert core.set_mission([good, good]).ok
     assert_refused(core, core.set_mode, "GUIDED")
     assert_refused(core, core.set_target, Target(np.array([1.0, 2.0, 3.0]), 0.0))  # not in GUIDED
+    assert_refused(core, core.set_target_velocity, np.array([0.1, 0.0, 0.0]), 0.0)  # not in GUIDED
     core.set_mode(Mode.GUIDED)
+    for vel, yaw in (([np.nan, 0.0, 0.0], 0.0), ([0.1, 0.0], 0.0), ([0.1, 0.0, 0.0], np.inf), ("up", 0.0)):
+        assert_refused(core, core.set_target_velocity, vel, yaw)
     for bad in (
         Target(np.array([np.nan, 0.0, 0.0]), 0.0),
         Target(np.array([1.0, 2.0]), 0.0),
@@ -263,6 +266,60 @@ def test_retargeting_keeps_the_controller_memory():
             expected = coc.step(*heading_frame(state.x12, setpoint)).tau
             np.testing.assert_array_equal(core.last_step.tau, expected)
             plant.step(thrust, BLUEROV_DT_S)
+
+
+def step_still(core: AutopilotCore, x12: np.ndarray, t_s: float, until_s: float, dt_s: float) -> float:
+    """Control steps on a vehicle that stays at x12, from sim time t_s to until_s; the sim time reached."""
+    while t_s < until_s - 1e-9:
+        t_s += dt_s
+        core.control_step(usec(t_s), x12)
+    return t_s
+
+
+@pytest.mark.parametrize("dt_s", [BLUEROV_DT_S, 0.037])
+def test_a_velocity_target_moves_the_target_for_3_s_of_sim_time(dt_s):
+    """As ArduSub's GUIDED_VEL_TIMEOUT_MS, on the state frames' time_usec alone: 0.5 m/s set at t = 1 s moves
+    the target 1.5 m, whatever the step, then it stays; the heading is the setpoint's."""
+    x12 = np.zeros(12)
+    x12[2] = 5.0
+    core = AutopilotCore(BLUEROV, "lqr")
+    core.control_step(0, x12)
+    assert core.set_mode(Mode.GUIDED).ok and core.arm().ok
+    set_s = t_s = step_still(core, x12, 0.0, 1.0, dt_s)
+    assert core.set_target_velocity(np.array([0.5, 0.0, 0.0]), 0.3).ok
+    moved_at = []  # the sim times of the steps that moved the target
+    while t_s < 8.0:
+        x = core.target.pos_ned_m[0]
+        t_s = step_still(core, x12, t_s, t_s + dt_s, dt_s)
+        if core.target.pos_ned_m[0] != x:
+            moved_at.append(t_s)
+    assert core.target.pos_ned_m.tolist() == pytest.approx([1.5, 0.0, 5.0], abs=1e-9)
+    assert core.target.yaw_rad == 0.3
+    assert moved_at[0] == pytest.approx(set_s + dt_s)  # from the next step on
+    assert moved_at[-1] - set_s == pytest.approx(3.0, abs=dt_s)  # for 3 s of sim time, to a step
+
+
+def test_a_velocity_target_is_clamped_restarted_and_ended():
+    x12 = np.zeros(12)
+    x12[2] = 5.0
+    core = AutopilotCore(BLUEROV, "lqr")
+    core.control_step(0, x12)
+    assert core.set_mode(Mode.GUIDED).ok and core.arm().ok
+    assert core.set_target_velocity(np.array([3e38, 0.0, 0.0]), 0.0).ok  # clamped to the limits' 1 m/s
+    t_s = step_still(core, x12, 0.0, 2.0, BLUEROV_DT_S)
+    assert core.target.pos_ned_m[0] == pytest.approx(2.0)
+    assert core.set_target_velocity(np.array([0.0, 0.5, 0.0]), 0.0).ok  # a new one: 3 s from now
+    t_s = step_still(core, x12, t_s, 10.0, BLUEROV_DT_S)
+    assert core.target.pos_ned_m[:2].tolist() == pytest.approx([2.0, 1.5])
+    assert core.set_target_velocity(np.array([0.0, 0.5, 0.0]), 0.0).ok
+    t_s = step_still(core, x12, t_s, 11.0, BLUEROV_DT_S)
+    assert core.set_target(Target(np.array([0.0, 0.0, 5.0]), 0.0)).ok  # a position ends it
+    t_s = step_still(core, x12, t_s, 12.0, BLUEROV_DT_S)
+    assert core.target.pos_ned_m.tolist() == [0.0, 0.0, 5.0]
+    assert core.set_target_velocity(np.array([0.0, 0.0, 0.5]), 0.0).ok
+    assert core.set_mode(Mode.POSITION_HOLD).ok and core.set_mode(Mode.GUIDED).ok  # so does a mode change
+    step_still(core, x12, t_s, 13.0, BLUEROV_DT_S)
+    assert core.target.pos_ned_m.tolist() == [0.0, 0.0, 5.0]
 
 
 def test_heading_frame_is_the_identity_at_yaw_0_and_rotates_the_position_error():

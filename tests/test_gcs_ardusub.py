@@ -14,6 +14,7 @@ from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import quat_from_euler
+from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
 
 GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
@@ -355,7 +356,7 @@ def test_do_change_speed_sets_the_speed_over_ground(gcs):
     arm(gcs)
     p = gcs.wait("LOCAL_POSITION_NED")
     gcs.mav.set_position_target_local_ned_send(
-        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, p.x + 2000, p.y, p.z, *[0.0] * 8
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, p.x + 2000, p.y, p.z, *[0.0] * 8
     )
     for send_int in (False, True):
         for speed in (0.6, 0.8, 0.4):
@@ -491,6 +492,29 @@ def test_set_position_target_global_int_moves_the_vehicle(gcs):
 
     gcs.wait("GLOBAL_POSITION_INT", moved, timeout_s=120)
     set_mode(gcs, MANUAL)
+
+
+def test_a_velocity_setpoint_moves_the_target_for_3_sim_seconds_at_a_speed_up(gcs):
+    """ArduSub's GUIDED velocity timeout (GUIDED_VEL_TIMEOUT_MS, 3 s) on the vehicle's clock at --speedup 8:
+    one 0.5 m/s setpoint, north in LOCAL_NED then east in GLOBAL_INT, moves the target 1.5 m (3 sim s, to a
+    step), not 3 wall s of sim time (12 m at 8×). The target is read 6 sim s after the setpoint."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    target_id = mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED
+    assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, target_id, 20_000).result == 0  # 50 Hz
+    north = mavlink.MAVLink_set_position_target_local_ned_message(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_VELOCITY, 0, 0, 0, 0.5, 0, 0, *[0] * 5
+    )
+    east = mavlink.MAVLink_set_position_target_global_int_message(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_GLOBAL_INT, MASK_VELOCITY, 0, 0, 0, 0, 0.5, 0, *[0] * 5
+    )
+    for setpoint, direction in ((north, (1, 0)), (east, (0, 1))):
+        before = gcs.wait("POSITION_TARGET_LOCAL_NED")
+        gcs.mav.send(setpoint)
+        later_ms = before.time_boot_ms + 6000
+        after = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > later_ms, 30)  # noqa: B023
+        moved = (after.x - before.x, after.y - before.y, after.z - before.z)
+        assert moved == pytest.approx((1.5 * direction[0], 1.5 * direction[1], 0.0), abs=0.02), moved
 
 
 def delay_sim(c: Client, seconds: float) -> None:

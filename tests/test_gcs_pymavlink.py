@@ -12,6 +12,7 @@ from gcs_support import Client, Sitl, mavlink
 from pymavlink.dialects.v20 import development as dialect
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.wire.position_target import ACCELERATION_IGNORE, MASK_POSITION_YAW, MASK_VELOCITY
 
 GUIDED, POSHOLD, ALT_HOLD, AUTO, MANUAL = 4, 16, 2, 3, 19
 
@@ -402,7 +403,7 @@ def test_guided_position_and_velocity_setpoints(gcs):
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     x, y, z = still_position(gcs)
     gcs.mav.set_position_target_local_ned_send(
-        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, 0x9F8, 1.0, -1.0, 0.5, 0, 0, 0, 0, 0, 0, 0.3, 0
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, MASK_POSITION_YAW, 1, -1, 0.5, *[0] * 6, 0.3, 0
     )
     target = (x + 1.0, y - 1.0, z + 0.5)
     t = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: math.dist((m.x, m.y, m.z), target) < 0.05, 3)
@@ -413,7 +414,7 @@ def test_guided_position_and_velocity_setpoints(gcs):
         gcs.sysid,
         1,
         mavlink.MAV_FRAME_LOCAL_NED,
-        0x1C0 | 0x7 | 0x400,
+        MASK_VELOCITY,
         0,
         0,
         0,
@@ -429,12 +430,13 @@ def test_guided_position_and_velocity_setpoints(gcs):
     gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.z > target[2] + 0.5, 10)
     gcs.statustexts.clear()
     gcs.mav.set_position_target_local_ned_send(
-        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8 & ~0x1C0, 9, 9, 9, 0, 0, 0, 1, 1, 1, 0, 0
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW & ~ACCELERATION_IGNORE,
+        9, 9, 9, 0, 0, 0, 1, 1, 1, 0, 0,
     )  # acceleration: refused
     gcs.wait_text("acceleration")
     gcs.statustexts.clear()
     gcs.mav.set_position_target_local_ned_send(
-        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, 0x9F8, math.nan, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, math.nan, *[0] * 10
     )
     gcs.wait_text("not finite")
     assert gcs.wait("POSITION_TARGET_LOCAL_NED").x < 8  # neither moved the target to 9 or nan
@@ -531,7 +533,7 @@ def test_global_and_body_frame_setpoints(gcs):
     x, y, z = still_position(gcs, near=(t.x, t.y, t.z))
     heading = gcs.wait("ATTITUDE").yaw
     gcs.mav.set_position_target_local_ned_send(
-        0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, 0x9F8, 2.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.0, 0
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_BODY_OFFSET_NED, MASK_POSITION_YAW, 2.0, *[0] * 8, 0.0, 0
     )  # 2 m ahead, same heading
     t = gcs.wait(
         "POSITION_TARGET_LOCAL_NED",

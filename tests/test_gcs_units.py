@@ -15,6 +15,7 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.identity import IDENTITIES
 from sim.wire.mission_items import Item
 from sim.wire.names import Mode
+from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
 
 ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]
 
@@ -65,7 +66,8 @@ def test_geodetic_round_trip():
     assert (lat - 47.0) * 111_200 == pytest.approx(120.0, rel=0.01)  # about 111 km per degree
 
 
-def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=0x9F8, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0), yaw=0.5):
+def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=MASK_POSITION_YAW, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0),
+          yaw=0.5):
     return mavlink.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, frame, mask, *pos, *vel, 0, 0, 0, yaw, 0
     )
@@ -80,7 +82,7 @@ def test_setpoint_frames_follow_ardusub():
     assert list(c.pos_ned_m) == [11, 22, 8] and c.yaw_rad == 0.5
     c = setpoints.from_local_ned(local(mavlink.MAV_FRAME_BODY_OFFSET_NED, pos=(1.0, 0, 0)), x12)
     assert c.pos_ned_m == pytest.approx([10, 21, 5]) and c.yaw_rad == pytest.approx(0.5 + math.pi / 2)
-    c = setpoints.from_local_ned(local(mask=0xDC7, vel=(0.1, 0, 0)), x12)  # velocity only, yaw ignored
+    c = setpoints.from_local_ned(local(mask=MASK_VELOCITY, vel=(0.1, 0, 0)), x12)  # velocity, yaw ignored
     assert c.pos_ned_m is None and list(c.vel_ned_m_s) == [0.1, 0, 0] and c.yaw_rad is None
 
 
@@ -88,8 +90,8 @@ def test_setpoint_frames_follow_ardusub():
     "msg, why",
     [
         (local(frame=mavlink.MAV_FRAME_LOCAL_ENU), "frame"),
-        (local(mask=0x9F8 & ~0x40), "acceleration"),
-        (local(mask=0x9F9), "all three axes"),
+        (local(mask=MASK_POSITION_YAW & ~mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE), "acceleration"),
+        (local(mask=MASK_POSITION_YAW | mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE), "all three axes"),
         (local(mask=0xFFF), "neither"),
         (local(pos=(math.nan, 0, 0)), "not finite"),
         (local(yaw=math.inf), "not finite"),

@@ -8,8 +8,9 @@ import math
 import pytest
 from gcs_support import Client, Sitl, mavlink
 
+from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
+
 GUIDED = 4  # ArduSub custom mode
-MASK_POSITION_YAW, MASK_VELOCITY = 0x9F8, 0x1C0 | 0x7 | 0x400
 
 
 @pytest.fixture(scope="module")

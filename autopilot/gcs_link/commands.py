@@ -1,8 +1,9 @@
-"""COMMAND_LONG / COMMAND_INT: what each supported MAV_CMD does and the MAV_RESULT it answers.
+"""COMMAND_LONG / COMMAND_INT: what each supported MAV_CMD does and the MAV_RESULT it answers; and SET_MODE.
 
-A handler takes the link (`.core`, `.identity`, `.mission`, `.set_interval(peer, msg_id, us)`,
+A command handler takes the link (`.core`, `.identity`, `.mission`, `.set_interval(peer, msg_id, us)`,
 `.refuse(text)`) , the requesting peer and the seven parameters (COMMAND_INT's x, y as numbers), and returns
-(MAV_RESULT, messages to send to the requester after the COMMAND_ACK). Anything else is UNSUPPORTED.
+(MAV_RESULT, messages to send to the requester after the COMMAND_ACK). Anything else is UNSUPPORTED. The
+link's message handlers (`MESSAGE_HANDLERS`) answer each command with its COMMAND_ACK, then those messages.
 """
 
 import math
@@ -14,7 +15,7 @@ from autopilot.gcs_link import guided, nav_commands, streams
 from sim.wire.identity import STANDARD_MODES
 from sim.wire.names import Mode
 
-__all__ = ["handle_command"]
+__all__ = ["MESSAGE_HANDLERS", "handle_command"]
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
@@ -176,3 +177,37 @@ def handle_command(link, peer, command: int, params: tuple[float, ...], frame: i
     if handler is None:
         return UNSUPPORTED, []
     return handler(link, peer, p)
+
+
+def _answer(link, peer, msg, params: tuple, frame: int | None = None) -> None:
+    if not link.for_us(msg):
+        return
+    result, replies = handle_command(link, peer, msg.command, params, frame)
+    link.send(peer, mavlink.MAVLink_command_ack_message(msg.command, result, 0, 0, *link.source(msg)))
+    for reply in replies:
+        link.send(peer, reply)
+
+
+def on_command_long(link, peer, msg, now_s: float) -> None:
+    params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+    _answer(link, peer, msg, params)
+
+
+def on_command_int(link, peer, msg, now_s: float) -> None:
+    params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+    _answer(link, peer, msg, params, msg.frame)
+
+
+def on_set_mode(link, peer, msg, now_s: float) -> None:
+    if msg.target_system != link.sysid:
+        return
+    mode = None
+    if msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        mode = link.identity.mode_from_custom(msg.custom_mode)
+    if mode is None:
+        link.refuse(f"SET_MODE: unknown mode {msg.custom_mode}")
+    else:
+        link.core.set_mode(mode)
+
+
+MESSAGE_HANDLERS = {"COMMAND_LONG": on_command_long, "COMMAND_INT": on_command_int, "SET_MODE": on_set_mode}

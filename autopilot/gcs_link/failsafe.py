@@ -1,21 +1,28 @@
-"""The ground-station failsafe, as ArduSub's (`ArduSub/failsafe.cpp`, `failsafe_gcs_check`): once a ground
-station has been heard, FS_GCS_TIMEOUT seconds without a GCS heartbeat while armed runs FS_GCS_ENABLE's action
-once (0 disabled, 1 warn only, 2 disarm, 3 depth hold, 4 surface), and says so; a heartbeat ends it, and the
-returning ground station sees the state the action left (disarmed, or the mode) and takes over from there.
+"""The link's failsafes, as ArduSub's (`ArduSub/failsafe.cpp`): the ground station's and the pilot's input.
+
+The ground-station failsafe (`failsafe_gcs_check`): once a ground station has been heard, FS_GCS_TIMEOUT
+seconds without a GCS heartbeat while armed runs FS_GCS_ENABLE's action once (0 disabled, 1 warn only, 2
+disarm, 3 depth hold, 4 surface), and says so; a heartbeat ends it, and the returning ground station sees the
+state the action left (disarmed, or the mode) and takes over from there.
 
 Only heartbeats of MAV_TYPE_GCS from system SYSID_MYGCS (default 255: MAVProxy, QGroundControl, the web GCS)
 count, as in ArduSub. Difference: "surface" is GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub:
 its SURFACE mode, which Tidehold has not).
+
+The pilot input failsafe (`failsafe_pilot_input_check`): once MANUAL_CONTROL has been heard, FS_PILOT_TMO_S
+seconds of silence set the sticks neutral (told unless FS_PILOT_INPUT is 0) and, with FS_PILOT_INPUT 2,
+disarm; the next MANUAL_CONTROL starts it again.
 """
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import Target
 from sim.wire.names import Mode
 
-__all__ = ["ACTIONS", "GcsFailsafe"]
+__all__ = ["ACTIONS", "MESSAGE_HANDLERS", "GcsFailsafe", "PilotFailsafe"]
 
-DISABLED, WARN, DISARM, DEPTH_HOLD, SURFACE = range(5)
+DISABLED, WARN, DISARM, DEPTH_HOLD, SURFACE = range(5)  # FS_GCS_ENABLE; FS_PILOT_INPUT's 0, 1, 2 alike
 ACTIONS = {DISABLED: "off", WARN: "warn only", DISARM: "disarm", DEPTH_HOLD: "depth hold", SURFACE: "surface"}
 
 
@@ -55,3 +62,40 @@ class GcsFailsafe:
             up = np.array([here[0], here[1], core.limits.surface_depth_m])
             core.set_target(Target(up, core.target.yaw_rad))
         return f"GCS failsafe: no heartbeat for {timeout_s:g} s, {ACTIONS.get(action, 'warn only')}"
+
+
+class PilotFailsafe:
+    """The joystick's silence: the link calls `heard` on each MANUAL_CONTROL taken, `check` on its timer."""
+
+    def __init__(self):
+        self.last_input_s: float | None = None  # None: no joystick heard since the last failsafe
+
+    def heard(self, now_s: float) -> None:
+        self.last_input_s = now_s
+
+    def check(self, core, action: int, timeout_s: float, now_s: float) -> list[tuple[int, str]]:
+        """Once the silence passes timeout_s: neutral sticks and `action` on `core`; what to tell, as
+        (severity, text)."""
+        if self.last_input_s is None or now_s - self.last_input_s <= timeout_s:
+            return []
+        self.last_input_s = None
+        told = []
+        if action == DISARM and core.armed:
+            core.disarm()
+            told.append((mavlink.MAV_SEVERITY_CRITICAL, "Pilot input lost: disarmed"))
+        if np.any(core.manual_input):
+            core.set_manual_input(0.0, 0.0, 0.0, 0.0)
+            if action != DISABLED:
+                told.append((mavlink.MAV_SEVERITY_WARNING, "Pilot input lost: sticks neutral"))
+        return told
+
+
+def on_heartbeat(link, peer, msg, now_s: float) -> None:
+    """A HEARTBEAT of the ground station SYSID_MYGCS ends the GCS failsafe's silence."""
+    if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() == link.params.value("SYSID_MYGCS"):
+        back = link.gcs_failsafe.heard(now_s)
+        if back:
+            link.statustext(mavlink.MAV_SEVERITY_NOTICE, back)
+
+
+MESSAGE_HANDLERS = {"HEARTBEAT": on_heartbeat}

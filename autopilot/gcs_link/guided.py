@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import Target
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.mission_plan import item_location
-from sim.wire.mission_items import GLOBAL_SCALE, MISSION, Item
+from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, GLOBAL_SCALE, MISSION, RELATIVE_ALT_FRAMES, Item
 from sim.wire.names import Mode
 
 __all__ = ["condition_yaw", "do_reposition", "guided_item", "is_guided_item", "location_ned"]
@@ -26,14 +26,12 @@ ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
 FAILED = mavlink.MAV_RESULT_FAILED
 GUIDED_ITEM, ALTITUDE_ITEM = 2, 3  # MISSION_ITEM.current: "guided mode waypoint", "altitude change only"
-ABSOLUTE = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
-RELATIVE = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 
 def location_ned(frame: int, lat_e7: float, lon_e7: float, alt_m: float, origin: Origin) -> np.ndarray | str:
     """Local NED [m] of a global location (degE7; altitude AMSL, or above home in the relative frames);
     or why it cannot be one. Home is the origin. Terrain frames need a rangefinder, which the sim has not."""
-    if frame not in (*ABSOLUTE, *RELATIVE):
+    if frame not in (*ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES):
         return f"frame {frame} unsupported"
     if not all(math.isfinite(v) for v in (lat_e7, lon_e7, alt_m)):
         return "location not finite"
@@ -41,7 +39,7 @@ def location_ned(frame: int, lat_e7: float, lon_e7: float, alt_m: float, origin:
         return "latitude or longitude out of range"
     if lat_e7 == 0 and lon_e7 == 0:  # ArduPilot's Location::sanitize: 0, 0 means "not given"
         return "no latitude and longitude"
-    alt = alt_m if frame in ABSOLUTE else origin.alt_m + alt_m
+    alt = alt_m if frame in ABSOLUTE_ALT_FRAMES else origin.alt_m + alt_m
     return origin.to_ned(lat_e7 / GLOBAL_SCALE, lon_e7 / GLOBAL_SCALE, alt)
 
 
@@ -100,9 +98,9 @@ def guided_item(link, msg) -> int:
         return mavlink.MAV_MISSION_ERROR
     item = Item.from_message(msg)
     if msg.current == ALTITUDE_ITEM:  # ArduSub leaves this a to-do; here the target's depth changes
-        if item.frame not in (*ABSOLUTE, *RELATIVE) or not math.isfinite(item.z):
+        if item.frame not in (*ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES) or not math.isfinite(item.z):
             return mavlink.MAV_MISSION_ERROR
-        alt = item.z if item.frame in ABSOLUTE else link.origin.alt_m + item.z
+        alt = item.z if item.frame in ABSOLUTE_ALT_FRAMES else link.origin.alt_m + item.z
         target = np.array([*core.target.pos_ned_m[:2], link.origin.alt_m - alt])
         ok = core.set_target(Target(target, core.target.yaw_rad)).ok
         return mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR

@@ -20,7 +20,7 @@ from autopilot.gcs_link.guided import location_ned
 from autopilot.params import apply_params
 from sim.wire.names import Mode
 
-__all__ = ["change_speed", "do_set_home", "land", "loiter_unlim", "return_to_launch", "set_gps_global_origin"]
+__all__ = ["MESSAGE_HANDLERS", "change_speed", "do_set_home", "land", "loiter_unlim", "return_to_launch"]
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
 DENIED = mavlink.MAV_RESULT_DENIED
@@ -74,7 +74,7 @@ def do_set_home(link, peer, p, frame: int):
     return ACCEPTED, [streams.home_position(link)]
 
 
-def set_gps_global_origin(link, msg) -> str:
+def _origin_refusal(link, msg) -> str:
     """SET_GPS_GLOBAL_ORIGIN (lat, lon degE7, alt mm AMSL) → the ORIGIN_* parameters; the refusal or ""."""
     values = {
         "ORIGIN_LAT": msg.latitude * 1e-7,
@@ -89,3 +89,17 @@ def set_gps_global_origin(link, msg) -> str:
         link.params.set(name, value)
     apply_params(link.params, link.core, list(values))
     return ""
+
+
+def on_set_gps_global_origin(link, peer, msg, now_s: float) -> None:
+    """SET_GPS_GLOBAL_ORIGIN, answered with GPS_GLOBAL_ORIGIN to every ground station."""
+    if msg.target_system != link.sysid:
+        return
+    reason = _origin_refusal(link, msg)
+    if reason:
+        link.refuse(reason)
+    else:
+        link.broadcast(streams.gps_global_origin(link))
+
+
+MESSAGE_HANDLERS = {"SET_GPS_GLOBAL_ORIGIN": on_set_gps_global_origin}

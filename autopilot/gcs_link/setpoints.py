@@ -1,9 +1,11 @@
-"""What the GCS asks the vehicle to do: position-target setpoints and the pilot's joystick, decoded.
+"""What the GCS asks the vehicle to do: position and attitude targets (GUIDED) and the pilot's joystick.
 
-Pure functions from MAVLink messages to world NED targets, following ArduSub's handling
+Pure decoders from MAVLink messages to world NED targets, following ArduSub's handling
 (`GCS_MAVLink_Sub.cpp`): frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD
 (body frames rotated by the current heading, offset frames added to the current position, yaw relative only
-in BODY_OFFSET_NED); position + yaw, or velocity; anything using acceleration is refused.
+in BODY_OFFSET_NED); position + yaw, or velocity; anything using acceleration is refused. Then the link's
+handlers (`MESSAGE_HANDLERS`), which give the decoded setpoints to the core: a velocity moves the GUIDED
+target for the core's GUIDED_VELOCITY_TIMEOUT_S of sim time (`AutopilotCore.set_target_velocity`).
 """
 
 import math
@@ -12,18 +14,25 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.core import Target
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import euler_from_quat
+from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, RELATIVE_ALT_FRAMES
+from sim.wire.names import Mode
+from sim.wire.position_target import ACCELERATION_IGNORE, POSITION_IGNORE, VELOCITY_IGNORE, YAW_IGNORE
 
-__all__ = ["Command", "attitude_target", "from_global_int", "from_local_ned", "pilot_sticks"]
+__all__ = [
+    "MESSAGE_HANDLERS",
+    "Command",
+    "attitude_target",
+    "from_global_int",
+    "from_local_ned",
+    "pilot_sticks",
+]
 
-POS_IGNORE, VEL_IGNORE, ACC_IGNORE = 0x7, 0x38, 0x1C0
-YAW_IGNORE = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
 BODY_FRAMES = (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED, mavlink.MAV_FRAME_BODY_FRD)
 OFFSET_FRAMES = (mavlink.MAV_FRAME_LOCAL_OFFSET_NED, *BODY_FRAMES)
-LOCAL_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *OFFSET_FRAMES)
-GLOBAL_ABSOLUTE = (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT)
-GLOBAL_RELATIVE = (mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+SETPOINT_LOCAL_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *OFFSET_FRAMES)
 JOYSTICK_FULL = 1000.0
 JOYSTICK_Z_NEUTRAL = 500.0
 AXIS_UNUSED = 32767  # INT16_MAX: MANUAL_CONTROL's "this axis is invalid"
@@ -48,10 +57,10 @@ class Command:
 
 def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
     """(use position, use velocity), or why the mask cannot be followed."""
-    if type_mask & ACC_IGNORE != ACC_IGNORE:
+    if type_mask & ACCELERATION_IGNORE != ACCELERATION_IGNORE:
         return "acceleration setpoints unsupported"
     parts = []
-    for bits, what in ((POS_IGNORE, "position"), (VEL_IGNORE, "velocity")):
+    for bits, what in ((POSITION_IGNORE, "position"), (VELOCITY_IGNORE, "velocity")):
         if type_mask & bits not in (0, bits):
             return f"{what} must be set on all three axes"
         parts.append(type_mask & bits == 0)
@@ -78,7 +87,7 @@ def _decode(
 
 def from_local_ned(msg, x12: np.ndarray) -> Command | str:
     """SET_POSITION_TARGET_LOCAL_NED relative to the current state x12; or why it is refused."""
-    if msg.coordinate_frame not in LOCAL_FRAMES:
+    if msg.coordinate_frame not in SETPOINT_LOCAL_FRAMES:
         return f"setpoint frame {msg.coordinate_frame} unsupported"
     decoded = _decode(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.yaw)
     if isinstance(decoded, str):
@@ -98,14 +107,14 @@ def from_local_ned(msg, x12: np.ndarray) -> Command | str:
 
 def from_global_int(msg, origin: Origin) -> Command | str:
     """SET_POSITION_TARGET_GLOBAL_INT (lat, lon degE7; alt AMSL or above home); or why it is refused."""
-    if msg.coordinate_frame not in (*GLOBAL_ABSOLUTE, *GLOBAL_RELATIVE):
+    if msg.coordinate_frame not in (*ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES):
         return f"setpoint frame {msg.coordinate_frame} unsupported"
     decoded = _decode(msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz), msg.yaw)
     if isinstance(decoded, str):
         return decoded
     pos, vel, yaw = decoded
     if pos is not None:
-        alt = pos[2] if msg.coordinate_frame in GLOBAL_ABSOLUTE else origin.alt_m + pos[2]
+        alt = pos[2] if msg.coordinate_frame in ABSOLUTE_ALT_FRAMES else origin.alt_m + pos[2]
         pos = origin.to_ned(pos[0] * 1e-7, pos[1] * 1e-7, alt)
     return Command(pos, vel, yaw)
 
@@ -139,3 +148,70 @@ def attitude_target(msg) -> tuple[float, float] | str:
     if abs(roll) > LEVEL_RAD or abs(pitch) > LEVEL_RAD:
         return "roll and pitch targets unsupported"
     return float(yaw), (min(max(msg.thrust, 0.0), 1.0) - 0.5) * 2.0
+
+
+# ---- the link's handlers: (link, peer, msg, now_s) ---------------------------------------------------------
+
+
+def _decoded_in_guided(link, msg, now_s: float, what: str, decode):
+    """decode(msg) of a setpoint for us in GUIDED; None, told why (once a second), when ignored or refused."""
+    if not link.for_us(msg):
+        return None
+    if link.core.mode is not Mode.GUIDED:
+        link.refuse(f"{what} ignored: not in {link.identity.mode_name(Mode.GUIDED)}", now_s)
+        return None
+    decoded = decode(msg)
+    if isinstance(decoded, str):
+        link.refuse(f"{what} refused: {decoded}", now_s)
+        return None
+    return decoded
+
+
+def _position_target(link, msg) -> Command | str:
+    if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+        return from_local_ned(msg, link.core.x12)
+    return from_global_int(msg, link.origin)
+
+
+def on_position_target(link, peer, msg, now_s: float) -> None:
+    """SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT in GUIDED: a position holds, a velocity moves the target."""
+    command = _decoded_in_guided(link, msg, now_s, "Setpoint", lambda m: _position_target(link, m))
+    if command is None:
+        return
+    core = link.core
+    yaw = core.target.yaw_rad if command.yaw_rad is None else command.yaw_rad
+    if command.pos_ned_m is not None:
+        core.set_target(Target(command.pos_ned_m, yaw))
+    else:  # clamped to WPNAV_SPEED
+        core.set_target_velocity(command.vel_ned_m_s, yaw)
+
+
+def on_attitude_target(link, peer, msg, now_s: float) -> None:
+    """SET_ATTITUDE_TARGET in GUIDED: the heading, and a climb rate (thrust above 0.5, up to
+    PILOT_DEPTH_RATE) that moves the target as a velocity setpoint does."""
+    decoded = _decoded_in_guided(link, msg, now_s, "Attitude target", attitude_target)
+    if decoded is None:
+        return
+    yaw, climb = decoded
+    up_m_s = climb * link.params.value("PILOT_DEPTH_RATE")
+    link.core.set_target_velocity(np.array([0.0, 0.0, -up_m_s]), yaw)
+
+
+def on_manual_control(link, peer, msg, now_s: float) -> None:
+    """MANUAL_CONTROL in the pilot's modes: the sticks, and the pilot input failsafe hears the joystick."""
+    if msg.target != link.sysid or not link.core.mode.pilot:
+        return
+    sticks = pilot_sticks(msg)
+    if isinstance(sticks, str):
+        link.refuse(f"Pilot input refused: {sticks}", now_s)
+        return
+    link.core.set_manual_input(*sticks)
+    link.pilot_failsafe.heard(now_s)
+
+
+MESSAGE_HANDLERS = {
+    "SET_POSITION_TARGET_LOCAL_NED": on_position_target,
+    "SET_POSITION_TARGET_GLOBAL_INT": on_position_target,
+    "SET_ATTITUDE_TARGET": on_attitude_target,
+    "MANUAL_CONTROL": on_manual_control,
+}

@@ -19,6 +19,7 @@ from sim.model.kinematics import quat_from_euler, rotation_from_euler
 from sim.model.thrusters import thrust_to_pwm
 from sim.wire.identity import STANDARD_MODES
 from sim.wire.names import Mode
+from sim.wire.position_target import MASK_POSITION_YAW
 
 __all__ = ["BUILDERS", "DEFAULT_RATES_HZ", "autopilot_version", "available_modes", "heartbeat"]
 
@@ -28,7 +29,6 @@ SEA_LEVEL_HPA = 1013.25
 WATER_DENSITY_KG_M3 = 1025.0  # sea water
 GRAVITY_M_S2 = 9.80665
 WATER_TEMPERATURE_CDEG = 1500
-POSITION_TARGET_POS_YAW = 0x9F8  # POSITION_TARGET_TYPEMASK: velocity, acceleration and yaw rate ignored
 GPS_DOP = 100  # eph, epv [cm]: a 1 m fix
 GPS_SATELLITES = 10
 EKF_GOOD = (
@@ -256,7 +256,7 @@ def position_target_local_ned(ctx):
     return mavlink.MAVLink_position_target_local_ned_message(
         _boot_ms(ctx),
         mavlink.MAV_FRAME_LOCAL_NED,
-        POSITION_TARGET_POS_YAW,
+        MASK_POSITION_YAW,
         *t.pos_ned_m,
         0,
         0,

@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sim.wire.datagram import pack, parse_datagram
 from sim.wire.identity import IDENTITIES, Identity
 from sim.wire.names import CONTROLLERS, Mode
+from sim.wire.position_target import MASK_POSITION_YAW
 from sim.wire.signing import Signing
 
 __all__ = ["GroundLink", "Reply", "VehicleLinkState"]
@@ -37,7 +38,6 @@ LINK_TIMEOUT_S = 3.0  # a vehicle whose heartbeat is older is shown as lost (MAV
 TRIES, ANSWER_WAIT_S = 3, 1.5  # as tidehold-gcs: an answer may take a while on a loaded machine
 REASON_WAIT_S = 0.3  # a refusal's STATUSTEXT follows its ACK closely
 POSITION_TOLERANCE_M = 1e-3
-MASK_POSITION_YAW = 0x9F8  # POSITION_TARGET_TYPEMASK: velocity, acceleration and yaw rate ignored
 TEXTS_KEPT = 20
 
 

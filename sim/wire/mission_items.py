@@ -12,7 +12,15 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["ABSOLUTE_ALT_FRAMES", "GLOBAL_SCALE", "LOCAL_SCALE", "MISSION", "Item", "xy_scale"]
+__all__ = [
+    "ABSOLUTE_ALT_FRAMES",
+    "GLOBAL_SCALE",
+    "LOCAL_SCALE",
+    "MISSION",
+    "RELATIVE_ALT_FRAMES",
+    "Item",
+    "xy_scale",
+]
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 LOCAL_SCALE = 1e4  # MISSION_ITEM_INT x, y of local frames: m × 1e4
@@ -40,8 +48,25 @@ OTHER_COMMANDS = frozenset(
         mavlink.MAV_CMD_DO_SET_HOME,
     }
 )
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})  # MAV_FRAME_GLOBAL*
-LOCAL_FRAMES = frozenset({1, 7, 8, 9, 12, 20, 21})  # MAV_FRAME_LOCAL*, MAV_FRAME_BODY*
+GLOBAL_FRAMES = frozenset(
+    {
+        *ABSOLUTE_ALT_FRAMES,
+        *RELATIVE_ALT_FRAMES,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+        mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
+LOCAL_FRAMES = frozenset(  # x, y in metres
+    {
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_LOCAL_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_NED,
+        mavlink.MAV_FRAME_BODY_OFFSET_NED,
+        mavlink.MAV_FRAME_BODY_FRD,
+        mavlink.MAV_FRAME_LOCAL_FRD,
+        mavlink.MAV_FRAME_LOCAL_FLU,
+    }
+)
 
 
 def xy_scale(frame: int) -> float:
