@@ -54,13 +54,15 @@ def test_a_setpoint_outside_the_limits_is_refused_and_the_target_stays(gcs, pos,
 
 
 def test_an_extreme_velocity_is_clamped_and_telemetry_goes_on(gcs):
-    start = target(gcs)
+    """vx = 3e38 moves the target at WPNAV_SPEED (100 cm/s) for the 3 s of sim time a velocity setpoint lasts:
+    3 m, read on the vehicle's clock whatever the speed-up."""
+    before = gcs.wait("POSITION_TARGET_LOCAL_NED")
+    start = before.x, before.y, before.z
     setpoint(gcs, MASK_VELOCITY, vx=3e38)
-    first = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.x > start[0] + 0.05, 5)
-    later = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > first.time_boot_ms + 1000, 10)
-    speed = (later.x - first.x) / ((later.time_boot_ms - first.time_boot_ms) * 1e-3)
-    assert speed == pytest.approx(1.0, rel=0.1)  # WPNAV_SPEED 100 cm/s
-    setpoint(gcs, MASK_POSITION_YAW, *start)  # stop it
+    later_ms = before.time_boot_ms + 5000
+    later = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > later_ms, 30)
+    assert (later.x - start[0], later.y - start[1]) == pytest.approx((3.0, 0.0), abs=0.05)
+    setpoint(gcs, MASK_POSITION_YAW, *start)  # back
     gcs.wait("LOCAL_POSITION_NED")
     gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: math.dist((m.x, m.y, m.z), start) < 1e-3, 5)
 
