@@ -488,7 +488,7 @@ class AutopilotCore:
         if left_s <= dt_s:
             self._velocity = None
         moved = self.limits.inside(self.target.pos_ned_m + vel * max(min(dt_s, left_s), 0.0))
-        if self.limits.setpoint_refusal(moved, self.x12[:3]) is None:
+        if self.limits.jump_refusal(moved, self.x12[:3]) is None:  # `inside`: within the other limits
             self.target = Target(moved, self.target.yaw_rad)
 
     def _pilot_wrench(self) -> np.ndarray:

@@ -57,12 +57,16 @@ class Limits:
         return None
 
     def setpoint_refusal(self, pos_ned_m: np.ndarray, vehicle_ned_m: np.ndarray) -> str | None:
-        """`position_refusal`, and a jump from the vehicle larger than SETPT_MAX_DIST_M."""
-        reason = self.position_refusal(pos_ned_m)
-        if reason is not None or not self.enabled or not self.max_setpoint_m:
-            return reason
-        here = np.asarray(vehicle_ned_m, float)
-        if np.all(np.isfinite(here)) and np.linalg.norm(np.asarray(pos_ned_m) - here) > self.max_setpoint_m:
+        """`position_refusal`, and `jump_refusal`."""
+        return self.position_refusal(pos_ned_m) or self.jump_refusal(pos_ned_m, vehicle_ned_m)
+
+    def jump_refusal(self, pos_ned_m: np.ndarray, vehicle_ned_m: np.ndarray) -> str | None:
+        """A target farther from the vehicle than SETPT_MAX_DIST_M (none while the vehicle's position is not
+        finite). In floats: a velocity target is checked every control step."""
+        if not self.enabled or not self.max_setpoint_m:
+            return None
+        here, there = [float(v) for v in vehicle_ned_m], [float(v) for v in pos_ned_m]
+        if all(map(math.isfinite, here)) and math.dist(there, here) > self.max_setpoint_m:
             return f"farther than SETPT_MAX_DIST_M {self.max_setpoint_m:g} m"
         return None
 
