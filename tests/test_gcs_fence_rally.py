@@ -29,11 +29,12 @@ from gcs_support import (
     upload_list,
 )
 
+from sim.wire.position_target import MASK_POSITION_YAW
+
 EXCLUSION_CIRCLE = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
 RETURN_POINT = mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT
 RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT
 GUIDED, POSHOLD = 4, 16  # ArduSub custom modes
-MASK_POSITION_YAW = 0x9F8
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.identity import IDENTITIES
 from sim.wire.mission_items import Item
 from sim.wire.names import Mode
+from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
 
 ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]
 
@@ -84,7 +85,8 @@ def test_geodetic_north_and_east_are_pymap3d_within_a_centimetre_at_a_kilometre(
         assert np.abs(origin.to_ned(p_lat, p_lon, p_alt)[:2] - ned[:2]).max() < 0.01
 
 
-def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=0x9F8, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0), yaw=0.5):
+def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=MASK_POSITION_YAW, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0),
+          yaw=0.5):
     return mavlink.MAVLink_set_position_target_local_ned_message(
         0, 1, 1, frame, mask, *pos, *vel, 0, 0, 0, yaw, 0
     )
@@ -99,7 +101,7 @@ def test_setpoint_frames_follow_ardusub():
     assert list(c.pos_ned_m) == [11, 22, 8] and c.yaw_rad == 0.5
     c = setpoints.from_local_ned(local(mavlink.MAV_FRAME_BODY_OFFSET_NED, pos=(1.0, 0, 0)), x12)
     assert c.pos_ned_m == pytest.approx([10, 21, 5]) and c.yaw_rad == pytest.approx(0.5 + math.pi / 2)
-    c = setpoints.from_local_ned(local(mask=0xDC7, vel=(0.1, 0, 0)), x12)  # velocity only, yaw ignored
+    c = setpoints.from_local_ned(local(mask=MASK_VELOCITY, vel=(0.1, 0, 0)), x12)  # velocity, yaw ignored
     assert c.pos_ned_m is None and list(c.vel_ned_m_s) == [0.1, 0, 0] and c.yaw_rad is None
 
 
@@ -107,8 +109,8 @@ def test_setpoint_frames_follow_ardusub():
     "msg, why",
     [
         (local(frame=mavlink.MAV_FRAME_LOCAL_ENU), "frame"),
-        (local(mask=0x9F8 & ~0x40), "acceleration"),
-        (local(mask=0x9F9), "all three axes"),
+        (local(mask=MASK_POSITION_YAW & ~mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE), "acceleration"),
+        (local(mask=MASK_POSITION_YAW | mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE), "all three axes"),
         (local(mask=0xFFF), "neither"),
         (local(pos=(math.nan, 0, 0)), "not finite"),
         (local(yaw=math.inf), "not finite"),
