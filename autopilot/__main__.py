@@ -24,11 +24,9 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.bus import BusError, add_zenoh_arguments
 from sim.wire.lockstep_wait import PollBudget
 from sim.wire.names import CONTROLLERS, Mode
-from sim.wire.ports import port_refusal, sysid_refusal
+from sim.wire.ports import HIL, INSTANCE_HELP, port_refusal, sysid_refusal
 from sim.wire.process import main_loop, run_main
 from sim.wire.tlog import RecordingSocket, Tlog
-
-HIL_PORT = 4560  # where the sim listens, + 10 · instance
 
 
 class StepRecorder(Component):
@@ -90,11 +88,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="tidehold-autopilot", description=__doc__.split("\n")[0])
     p.add_argument("--vehicle", default="paper-auv", help="vehicle preset (default paper-auv)")
     p.add_argument("--controller", choices=CONTROLLERS, default="coc", help="default coc")
-    p.add_argument("--instance", type=int, default=0, help="offsets every default port by 10·N; sysid N+1")
+    p.add_argument("--instance", type=int, default=0, help=INSTANCE_HELP)
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default instance + 1)")
     p.add_argument("--sim-host", default="127.0.0.1", help="where the sim listens")
     p.add_argument(
-        "--sim-port", type=int, default=None, help="the sim's HIL port (default 4560 + 10·instance)"
+        "--sim-port", type=int, default=None, help=f"the sim's HIL port (default {HIL.default_text})"
     )
     p.add_argument("--hil-port", type=int, default=0, help="our HIL port (default 0: any free port)")
     p.add_argument(
@@ -135,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace) -> int:
     sysid = args.instance + 1 if args.sysid is None else args.sysid
-    sim_port = HIL_PORT + 10 * args.instance if args.sim_port is None else args.sim_port
+    sim_port = HIL.chosen(args.sim_port, args.instance)
     refusal = (
         sysid_refusal(sysid, args.instance if args.sysid is None else 0)
         or port_refusal("--sim-port", sim_port, args.instance if args.sim_port is None else 0)

@@ -3,7 +3,7 @@
 Subcommands: `status`, `arm`, `disarm`, `mode NAME`, `hover N E D`, `mission upload|download FILE`,
 `param list|get|set`; `web` (the browser ground station); `echo`, `record`, `replay` (the Zenoh state bus).
 `--connect` takes pymavlink's connection syntax; the default `udpin:127.0.0.1:14540`
-listens where the autopilot streams for scripts (14540 + 10·instance with `--instance`). Exit codes: 0 done,
+listens where the autopilot streams for scripts (instance N's with `--instance N`). Exit codes: 0 done,
 1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time, 130
 interrupted (Ctrl-C; it ends `status --watch` with 0).
 
@@ -29,11 +29,11 @@ from gcs.web.command import add_web_arguments, serve
 from sim.wire.identity import IDENTITIES, Identity
 from sim.wire.mission_items import Item
 from sim.wire.names import Mode
+from sim.wire.ports import API, INSTANCE_HELP, WEB_HTTP
 from sim.wire.signing import key_from_args
 
 mavlink = mavutil.mavlink
 
-API_PORT = 14540
 GCS_SYSID, GCS_COMPID = 255, mavlink.MAV_COMP_ID_MISSIONPLANNER
 EXIT_OK, EXIT_REFUSED, EXIT_USAGE, EXIT_TIMEOUT, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 COMMAND_TRIES, COMMAND_WAIT_S = 3, 1.5
@@ -294,7 +294,7 @@ def connect(args: argparse.Namespace) -> Vehicle:
         key = key_from_args(args)
     except ValueError as error:
         raise CliError(str(error), EXIT_USAGE) from error
-    url = args.connect or f"udpin:127.0.0.1:{API_PORT + 10 * args.instance}"
+    url = args.connect or f"udpin:127.0.0.1:{API.of(args.instance)}"
     return Vehicle(url, args.wait, args.sysid, key)
 
 
@@ -527,7 +527,9 @@ def cmd_param(args) -> int:
     return EXIT_OK
 
 
-subcommand("web", "the browser ground station, http://127.0.0.1:8080 + 10·instance", add_web_arguments)(serve)
+subcommand("web", f"the browser ground station, http://127.0.0.1:{WEB_HTTP.default_text}", add_web_arguments)(
+    serve
+)
 subcommand("echo", "print the samples on Zenoh keys as JSON lines", bus_tools.add_echo_arguments)(
     bus_tools.echo
 )
@@ -545,9 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="URL",
         help="pymavlink connection, e.g. udpin:127.0.0.1:14540 (the default), udpout:HOST:PORT, tcp:H:P",
     )
-    parser.add_argument(
-        "--instance", type=int, default=0, help="vehicle instance N: default port 14540 + 10·N"
-    )
+    parser.add_argument("--instance", type=int, default=0, help=INSTANCE_HELP)
     parser.add_argument(
         "--sysid", type=int, default=None, help="talk to this system id (default: the first heard)"
     )

@@ -27,10 +27,9 @@ from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, pap
 from sim.truth import TruthPublisher
 from sim.wire.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.wire.lockstep_wait import PollBudget
-from sim.wire.ports import is_loopback, port_refusal
+from sim.wire.ports import HIL, INSTANCE_HELP, is_loopback, port_refusal
 from sim.wire.process import main_loop, run_main
 
-HIL_PORT = 4560  # + 10 · instance
 STATE_COLUMNS = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]  # the true x12
 TRUTH_COLUMNS = ["step", "t", *STATE_COLUMNS, *THRUST_COLUMNS, "c_n", "c_e", "c_d", "armed"]
 
@@ -197,9 +196,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--duration", type=positive, default=None, help="sim seconds to run, then exit 0 (default: forever)"
     )
-    p.add_argument("--instance", type=int, default=0, help="offsets the default port by 10·N")
+    p.add_argument("--instance", type=int, default=0, help=INSTANCE_HELP)
     p.add_argument("--host", default="127.0.0.1", help="address to listen on for the autopilot")
-    p.add_argument("--port", type=int, default=None, help="HIL UDP port (default 4560 + 10·instance; 0: any)")
+    p.add_argument(
+        "--port", type=int, default=None, help=f"HIL UDP port (default {HIL.default_text}; 0: any)"
+    )
     p.add_argument(
         "--resend-ms", type=positive, default=20.0, help="resend an unanswered state after this [ms]"
     )
@@ -233,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
     integrator = args.integrator or integrator
-    port = HIL_PORT + 10 * args.instance if args.port is None else args.port
+    port = HIL.chosen(args.port, args.instance)
     refusal = port_refusal("--port", port, args.instance if args.port is None else 0, zero_ok=True)
     if refusal:
         print(f"tidehold-sim: {refusal}", file=sys.stderr)

@@ -16,21 +16,22 @@ import sys
 import tempfile
 from pathlib import Path
 
-from autopilot.gcs_link.options import (
-    API_PORT,
-    GCS_PORT,
-    REBOOT_EXIT_CODE,
-    add_vehicle_arguments,
-    vehicle_argv,
-)
+from autopilot.gcs_link.options import REBOOT_EXIT_CODE, add_vehicle_arguments, vehicle_argv
 from gcs.web.guard import TOKEN_ENV, new_token
-from sim.__main__ import HIL_PORT, SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
+from sim.__main__ import SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
 from sim.impair import ImpairedRelay, Impairment
-from sim.wire.bus import DEFAULT_PORT as ZENOH_PORT
-from sim.wire.ports import port_refusal, sysid_refusal
+from sim.wire.ports import (
+    API,
+    GCS,
+    HIL,
+    INSTANCE_HELP,
+    WEB_HTTP,
+    WEB_MAVLINK,
+    ZENOH,
+    port_refusal,
+    sysid_refusal,
+)
 
-WEB_PORT = 8080
-WEB_MAVLINK_PORT = 14551  # the web GCS's (ArduPilot's second output): clear of 14540/14550 + 10·N
 PAPER_SPEEDUP = 11.0  # 1999 steps of 1 s in about three minutes
 STOP_TIMEOUT_S = 10.0  # a child still running this long after SIGINT is killed
 
@@ -60,7 +61,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default="off",
         help="see tidehold-sim --help (default off: the autopilot gets the true state)",
     )
-    p.add_argument("--instance", type=int, default=0, help="offsets every port by 10·N; MAVLink sysid N+1")
+    p.add_argument("--instance", type=int, default=0, help=INSTANCE_HELP)
     p.add_argument("--headless", action="store_true", help="no web ground station")
     p.add_argument(
         "--log",
@@ -68,21 +69,23 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=None,
         help="directory for plant.csv (sim), steps.csv and gcs.tlog (autopilot)",
     )
-    p.add_argument("--sim-port", type=int, default=None, help=f"HIL port (default {HIL_PORT} + 10·N)")
-    p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS_PORT} + 10·N)")
-    p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API_PORT} + 10·N)")
-    p.add_argument("--web-port", type=int, default=None, help=f"web GCS port (default {WEB_PORT} + 10·N)")
+    p.add_argument("--sim-port", type=int, default=None, help=f"HIL port (default {HIL.default_text})")
+    p.add_argument("--gcs-port", type=int, default=None, help=f"GCS UDP port (default {GCS.default_text})")
+    p.add_argument("--api-port", type=int, default=None, help=f"API UDP port (default {API.default_text})")
+    p.add_argument(
+        "--web-port", type=int, default=None, help=f"web GCS port (default {WEB_HTTP.default_text})"
+    )
     p.add_argument(
         "--web-mavlink-port",
         type=int,
         default=None,
-        help=f"UDP port the autopilot streams to for the web GCS (default {WEB_MAVLINK_PORT} + 10·N)",
+        help=f"UDP port the autopilot streams to for the web GCS (default {WEB_MAVLINK.default_text})",
     )
     p.add_argument(
         "--zenoh-port",
         type=int,
         default=None,
-        help=f"TCP port of the autopilot's Zenoh router (default {ZENOH_PORT} + 10·N)",
+        help=f"TCP port of the autopilot's Zenoh router (default {ZENOH.default_text})",
     )
     p.add_argument("--sysid", type=int, default=None, help="MAVLink system id (default N + 1)")
     p.add_argument(
@@ -95,33 +98,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return p.parse_args(argv)
 
 
-def port(value: int | None, default: int, instance: int) -> int:
-    return default + 10 * instance if value is None else value
-
-
 def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> dict[str, list[str]]:
     """The command line of each child process, by name (the autopilot sends to relay_port, an impaired relay
     to the sim, when given); ValueError for an id or port out of range."""
     scenario, _ = choose_scenario(args.vehicle, args.scenario, args.seed)
     n = args.instance
     refusal = sysid_refusal(n + 1 if args.sysid is None else args.sysid, n if args.sysid is None else 0)
-    for flag, value, default in (
-        ("--sim-port", args.sim_port, HIL_PORT),
-        ("--gcs-port", args.gcs_port, GCS_PORT),
-        ("--api-port", args.api_port, API_PORT),
-        ("--web-port", args.web_port, WEB_PORT),
-        ("--web-mavlink-port", args.web_mavlink_port, WEB_MAVLINK_PORT),
-        ("--zenoh-port", args.zenoh_port, ZENOH_PORT),
+    for flag, value, port in (
+        ("--sim-port", args.sim_port, HIL),
+        ("--gcs-port", args.gcs_port, GCS),
+        ("--api-port", args.api_port, API),
+        ("--web-port", args.web_port, WEB_HTTP),
+        ("--web-mavlink-port", args.web_mavlink_port, WEB_MAVLINK),
+        ("--zenoh-port", args.zenoh_port, ZENOH),
     ):
-        refusal = refusal or port_refusal(flag, port(value, default, n), n if value is None else 0)
+        refusal = refusal or port_refusal(flag, port.chosen(value, n), n if value is None else 0)
     if args.log is not None and args.log.exists() and not args.log.is_dir():
         refusal = refusal or f"--log {args.log}: not a directory"
     if refusal:
         raise ValueError(refusal)
     default_pace = PAPER_SPEEDUP if args.vehicle == "paper-auv" else 1.0
     pace = repr(default_pace) if args.speedup is None else args.speedup
-    sim_port = port(args.sim_port, HIL_PORT, args.instance)
-    zenoh = f"tcp/127.0.0.1:{port(args.zenoh_port, ZENOH_PORT, args.instance)}"
+    sim_port = HIL.chosen(args.sim_port, args.instance)
+    zenoh = f"tcp/127.0.0.1:{ZENOH.chosen(args.zenoh_port, args.instance)}"
     python = [sys.executable, "-m"]
     common = ["--vehicle", args.vehicle, "--instance", str(args.instance)]
     logs = [] if args.log is None else ["--log", str(args.log)]
@@ -155,9 +154,9 @@ def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> d
         "--sim-port",
         str(relay_port or sim_port),
         "--gcs-port",
-        str(port(args.gcs_port, GCS_PORT, args.instance)),
+        str(GCS.chosen(args.gcs_port, args.instance)),
         "--api-port",
-        str(port(args.api_port, API_PORT, args.instance)),
+        str(API.chosen(args.api_port, args.instance)),
         "--arm-on-start",
         "--mode",
         "GUIDED",
@@ -173,7 +172,7 @@ def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> d
     commands = {"sim": sim, "autopilot": autopilot}
     if not args.headless:
         commands["web GCS"] = web_gcs_command(args, zenoh)
-        autopilot += ["--extra-port", str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance))]
+        autopilot += ["--extra-port", str(WEB_MAVLINK.chosen(args.web_mavlink_port, args.instance))]
     return commands
 
 
@@ -193,16 +192,16 @@ def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
         *signing,
         "web",
         "--port",
-        str(port(args.web_port, WEB_PORT, args.instance)),
+        str(WEB_HTTP.chosen(args.web_port, args.instance)),
         "--mavlink-port",
-        str(port(args.web_mavlink_port, WEB_MAVLINK_PORT, args.instance)),
+        str(WEB_MAVLINK.chosen(args.web_mavlink_port, args.instance)),
         "--zenoh-connect",
         zenoh,
     ]
 
 
 def where_to_connect(args: argparse.Namespace, web_token: str) -> str:
-    gcs, api = port(args.gcs_port, GCS_PORT, args.instance), port(args.api_port, API_PORT, args.instance)
+    gcs, api = GCS.chosen(args.gcs_port, args.instance), API.chosen(args.api_port, args.instance)
     lines = [
         f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
         f"  QGroundControl, MAVProxy: udp 127.0.0.1:{gcs}   (mavproxy.py --master udpin:127.0.0.1:{gcs})",
@@ -210,7 +209,7 @@ def where_to_connect(args: argparse.Namespace, web_token: str) -> str:
     ]
     if not args.headless:
         lines.append(
-            f"  web ground station:       http://127.0.0.1:{port(args.web_port, WEB_PORT, args.instance)}"
+            f"  web ground station:       http://127.0.0.1:{WEB_HTTP.chosen(args.web_port, args.instance)}"
             f"/?token={web_token}"
         )
     return "\n".join(lines)
@@ -261,7 +260,7 @@ def run(args: argparse.Namespace) -> int:
         commands = child_commands(args)  # checks the flags before anything starts
         if args.impair_hil is not None:
             impairment = Impairment.parse(args.impair_hil)
-            relay = ImpairedRelay(("127.0.0.1", port(args.sim_port, HIL_PORT, args.instance)), impairment)
+            relay = ImpairedRelay(("127.0.0.1", HIL.chosen(args.sim_port, args.instance)), impairment)
             commands = child_commands(args, relay.port)
     except ValueError as error:
         print(f"tidehold-sitl: {error}", file=sys.stderr)

@@ -8,6 +8,8 @@ import sys
 import pytest
 from sitl_support import ROOT, free_udp_port
 
+from sim.wire.ports import GCS, HIL
+
 TIMEOUT_S = 60
 
 
@@ -30,6 +32,11 @@ CASES = [
     (("autopilot", "--sysid", "300"), "system ids are 1..255"),
     (("autopilot", "--sysid", "0"), "system ids are 1..255"),
     (("autopilot", "--instance", "7000"), "--instance 7000"),
+    (("autopilot", "--sysid", "1", "--instance", "7000"), f"--sim-port {HIL.of(7000)} (moved by --instance"),
+    (
+        ("autopilot", "--sysid", "1", "--sim-port", "4560", "--instance", "2600"),
+        f"--gcs-port {GCS.of(2600)} (moved by --instance 2600)",
+    ),
     (("autopilot", "--sim-port", "70000"), "ports are 1..65535"),
     (("autopilot", "--gcs-port", "-1"), "--gcs-port -1"),
     (("autopilot", "--log", "{d}/a-file"), "not a directory"),
@@ -38,7 +45,7 @@ CASES = [
     (("autopilot", "--vehicle", "{d}/garbled.toml"), "not TOML"),
     (("autopilot", "--vehicle", "{d}/absent.toml"), "No such file"),
     (("sim", "--port", "70000"), "ports are 0..65535"),
-    (("sim", "--instance", "7000"), "moved by --instance 7000"),
+    (("sim", "--instance", "7000"), f"--port {HIL.of(7000)} (moved by --instance 7000)"),
     (("sim", "--log", "{d}/a-file"), "not a directory"),
     (("sim", "--vehicle", "{d}/incomplete.toml"), "missing"),
     (("sim.launcher", "--sysid", "300"), "system ids are 1..255"),

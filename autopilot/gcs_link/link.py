@@ -31,6 +31,7 @@ from sim.wire import signing
 from sim.wire.datagram import parse_datagram
 from sim.wire.identity import IDENTITIES
 from sim.wire.names import Mode
+from sim.wire.ports import API, GCS
 
 __all__ = ["COMPONENT_ID", "GcsLink", "LinkConfig"]
 
@@ -68,7 +69,7 @@ class LinkConfig:
 
     sysid: int = 1
     listen: tuple[str, int] = ("127.0.0.1", 0)
-    targets: tuple[tuple[str, int], ...] = (("127.0.0.1", 14550), ("127.0.0.1", 14540))
+    targets: tuple[tuple[str, int], ...] = (("127.0.0.1", GCS.base), ("127.0.0.1", API.base))
     identity: str = "ardusub"
     signing_key: bytes | None = None
     state_dir: Path | None = None

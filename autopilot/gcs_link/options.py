@@ -11,12 +11,10 @@ from autopilot.params import Params, definitions, params_for_core
 from sim.model.vehicle import Vehicle
 from sim.wire.identity import IDENTITIES
 from sim.wire.names import CONTROLLERS
-from sim.wire.ports import is_loopback, port_refusal
+from sim.wire.ports import API, GCS, is_loopback, port_refusal
 from sim.wire.signing import key_from_args
 
 __all__ = [
-    "API_PORT",
-    "GCS_PORT",
     "REBOOT_EXIT_CODE",
     "add_arguments",
     "add_vehicle_arguments",
@@ -25,8 +23,6 @@ __all__ = [
     "with_saved_thrust_limits",
 ]
 
-GCS_PORT = 14550  # QGroundControl, MAVProxy (+ 10 · instance)
-API_PORT = 14540  # MAVSDK, scripts (+ 10 · instance)
 REBOOT_EXIT_CODE = (
     75  # the autopilot stopped to be started again (PREFLIGHT_REBOOT_SHUTDOWN); tidehold-sitl does
 )
@@ -39,9 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--gcs-host", default="127.0.0.1", help="where the ground stations run (default 127.0.0.1)"
     )
     g.add_argument(
-        "--gcs-port", type=int, default=None, help="stream to this UDP port (default 14550 + 10·instance)"
+        "--gcs-port", type=int, default=None, help=f"stream to this UDP port (default {GCS.default_text})"
     )
-    g.add_argument("--api-port", type=int, default=None, help="and to this one (default 14540 + 10·instance)")
+    g.add_argument("--api-port", type=int, default=None, help=f"and to this one (default {API.default_text})")
     g.add_argument(
         "--extra-port",
         type=int,
@@ -126,8 +122,8 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
             f"--gcs-host {args.gcs_host} is beyond this machine: give --gcs-listen-host too "
             "(e.g. 0.0.0.0), knowing that the network can then command the vehicle"
         )
-    gcs_port = GCS_PORT + 10 * instance if args.gcs_port is None else args.gcs_port
-    api_port = API_PORT + 10 * instance if args.api_port is None else args.api_port
+    gcs_port = GCS.chosen(args.gcs_port, instance)
+    api_port = API.chosen(args.api_port, instance)
     for flag, port, moved in (
         ("--gcs-port", gcs_port, args.gcs_port is None),
         ("--api-port", api_port, args.api_port is None),

@@ -1,4 +1,4 @@
-"""`tidehold-gcs web`: the browser ground station (viser), http://127.0.0.1:8080 + 10·instance by default.
+"""`tidehold-gcs web`: the browser ground station (viser), http://127.0.0.1:8080 by default (instance 0).
 
 The page draws every vehicle heard on the Zenoh bus (mesh, thruster arrows by command, trail, current),
 the selected vehicle's target as a ring with a gizmo, live plots of the pose errors, the thrusts and COC's

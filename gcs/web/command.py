@@ -10,13 +10,10 @@ import signal
 import sys
 
 from sim.wire.bus import BusError, add_zenoh_arguments, endpoints_from_args, open_session
-from sim.wire.ports import is_loopback
+from sim.wire.ports import GCS, WEB_HTTP, is_loopback
 from sim.wire.signing import key_from_args
 
-__all__ = ["HTTP_PORT", "MAVLINK_PORT", "add_web_arguments", "serve"]
-
-HTTP_PORT = 8080  # + 10 · instance
-MAVLINK_PORT = 14550  # where autopilots stream to ground stations, + 10 · instance
+__all__ = ["add_web_arguments", "serve"]
 
 
 def add_web_arguments(p: argparse.ArgumentParser) -> None:
@@ -27,13 +24,13 @@ def add_web_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="serve the page without the per-run access token (loopback only; the Origin check stays)",
     )
-    p.add_argument("--port", type=int, default=None, help=f"HTTP port (default {HTTP_PORT} + 10·instance)")
+    p.add_argument("--port", type=int, default=None, help=f"HTTP port (default {WEB_HTTP.default_text})")
     p.add_argument("--mavlink-host", default="127.0.0.1", help="UDP address to hear autopilots on")
     p.add_argument(
         "--mavlink-port",
         type=int,
         default=None,
-        help=f"UDP port where autopilots stream MAVLink (default {MAVLINK_PORT} + 10·instance)",
+        help=f"UDP port where autopilots stream MAVLink (default {GCS.default_text})",
     )
     add_zenoh_arguments(p)
 
@@ -57,8 +54,8 @@ def serve(args: argparse.Namespace) -> int:
         print(f"tidehold-gcs: {error}", file=sys.stderr)
         return 2
     token = None if args.no_token else os.environ.get(TOKEN_ENV) or new_token()
-    http_port = HTTP_PORT + 10 * args.instance if args.port is None else args.port
-    mavlink_port = MAVLINK_PORT + 10 * args.instance if args.mavlink_port is None else args.mavlink_port
+    http_port = WEB_HTTP.chosen(args.port, args.instance)
+    mavlink_port = GCS.chosen(args.mavlink_port, args.instance)
     try:
         session = open_session(endpoints_from_args(args, "gcs", args.instance))
     except BusError as error:

@@ -1,7 +1,7 @@
 """The web ground station's MAVLink side: one UDP socket, every autopilot that streams to it.
 
 It is a ground station like any other (sysid 255, MAV_COMP_ID_MISSIONPLANNER): it listens where autopilots
-stream (UDP 14550 + 10·instance by default), answers each vehicle from the address it heard it on, sends a GCS
+stream (UDP 14550, sim.wire.ports), answers each vehicle from the address it heard it on, sends a GCS
 heartbeat at 1 Hz, and asks for things with the ordinary messages: COMMAND_LONG (arm, mode) answered by
 COMMAND_ACK, PARAM_SET (the controller) answered by PARAM_VALUE, SET_POSITION_TARGET_LOCAL_NED (a hover
 target) confirmed by POSITION_TARGET_LOCAL_NED. Refusals carry the vehicle's STATUSTEXT as their reason.

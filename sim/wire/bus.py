@@ -4,9 +4,10 @@ It lives in `sim` because `sim` is the bottom of the dependency graph (`gcs` →
 the autopilot and the ground station all open their sessions here, so they agree on endpoints and defaults.
 
 Out of the box a bus works on loopback with no multicast and no separate router: the autopilot opens a
-`router` session listening on tcp/127.0.0.1:7447 + 10·instance; the sim connects to it as a `client`, ground
-tools as `peer`s (a peer may connect to several autopilots' routers at once). `--zenoh-connect`,
-`--zenoh-listen` and `--zenoh-config FILE.json5` change that for several hosts (docs/bus.md).
+`router` session listening on `loopback_endpoint(instance)` (its Zenoh port, sim.wire.ports); the sim connects
+to it as a `client`, ground tools as `peer`s (a peer may connect to several autopilots' routers at once).
+`--zenoh-connect`, `--zenoh-listen` and `--zenoh-config FILE.json5` change that for several hosts
+(docs/bus.md).
 
 Keys are `tidehold/<sysid>/<topic>`; payloads are msgpack arrays of `msgspec.Struct`s whose first element is a
 tag naming the schema and its version (e.g. ``"control/1"``), so a decoder refuses a sample it does not know.
@@ -23,10 +24,9 @@ from typing import Union
 import msgspec
 import zenoh
 
-from sim.wire.ports import is_loopback
+from sim.wire.ports import ZENOH, is_loopback
 
 __all__ = [
-    "DEFAULT_PORT",
     "KEY_ROOT",
     "BusError",
     "SessionLater",
@@ -44,7 +44,6 @@ __all__ = [
 ]
 
 KEY_ROOT = "tidehold"
-DEFAULT_PORT = 7447  # the autopilot's Zenoh router listens here, + 10 · instance
 MODES = ("router", "peer", "client")
 
 _encoder = msgspec.msgpack.Encoder()
@@ -107,7 +106,7 @@ def exposure_warning(endpoints: ZenohEndpoints) -> str | None:
 
 def loopback_endpoint(instance: int = 0) -> str:
     """The autopilot's default Zenoh router endpoint for vehicle instance N."""
-    return f"tcp/127.0.0.1:{DEFAULT_PORT + 10 * instance}"
+    return f"tcp/127.0.0.1:{ZENOH.of(instance)}"
 
 
 def zenoh_config(endpoints: ZenohEndpoints) -> zenoh.Config:
