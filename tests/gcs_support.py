@@ -1,11 +1,14 @@
-"""What the ground-station tests share: a real SITL (sim and autopilot processes on free UDP ports),
-pymavlink clients that wait on conditions with deadlines, and MAVProxy driven through its stdin."""
+"""What the ground-station tests share: a real SITL (sim and autopilot processes on free UDP ports), raw
+pymavlink clients that wait on conditions with deadlines (for the tests of the wire itself), the project's own
+client (`gcs.client.VehicleLink`) for the tests that only need things done, and MAVProxy driven through its
+stdin."""
 
 import os
 
 os.environ.setdefault("MAVLINK20", "1")  # before mavutil: MAVLink 2, common dialect
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
+import contextlib
 import queue
 import re
 import socket
@@ -14,9 +17,12 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from pymavlink import mavutil
+
+from gcs.client import VehicleLink, VehicleState
 
 ROOT = Path(__file__).resolve().parents[1]
 mavlink = mavutil.mavlink
@@ -269,8 +275,39 @@ class Client:
         self.mav.command_long_send(self.sysid, 1, command, 0, *p)
         return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout_s)
 
+    def set_param(self, name: str, value: float, timeout_s: float = 10.0):
+        """PARAM_SET of a float parameter; the PARAM_VALUE echo (the value kept when refused)."""
+        self.mav.param_set_send(self.sysid, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
+        return self.wait("PARAM_VALUE", lambda m: m.param_id == name, timeout_s)
+
     def close(self) -> None:
         self.conn.close()
+
+
+@contextlib.contextmanager
+def ground_station(port: int) -> Iterator[Client]:
+    """A raw client on `port` once the sim's state flows (the vehicle can arm); disarmed and closed after."""
+    c = Client(port)
+    try:
+        c.wait("LOCAL_POSITION_NED", timeout_s=30)
+        yield c
+        c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    finally:
+        c.close()
+
+
+@contextlib.contextmanager
+def vehicle_link(port: int, timeout_s: float = 30.0) -> Iterator[tuple[VehicleLink, VehicleState]]:
+    """The project's client listening on `port`, and the vehicle it heard. No heartbeat of ours, as the raw
+    clients: no GCS failsafe counts the test's silence."""
+    with VehicleLink(f"udpin:127.0.0.1:{port}", heartbeat=False) as link:
+        v = link.wait_vehicle(timeout_s)
+        assert v is not None, f"no vehicle heard on {port} within {timeout_s} s"
+        yield link, v
+
+
+def armed(heartbeat) -> bool:
+    return bool(heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"

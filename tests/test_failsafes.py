@@ -3,7 +3,7 @@ vehicle take FS_GCS_ENABLE's action after FS_GCS_TIMEOUT and say so, and sees th
 and takes over; pilot input that stops with FS_PILOT_INPUT = 2 disarms."""
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, armed, ground_station, mavlink
 
 GUIDED, MANUAL, ALT_HOLD = 4, 19, 2  # ArduSub custom modes
 
@@ -16,24 +16,16 @@ def sitl():
 
 @pytest.fixture
 def gcs(sitl):
-    c = Client(sitl.gcs_port)
-    c.wait("LOCAL_POSITION_NED", timeout_s=30)
-    yield c
-    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-    c.close()
+    with ground_station(sitl.gcs_port) as c:
+        yield c
 
 
 def set_param(c: Client, name: str, value: float) -> None:
-    c.mav.param_set_send(c.sysid, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
-    assert c.wait("PARAM_VALUE", lambda m: m.param_id == name).param_value == value
+    assert c.set_param(name, value).param_value == value
 
 
 def gcs_heartbeat(c: Client) -> None:
     c.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
-
-
-def armed(m) -> bool:
-    return bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 def vehicle(m) -> bool:

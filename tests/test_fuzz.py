@@ -8,7 +8,7 @@ import socket
 
 import pytest
 from fuzz_support import autopilot_hil_port, blast, hostile_datagrams, snapshot
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Sitl, ground_station, mavlink
 
 BURSTS, PER_BURST = 4, 750  # 3,000 datagrams in all
 
@@ -20,9 +20,7 @@ def sitl():
 
 
 def test_hostile_datagrams_at_every_port_change_nothing(sitl):
-    c = Client(sitl.gcs_port)
-    try:
-        c.wait("LOCAL_POSITION_NED", timeout_s=30)
+    with ground_station(sitl.gcs_port) as c:
         before = snapshot(c)
         assert before["armed"]
         ports = {
@@ -39,5 +37,3 @@ def test_hostile_datagrams_at_every_port_change_nothing(sitl):
                 assert snapshot(c) == before, f"after burst {burst}"
         assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
         assert sitl.autopilot.poll() is None and sitl.sim.poll() is None
-    finally:
-        c.close()

@@ -9,7 +9,7 @@ import math
 import threading
 
 import pytest
-from gcs_support import Client, Launched, Sitl, mavlink, stop
+from gcs_support import Client, Launched, Sitl, ground_station, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
@@ -28,19 +28,15 @@ def sitl():
     Tidehold's default limits (docs/safety.md)."""
     with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
-        c.mav.param_set_send(c.sysid, 1, b"FENCE_ENABLE", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)
-        c.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ENABLE" and m.param_value == 0.0, 10)
+        assert c.set_param("FENCE_ENABLE", 0.0).param_value == 0.0
         c.close()
         yield s
 
 
 @pytest.fixture
 def gcs(sitl):
-    c = Client(sitl.gcs_port)
-    c.wait("LOCAL_POSITION_NED", timeout_s=30)
-    yield c
-    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-    c.close()
+    with ground_station(sitl.gcs_port) as c:
+        yield c
 
 
 def set_mode(c: Client, mode: int) -> None:

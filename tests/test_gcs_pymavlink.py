@@ -8,7 +8,7 @@ import struct
 import time
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, ground_station, mavlink
 from pymavlink.dialects.v20 import development as dialect
 
 from autopilot.gcs_link.geodetic import Origin
@@ -24,11 +24,8 @@ def sitl():
 
 @pytest.fixture
 def gcs(sitl):
-    c = Client(sitl.gcs_port)
-    c.wait("LOCAL_POSITION_NED", timeout_s=30)  # the sim's state flows: the vehicle can arm
-    yield c
-    c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-    c.close()
+    with ground_station(sitl.gcs_port) as c:
+        yield c
 
 
 def development(unknown):

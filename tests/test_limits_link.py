@@ -6,7 +6,7 @@ MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters 
 import math
 
 import pytest
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Client, Sitl, ground_station, mavlink
 
 GUIDED = 4  # ArduSub custom mode
 MASK_POSITION_YAW, MASK_VELOCITY = 0x9F8, 0x1C0 | 0x7 | 0x400
@@ -14,15 +14,10 @@ MASK_POSITION_YAW, MASK_VELOCITY = 0x9F8, 0x1C0 | 0x7 | 0x400
 
 @pytest.fixture(scope="module")
 def gcs():
-    with Sitl(autopilot_args=("--controller", "lqr")) as sitl:
-        c = Client(sitl.gcs_port)
-        try:
-            c.wait("LOCAL_POSITION_NED", timeout_s=30)
-            assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
-            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-            yield c
-        finally:
-            c.close()
+    with Sitl(autopilot_args=("--controller", "lqr")) as sitl, ground_station(sitl.gcs_port) as c:
+        assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0
+        assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+        yield c
 
 
 def setpoint(c: Client, mask: int, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0) -> None:
@@ -85,9 +80,7 @@ def test_a_mission_item_1000_km_away_is_refused_with_its_code(gcs):
 
 
 def test_the_limits_are_parameters(gcs):
-    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_RADIUS", 40.0, mavlink.MAV_PARAM_TYPE_REAL32)
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_RADIUS").param_value == 40.0
+    assert gcs.set_param("FENCE_RADIUS", 40.0).param_value == 40.0
     setpoint(gcs, MASK_POSITION_YAW, 0.0, 45.0, 10.0)
     assert "FENCE_RADIUS 40 m" in gcs.wait_text("Target refused")
-    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_ALT_MIN", 5.0, mavlink.MAV_PARAM_TYPE_REAL32)  # > 0: refused
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ALT_MIN").param_value == -300.0
+    assert gcs.set_param("FENCE_ALT_MIN", 5.0).param_value == -300.0  # > 0: refused

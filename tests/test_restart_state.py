@@ -1,67 +1,43 @@
 """What a restarted autopilot keeps with `--state-dir`: the mission (written atomically on every accepted
 upload, read back at start, the vehicle holding rather than resuming AUTO), and a corrupt state file is
-reported with its path while the vehicle starts on defaults. Real autopilot processes."""
+reported with its path while the vehicle starts on defaults. Real autopilot processes, driven by the project's
+own client (`gcs.client`)."""
 
-from gcs_support import Client, Sitl, mavlink
+from gcs_support import Sitl, mavlink, vehicle_link
+
+from sim.wire.mission_items import Item
+from sim.wire.names import Mode
 
 WAYPOINTS = [(2.0, 0.0, 10.0), (2.0, 3.0, 12.0)]
 AUTO = 3  # ArduSub custom mode
+WAYPOINT, LOCAL, GLOBAL = mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL
+MISSION = [Item(GLOBAL, WAYPOINT, 0, 0, 0, 0, 0, 0, 0)] + [  # the home item, then 0.5 m radius waypoints
+    Item(LOCAL, WAYPOINT, 0, 0.5, 0, 0, round(n * 1e4), round(e * 1e4), d) for n, e, d in WAYPOINTS
+]
 
 
-def mission_items(c: Client) -> list:
-    home = mavlink.MAVLink_mission_item_int_message(
-        c.sysid, 1, 0, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0
-    )
-    return [home] + [
-        mavlink.MAVLink_mission_item_int_message(
-            c.sysid, 1, seq, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0.5, 0, 0,
-            round(n * 1e4), round(e * 1e4), d, 0,
-        )
-        for seq, (n, e, d) in enumerate(WAYPOINTS, 1)
-    ]
-
-
-def upload(c: Client, items: list) -> int:
-    c.mav.mission_count_send(c.sysid, 1, len(items), 0)
-    while True:
-        m = c.wait("MISSION_REQUEST_INT") if not items else c.recv(5)
-        assert m is not None, "upload stalled"
-        if m.get_type() == "MISSION_ACK":
-            return m.type
-        if m.get_type() == "MISSION_REQUEST_INT":
-            c.mav.send(items[m.seq])
-
-
-def download(c: Client) -> list[tuple[float, float, float]]:
-    c.mav.mission_request_list_send(c.sysid, 1, 0)
-    count = c.wait("MISSION_COUNT").count
-    out = []
-    for seq in range(1, count):
-        c.mav.mission_request_int_send(c.sysid, 1, seq, 0)
-        m = c.wait("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s)
-        out.append((m.x / 1e4, m.y / 1e4, m.z))
-    return out
+def waypoints(items: list[Item]) -> list[tuple[float, float, float]]:
+    """The waypoints after the home item."""
+    return [(i.x / 1e4, i.y / 1e4, i.z) for i in items[1:]]
 
 
 def test_the_mission_survives_a_restart_and_the_vehicle_holds(tmp_path):
     sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
     sitl.start_autopilot()
-    c = Client(sitl.gcs_port)
     try:
-        assert upload(c, mission_items(c)) == mavlink.MAV_MISSION_ACCEPTED
+        with vehicle_link(sitl.gcs_port) as (link, v):
+            assert link.mission_upload(v.sysid, MISSION).code == mavlink.MAV_MISSION_ACCEPTED
     finally:
-        c.close()
         err = sitl.stop_autopilot()
     assert (tmp_path / "mission.json").exists(), err
     assert not (tmp_path / ".mission.json.tmp").exists()
 
     sitl.start_autopilot()
-    c = Client(sitl.gcs_port)
     try:
-        assert download(c) == WAYPOINTS
-        assert c.heartbeat.custom_mode != AUTO  # it holds
+        with vehicle_link(sitl.gcs_port) as (link, v):
+            assert waypoints(link.mission_download(v.sysid)[0]) == WAYPOINTS
+            assert v.custom_mode != AUTO  # it holds
     finally:
-        c.close()
         err = sitl.stop_autopilot()
     assert "mission of 2 items restored; holding, AUTO not resumed" in err
 
@@ -71,12 +47,11 @@ def test_a_corrupt_state_file_is_reported_with_its_path_and_the_vehicle_starts_o
     (tmp_path / "signing.json").mkdir()  # not even a file
     sitl = Sitl(autopilot_args=("--state-dir", str(tmp_path)))
     sitl.start_autopilot()
-    c = Client(sitl.gcs_port)
     try:
-        assert download(c) == []
-        assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+        with vehicle_link(sitl.gcs_port) as (link, v):
+            assert waypoints(link.mission_download(v.sysid)[0]) == []
+            assert link.arm(v.sysid, False).code == mavlink.MAV_RESULT_ACCEPTED
     finally:
-        c.close()
         err = sitl.stop_autopilot()
     assert f"{tmp_path / 'mission.json'}: not valid JSON" in err
     assert f"{tmp_path / 'signing.json'}: unreadable" in err
@@ -90,24 +65,22 @@ def test_a_vehicle_restarted_in_auto_resumes_only_when_auto_resume_says_so(tmp_p
         (state / "params.parm").write_text(f"AUTO_RESUME {resume}\n")
         flags = ("--state-dir", str(state), "--param-file", str(state / "params.parm"), "--controller", "lqr")
         with Sitl(autopilot_args=flags) as sitl:
-            c = Client(sitl.gcs_port)
             try:
-                c.wait("LOCAL_POSITION_NED", timeout_s=30)
-                assert upload(c, mission_items(c)) == mavlink.MAV_MISSION_ACCEPTED
-                assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, AUTO).result == mavlink.MAV_RESULT_ACCEPTED
-                c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == AUTO, 5)
+                with vehicle_link(sitl.gcs_port) as (link, v):
+                    assert link.wait(v.sysid, "LOCAL_POSITION_NED", 30) is not None
+                    assert link.mission_upload(v.sysid, MISSION).code == mavlink.MAV_MISSION_ACCEPTED
+                    assert link.set_mode(v.sysid, Mode.AUTO).code == mavlink.MAV_RESULT_ACCEPTED
+                    assert link.wait_state(v.sysid, lambda s: s.custom_mode == AUTO, 5)
             finally:
-                c.close()
                 sitl.stop_autopilot()
             sitl.start_autopilot()
-            c = Client(sitl.gcs_port)
             try:
-                c.wait("LOCAL_POSITION_NED", timeout_s=30)
-                c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, 5)
-                c.drain()
-                mode = c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1, 5).custom_mode
+                with vehicle_link(sitl.gcs_port) as (link, v):
+                    assert link.wait(v.sysid, "LOCAL_POSITION_NED", 30) is not None
+                    heartbeat = link.wait(v.sysid, "HEARTBEAT", 5)  # one sent after the sim's state flowed
+                    assert heartbeat is not None
+                    mode = heartbeat.custom_mode
             finally:
-                c.close()
                 err = sitl.stop_autopilot()
         assert (mode == AUTO) == bool(resume)
         said = "resuming AUTO at item 1" if resume else "holding, AUTO not resumed"

@@ -19,7 +19,7 @@ from types import SimpleNamespace
 import matplotlib.image
 import numpy as np
 import pytest
-from gcs_support import Client, mavlink
+from gcs_support import Client, armed, mavlink
 from sitl_support import ROOT, free_tcp_port, free_udp_port, start, stop, wait_until
 
 playwright = pytest.importorskip("playwright.sync_api")
@@ -153,10 +153,6 @@ def vehicle_in_ring(rgb: np.ndarray) -> float | None:
 
 def heartbeat(client: Client, condition) -> mavlink.MAVLink_heartbeat_message:
     return client.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and condition(m), TIMEOUT_S)
-
-
-def armed(m) -> bool:
-    return bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
 # ---- the tests (in this order: they share one vehicle) ---------------------------------------------------

@@ -9,10 +9,10 @@ import pytest
 import viser
 from sitl_support import free_tcp_port, free_udp_port, wait_until
 
+from gcs.client import VehicleLink
 from gcs.web.app import WebGcs
 from gcs.web.feed import BusFeed
 from gcs.web.frames import position_to_viewer
-from gcs.web.link import GroundLink
 from sim.wire.bus import ZenohEndpoints, encode, key, open_session
 from sim.wire.schemas import ControlSample, StatusSample
 
@@ -44,7 +44,7 @@ def web():
     router = open_session(ZenohEndpoints("router", (endpoint,), ()))
     subscriber = open_session(ZenohEndpoints("peer", (), (endpoint,)))
     feed = BusFeed(subscriber)
-    link = GroundLink(("127.0.0.1", free_udp_port()))
+    link = VehicleLink(f"udpin:127.0.0.1:{free_udp_port()}")
     server = viser.ViserServer(host="127.0.0.1", port=free_tcp_port(), verbose=False)
     app = WebGcs(server, feed, link)
     try:

@@ -15,9 +15,11 @@ import numpy as np
 import viser
 import viser.uplot
 
+from gcs.client import VehicleLink
+from gcs.web import replies
 from gcs.web.feed import BusFeed, VehicleFeed
 from gcs.web.frames import position_from_viewer, position_to_viewer, yaw_from_viewer, yaw_to_viewer
-from gcs.web.link import GroundLink, Reply
+from gcs.web.replies import Reply
 from gcs.web.scene import VehicleScene, target_marker
 from sim.model.vehicle import load_vehicle
 from sim.wire.names import CONTROLLERS, Mode
@@ -59,7 +61,7 @@ def _series(labels, colors=PLOT_COLORS, dashed=()) -> tuple:
 class WebGcs:
     """The page's state and its refresh; `run_forever` updates it at FRAME_RATE_HZ until `stop`."""
 
-    def __init__(self, server: viser.ViserServer, feed: BusFeed, link: GroundLink):
+    def __init__(self, server: viser.ViserServer, feed: BusFeed, link: VehicleLink):
         self.server, self.feed, self.link = server, feed, link
         self.scenes: dict[int, VehicleScene] = {}
         self.selected: int | None = None
@@ -103,11 +105,13 @@ class WebGcs:
         self.status_md = gui.add_markdown("waiting for vehicles on the bus …")
         for number in (self.north, self.east, self.down, self.yaw):
             number.on_update(self._on_target_number)
-        self.arm_button.on_click(lambda _: self._request(lambda s: self.link.arm(s, True)))
-        self.disarm_button.on_click(lambda _: self._request(lambda s: self.link.arm(s, False)))
+        self.arm_button.on_click(lambda _: self._request(lambda s: replies.arm(self.link, s, True)))
+        self.disarm_button.on_click(lambda _: self._request(lambda s: replies.arm(self.link, s, False)))
         self.mode_button.on_click(lambda _: self._request(self._set_mode))
         self.controller_button.on_click(
-            lambda _: self._request(lambda s: self.link.set_controller(s, self.controller_menu.value))
+            lambda _: self._request(
+                lambda s: replies.set_controller(self.link, s, self.controller_menu.value)
+            )
         )
         self.go_button.on_click(lambda _: self._request(self._go))
         self.center_button.on_click(lambda event: self._aim_camera(event.client))
@@ -175,7 +179,7 @@ class WebGcs:
         mode = next((m for m in v.identity.modes if v.identity.mode_name(m) == self.mode_menu.value), None)
         if mode is None:
             return Reply(False, f"unknown mode {self.mode_menu.value}")
-        return self.link.set_mode(sysid, mode)
+        return replies.set_mode(self.link, sysid, mode)
 
     def _target_ned(self) -> tuple[np.ndarray, float]:
         return (
@@ -185,7 +189,7 @@ class WebGcs:
 
     def _go(self, sysid: int) -> Reply:
         pos, yaw = self._target_ned()
-        reply = self.link.go_to(sysid, tuple(pos), yaw)
+        reply = replies.go_to(self.link, sysid, tuple(pos), yaw)
         if reply.ok:
             self._target_edited = False
         return reply

@@ -42,10 +42,10 @@ def serve(args: argparse.Namespace) -> int:
     """Serve the web GCS until Ctrl-C or SIGTERM; 1 when its session or sockets cannot open."""
     import viser
 
+    from gcs.client import VehicleLink
     from gcs.web.app import WebGcs
     from gcs.web.feed import BusFeed
     from gcs.web.guard import TOKEN_ENV, Guard, guarded_server, new_token
-    from gcs.web.link import GroundLink
 
     loopback = is_loopback(args.host)
     if args.no_token and not loopback:
@@ -65,8 +65,8 @@ def serve(args: argparse.Namespace) -> int:
         print(f"tidehold-gcs: {error}", file=sys.stderr)
         return 1
     try:
-        link = GroundLink((args.mavlink_host, mavlink_port), key)
-    except OSError as error:
+        link = VehicleLink(f"udpin:{args.mavlink_host}:{mavlink_port}", key)
+    except (OSError, ValueError) as error:
         session.close()
         print(
             f"tidehold-gcs: cannot listen for MAVLink on udp {args.mavlink_host}:{mavlink_port}: {error}",
