@@ -33,6 +33,7 @@ from sim.wire.datagram import pack, parse_datagram
 from sim.wire.identity import IDENTITIES, Identity
 from sim.wire.mission_items import MISSION, Item
 from sim.wire.names import Mode
+from sim.wire.ports import is_loopback
 from sim.wire.signing import Signing
 
 __all__ = [
@@ -202,7 +203,8 @@ class VehicleLink:
         self._remote = None if listen else address
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self._sock.bind(address if listen else ("0.0.0.0", 0))
+            # udpout: any free port, on loopback when the vehicle is there
+            self._sock.bind(address if listen else ("127.0.0.1" if is_loopback(address[0]) else "0.0.0.0", 0))
         except OSError:
             self._sock.close()
             raise
@@ -219,10 +221,6 @@ class VehicleLink:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mavlink-rx", daemon=True)
         self._thread.start()
-
-    @property
-    def address(self) -> tuple[str, int]:
-        return self._sock.getsockname()
 
     def close(self) -> None:
         self._stop.set()
