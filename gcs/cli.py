@@ -2,10 +2,10 @@
 
 Subcommands: `status`, `arm`, `disarm`, `mode NAME`, `hover N E D`, `mission upload|download FILE`,
 `param list|get|set`; `web` (the browser ground station); `echo`, `record`, `replay` (the Zenoh state bus).
-`--connect` takes pymavlink's connection syntax; the default `udpin:127.0.0.1:14540`
-listens where the autopilot streams for scripts (14540 + 10·instance with `--instance`). Exit codes: 0 done,
-1 refused by the vehicle or invalid input, 2 bad command line, 3 no answer in time, 130
-interrupted (Ctrl-C; it ends `status --watch` with 0).
+`--connect` takes `udpin:HOST:PORT` or `udpout:HOST:PORT`; the default `udpin:127.0.0.1:14540` listens where
+the autopilot streams for scripts (14540 + 10·instance with `--instance`). The MAVLink side is `gcs.client`,
+shared with the web ground station. Exit codes: 0 done, 1 refused by the vehicle or invalid input, 2 bad
+command line, 3 no answer in time, 130 interrupted (Ctrl-C; it ends `status --watch` with 0).
 
 A subcommand is a function `run(args) -> int` registered with `subcommand`, so adding one is one function.
 """
@@ -348,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--connect",
         default=None,
         metavar="URL",
-        help="pymavlink connection, e.g. udpin:127.0.0.1:14540 (the default), udpout:HOST:PORT, tcp:H:P",
+        help="udpin:HOST:PORT (listen; default udpin:127.0.0.1:14540) or udpout:HOST:PORT",
     )
     parser.add_argument(
         "--instance", type=int, default=0, help="vehicle instance N: default port 14540 + 10·N"
