@@ -83,9 +83,7 @@ def test_a_mission_item_1000_km_away_is_refused_with_its_code(gcs):
 
 
 def test_the_limits_are_parameters(gcs):
-    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_RADIUS", 40.0, mavlink.MAV_PARAM_TYPE_REAL32)
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_RADIUS").param_value == 40.0
+    assert gcs.set_param("FENCE_RADIUS", 40.0).param_value == 40.0
     setpoint(gcs, MASK_POSITION_YAW, 0.0, 45.0, 10.0)
     assert "FENCE_RADIUS 40 m" in gcs.wait_text("Target refused")
-    gcs.mav.param_set_send(gcs.sysid, 1, b"FENCE_ALT_MIN", 5.0, mavlink.MAV_PARAM_TYPE_REAL32)  # > 0: refused
-    assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "FENCE_ALT_MIN").param_value == -300.0
+    assert gcs.set_param("FENCE_ALT_MIN", 5.0).param_value == -300.0  # > 0: refused
