@@ -24,7 +24,7 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.bus import BusError, add_zenoh_arguments
 from sim.wire.lockstep_wait import PollBudget
 from sim.wire.names import CONTROLLERS, Mode
-from sim.wire.ports import HIL, INSTANCE_HELP, port_refusal, sysid_refusal
+from sim.wire.ports import HIL, INSTANCE_HELP, instance_sysid, port_refusal, sysid_refusal
 from sim.wire.process import main_loop, run_main
 from sim.wire.tlog import RecordingSocket, Tlog
 
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    sysid = args.instance + 1 if args.sysid is None else args.sysid
+    sysid = instance_sysid(args.instance) if args.sysid is None else args.sysid
     sim_port = HIL.chosen(args.sim_port, args.instance)
     refusal = (
         sysid_refusal(sysid, args.instance if args.sysid is None else 0)

@@ -27,7 +27,7 @@ from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, pap
 from sim.truth import TruthPublisher
 from sim.wire.bus import BusError, add_zenoh_arguments, endpoints_from_args
 from sim.wire.lockstep_wait import PollBudget
-from sim.wire.ports import HIL, INSTANCE_HELP, is_loopback, port_refusal
+from sim.wire.ports import HIL, INSTANCE_HELP, instance_sysid, is_loopback, port_refusal
 from sim.wire.process import main_loop, run_main
 
 STATE_COLUMNS = ["x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"]  # the true x12
@@ -251,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
         sensors = SensorNoise(spec, scenario.dt_s, args.seed)
     try:
         truth = TruthPublisher(
-            endpoints_from_args(args, "sim", args.instance), args.instance + 1, scenario.vehicle
+            endpoints_from_args(args, "sim", args.instance), instance_sysid(args.instance), scenario.vehicle
         )
     except BusError as error:
         print(f"tidehold-sim: {error}", file=sys.stderr)
@@ -264,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
         args.resend_ms / 1000,
         PollBudget(enabled=not args.no_poll),
     )
-    encoder = StateFrameEncoder(args.instance + 1, scenario.vehicle.gravity_m_s2)
+    encoder = StateFrameEncoder(instance_sysid(args.instance), scenario.vehicle.gravity_m_s2)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]

@@ -28,6 +28,7 @@ from sim.wire.ports import (
     WEB_HTTP,
     WEB_MAVLINK,
     ZENOH,
+    instance_sysid,
     port_refusal,
     sysid_refusal,
 )
@@ -203,7 +204,7 @@ def web_gcs_command(args: argparse.Namespace, zenoh: str) -> list[str]:
 def where_to_connect(args: argparse.Namespace, web_token: str) -> str:
     gcs, api = GCS.chosen(args.gcs_port, args.instance), API.chosen(args.api_port, args.instance)
     lines = [
-        f"tidehold-sitl: vehicle sysid {args.instance + 1 if args.sysid is None else args.sysid}",
+        f"tidehold-sitl: vehicle sysid {instance_sysid(args.instance) if args.sysid is None else args.sysid}",
         f"  QGroundControl, MAVProxy: udp 127.0.0.1:{gcs}   (mavproxy.py --master udpin:127.0.0.1:{gcs})",
         f"  MAVSDK, scripts:          udp 127.0.0.1:{api}   (MAVSDK: add_any_connection('udpin://127.0.0.1:{api}'))",
     ]

@@ -20,6 +20,7 @@ __all__ = [
     "WEB_MAVLINK",
     "ZENOH",
     "Port",
+    "instance_sysid",
     "is_loopback",
     "port_refusal",
     "sysid_refusal",
@@ -27,6 +28,11 @@ __all__ = [
 
 INSTANCE_STRIDE = 20
 INSTANCE_HELP = f"vehicle instance N: every default port + {INSTANCE_STRIDE}·N, MAVLink system id N+1"
+
+
+def instance_sysid(instance: int) -> int:
+    """The MAVLink system id of vehicle instance `instance` when no --sysid says otherwise."""
+    return instance + 1
 
 
 @dataclass(frozen=True)
