@@ -29,6 +29,7 @@ from autopilot.modes import (
 from autopilot.navigation import Circle, approach, steered
 from sim.model.vehicle import Vehicle
 from sim.wire.names import CONTROLLERS, Mode
+from sim.wire.sensor_reading import SensorReading
 
 __all__ = ["AutopilotCore", "Result", "Target", "Waypoint"]
 
@@ -153,6 +154,7 @@ class AutopilotCore:
         self.failsafe: str | None = None
         self.time_usec = 0
         self.x12 = np.full(12, np.nan)
+        self.sensors: SensorReading | None = None  # the simulated sensors' fresh reading (`set_sensors`)
         self._finite = False  # whether x12 is all finite (control_step, which alone sets x12, keeps it)
         self.last_step: ControlStep | None = None
         self.thrust_n = np.zeros(vehicle.thrusters.count)
@@ -265,6 +267,12 @@ class AutopilotCore:
         elif alive and self.failsafe == "sim link lost":
             self.failsafe = None
             self._event(NOTICE, "Failsafe cleared: sim link back")
+
+    def set_sensors(self, reading: SensorReading | None) -> None:
+        """What the simulated sensors measured at the state frame last stepped (the HIL link's HIL_SENSOR), or
+        None while the link has no fresh one. For the telemetry and the sensors' health only: the
+        controllers fly the state frames."""
+        self.sensors = reading
 
     # ---- requests ---------------------------------------------------------------------------------------
 

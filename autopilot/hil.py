@@ -6,7 +6,13 @@ Each new `ODOMETRY` (world NED position, attitude quaternion body FRD → NED, b
 | SAFETY_ARMED when armed, flags = lockstep). A frame the sim resent (same time) gets the same answer again
 without stepping the controller, so lost datagrams change nothing; a time that goes backwards means the sim
 restarted (`plant_reset`). While no state arrives the link says hello (`HEARTBEAT`) so a restarted sim learns
-where to send, and after `link_timeout_s` of silence it raises the core's sim-link failsafe. See docs/sitl.md.
+where to send, and after `link_timeout_s` of silence it raises the core's sim-link failsafe.
+
+The frame's second datagram, `HIL_SENSOR` (what the simulated IMU and depth sensor measured), goes to the core
+as a `SensorReading` (`AutopilotCore.set_sensors`) for the telemetry; only the one of the frame last stepped
+(same time) is taken, so an early or late copy never replaces it. No HIL_SENSOR taken for SENSOR_TIMEOUT_S
+(and at least LINK_TIMEOUT_FRAME_PERIODS frame periods) makes the reading stale: the core's is then None.
+See docs/sitl.md.
 """
 
 import collections
@@ -28,17 +34,20 @@ from sim.wire.fastpath import (
     ACTUATOR_MODE,
     ACTUATOR_TIME,
     HIL_ACTUATOR_CONTROLS,
+    HIL_SENSOR,
     ODOMETRY,
     ODOMETRY_FRAMES,
     ODOMETRY_POSE,
     ODOMETRY_TIME,
+    SENSOR_TIME,
 )
+from sim.wire.sensor_reading import SensorReading
 
 HELLO_PERIOD_S = 0.1  # wall time between hellos while the sim is silent
 LINK_TIMEOUT_FRAME_PERIODS = 3.0  # a slow-paced sim (1 Hz in real time) is not a lost one
+SENSOR_TIMEOUT_S = 0.5  # ArduPilot's BARO_TIMEOUT_MS: no reading for 0.5 s makes a sensor unhealthy
 TIMING_SAMPLES = 65536  # control periods kept for the exit summary
 ACTUATOR_CHANNELS = 16
-HIL_SENSOR_ID = mavlink.MAVLINK_MSG_ID_HIL_SENSOR.to_bytes(3, "little")  # bytes 7-9 of a MAVLink 2 header
 
 log = logging.getLogger(__name__)
 
@@ -135,6 +144,7 @@ class HilLink(Component):
         self._answer = b""
         self._last_time_usec: int | None = None
         self._last_frame_s: float | None = None
+        self._last_sensor_s: float | None = None  # when the last HIL_SENSOR was taken
         self._frame_period_s = 0.0
         self._last_hello_s = -math.inf
         self._link_lost = False
@@ -152,15 +162,22 @@ class HilLink(Component):
         return [self._sock]
 
     def on_datagram(self, sock, data: bytes, addr, now_s: float) -> None:
-        if addr != self.sim_address or data[7:10] == HIL_SENSOR_ID:  # the core flies ODOMETRY's ground truth
+        if addr != self.sim_address:
             return
         values = ODOMETRY.unpack(data)  # the state frame: the hot path
         if values is not None:
             self._on_state(values, now_s)
             return
+        values = HIL_SENSOR.unpack(data)  # its sensors, the next datagram (after the answer went out)
+        if values is not None:
+            self._on_sensors(values, now_s)
+            return
         for m in parse_datagram(self._mav, data):
-            if m.id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
+            msg_id = m.get_msgId()  # not m.id: HIL_SENSOR has a field `id`, the sensor's
+            if msg_id == mavlink.MAVLINK_MSG_ID_ODOMETRY:
                 self._on_state(ODOMETRY.values_of(m), now_s)
+            elif msg_id == mavlink.MAVLINK_MSG_ID_HIL_SENSOR:
+                self._on_sensors(HIL_SENSOR.values_of(m), now_s)
 
     def on_timer(self, now_s: float) -> None:
         silent_s = math.inf if self._last_frame_s is None else now_s - self._last_frame_s
@@ -171,6 +188,10 @@ class HilLink(Component):
         if silent_s > timeout_s and self._last_frame_s is not None and not self._link_lost:
             self._link_lost = True
             self.core.set_sim_link(False)
+        sensor_timeout_s = max(SENSOR_TIMEOUT_S, LINK_TIMEOUT_FRAME_PERIODS * self._frame_period_s)
+        if self._last_sensor_s is not None and now_s - self._last_sensor_s > sensor_timeout_s:
+            self._last_sensor_s = None
+            self.core.set_sensors(None)
 
     def close(self) -> None:
         self._sock.close()
@@ -194,6 +215,7 @@ class HilLink(Component):
                 return
             self.plant_resets += 1
             self.core.plant_reset()
+            self.core.set_sensors(None)  # of the sim's previous run
         x12 = x12_from_odometry(odometry)
         try:
             thrust_n = self.core.control_step(time_usec, x12)
@@ -215,6 +237,13 @@ class HilLink(Component):
         self._last_time_usec = time_usec
         self.timing.step(now_s)
         self._on_control_step(now_s)
+
+    def _on_sensors(self, values, now_s: float) -> None:
+        """HIL_SENSOR's wire values: the reading of the frame last stepped; any other time is dropped."""
+        if values[SENSOR_TIME] != self._last_time_usec:
+            return
+        self._last_sensor_s = now_s
+        self.core.set_sensors(SensorReading.of_wire(values))
 
     def _send(self, data: bytes) -> None:
         # The sim may not be there (yet): the hellos and its resends will find us.

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sim.model.pressure import pressure_hpa
 from sim.plant import PlantState
 from sim.wire.datagram import MAX_DATAGRAM_BYTES, parse_datagram
 from sim.wire.fastpath import (
@@ -37,8 +38,6 @@ from sim.wire.fastpath import (
 )
 from sim.wire.lockstep_wait import PollBudget
 
-SEA_LEVEL_PRESSURE_HPA = 1013.25
-WATER_DENSITY_KG_M3 = 1025.0  # sea water
 WATER_TEMPERATURE_C = 15.0
 SENSOR_FIELDS = (
     mavlink.HIL_SENSOR_UPDATED_XACC
@@ -53,11 +52,6 @@ SENSOR_FIELDS = (
 )
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
-
-
-def pressure_hpa(depth_m: float, gravity_m_s2: float) -> float:
-    """Absolute pressure at depth_m below the surface [hPa]: 1013.25 + ρ g depth / 100."""
-    return SEA_LEVEL_PRESSURE_HPA + WATER_DENSITY_KG_M3 * gravity_m_s2 * depth_m / 100.0
 
 
 class StateFrameEncoder:
@@ -94,7 +88,8 @@ class StateFrameEncoder:
 
     def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
         """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates
-        [rad/s], pressure of the depth [hPa], of `state` (the measured one when the sim adds sensor noise)."""
+        [rad/s], pressure of the depth [hPa] (`sim.model.pressure`), of `state` (the measured one when the sim
+        adds sensor noise)."""
         s = self._sensor
         depth_m = float(state.pos_ned_m[2])
         s[SENSOR_TIME] = time_usec

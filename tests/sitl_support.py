@@ -132,12 +132,15 @@ class LossyRelay:
     """A seeded UDP relay between the autopilot and the sim, dropping each datagram with probability `loss`.
 
     The autopilot sends to `port`; the relay forwards to the sim from its own socket and the sim's answers
-    back to the autopilot. Runs in a thread until `close()`.
+    back to the autopilot. Each datagram from the sim is shown to `watch(data)` first, and dropped while
+    `drop(data)` is true (both may be set at any time). Runs in a thread until `close()`.
     """
 
     def __init__(self, sim_port: int, loss: float, seed: int = 0):
         self.sim_address = ("127.0.0.1", sim_port)
         self.loss = loss
+        self.watch = lambda data: None
+        self.drop = lambda data: False
         self.dropped = self.forwarded = 0
         self._rng = random.Random(seed)
         self._near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # the autopilot's side
@@ -162,9 +165,10 @@ class LossyRelay:
                     destination, out = self.sim_address, self._far
                 else:
                     destination, out = self._autopilot, self._near
+                    self.watch(data)
                 if destination is None:
                     continue
-                if self._rng.random() < self.loss:
+                if self._rng.random() < self.loss or (out is self._near and self.drop(data)):
                     self.dropped += 1
                 else:
                     self.forwarded += 1

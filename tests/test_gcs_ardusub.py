@@ -271,7 +271,14 @@ def test_health_follows_the_sim_link():
             stop(s.sim)
             c.wait("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL, 10)
             status = c.wait("SYS_STATUS")
-            for flag in (mavlink.MAV_SYS_STATUS_SENSOR_GPS, mavlink.MAV_SYS_STATUS_PREARM_CHECK):
+            lost_with_the_sim = (
+                mavlink.MAV_SYS_STATUS_SENSOR_GPS,
+                mavlink.MAV_SYS_STATUS_PREARM_CHECK,
+                mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO,  # no HIL_SENSOR either
+                mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+                mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+            )
+            for flag in lost_with_the_sim:
                 assert status.onboard_control_sensors_present & flag
                 assert not status.onboard_control_sensors_health & flag
             assert c.wait("GPS_RAW_INT").fix_type == mavlink.GPS_FIX_TYPE_NO_FIX

@@ -12,6 +12,8 @@ from gcs_support import Client, Sitl, mavlink
 from pymavlink.dialects.v20 import development as dialect
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.model.pressure import pressure_hpa as water_pressure_hpa
+from sim.model.vehicle import load_vehicle
 
 GUIDED, POSHOLD, ALT_HOLD, AUTO, MANUAL = 4, 16, 2, 3, 19
 
@@ -88,7 +90,8 @@ def test_default_streams_arrive_and_no_hil_traffic(gcs):
         elif m is not None and m.get_type() == "SCALED_PRESSURE":
             pressure_hpa[m.time_boot_ms] = m.press_abs
     t = min(depth_m.keys() & pressure_hpa.keys())
-    assert pressure_hpa[t] == pytest.approx(1013.25 + 1025 * 9.80665 * depth_m[t] / 100, abs=0.01)
+    gravity_m_s2 = load_vehicle("bluerov2-heavy").gravity_m_s2  # the sim's, from the preset
+    assert pressure_hpa[t] == pytest.approx(water_pressure_hpa(depth_m[t], gravity_m_s2), abs=0.01)
 
 
 def test_arm_disarm_acknowledged_and_shown_in_the_heartbeat(gcs):

@@ -5,7 +5,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.hil import x12_from_odometry
-from sim.hil import StateFrameEncoder, pressure_hpa
+from sim.hil import StateFrameEncoder
+from sim.model.pressure import pressure_hpa
 from sim.plant import PlantState
 from sim.wire.datagram import pack, parse_datagram
 from sim.wire.fastpath import ODOMETRY

@@ -3,8 +3,10 @@
 Each builder takes the link's view of the vehicle (`ctx`: `.core` the AutopilotCore, `.identity`, `.origin`
 the geodetic Origin, `.battery`, `.dropped` the count of messages refused by signing, `.mission` the
 MissionProtocol, `.sysid`, `.home_ned_m`) and returns one message, or None while there is nothing to tell (no
-state from the sim yet). Timestamps are sim time (`core.time_usec`), the clock of the control loop; the
-stream rates are wall clock.
+state from the sim yet; no fresh, finite sensor reading). The sensors' messages carry what the sim's
+HIL_SENSOR measured (`core.sensors`), the others the state frames'. Timestamps are sim time
+(`core.time_usec`, the reading's for the sensors), the clock of the control loop; the stream rates are wall
+clock.
 """
 
 import math
@@ -19,15 +21,14 @@ from sim.model.kinematics import quat_from_euler, rotation_from_euler
 from sim.model.thrusters import thrust_to_pwm
 from sim.wire.identity import STANDARD_MODES
 from sim.wire.names import Mode
+from sim.wire.sensor_reading import SensorReading
 
 __all__ = ["BUILDERS", "DEFAULT_RATES_HZ", "autopilot_version", "available_modes", "heartbeat"]
 
 SW_VERSION = (0, 1, 0)
 FLIGHT_SW_RELEASE = 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
-SEA_LEVEL_HPA = 1013.25
-WATER_DENSITY_KG_M3 = 1025.0  # sea water
-GRAVITY_M_S2 = 9.80665
-WATER_TEMPERATURE_CDEG = 1500
+STANDARD_GRAVITY_M_S2 = 9.80665  # the unit of MAVLink's mG (ArduPilot's GRAVITY_MSS), not the sim's gravity
+INT16_MAX = 32767
 POSITION_TARGET_POS_YAW = 0x9F8  # POSITION_TARGET_TYPEMASK: velocity, acceleration and yaw rate ignored
 GPS_DOP = 100  # eph, epv [cm]: a 1 m fix
 GPS_SATELLITES = 10
@@ -52,8 +53,12 @@ UTM_FLAGS = (
 )
 
 
+def _ms(time_usec: int) -> int:
+    return (time_usec // 1000) & 0xFFFFFFFF
+
+
 def _boot_ms(ctx) -> int:
-    return (ctx.core.time_usec // 1000) & 0xFFFFFFFF
+    return _ms(ctx.core.time_usec)
 
 
 def _state(ctx) -> np.ndarray | None:
@@ -218,13 +223,51 @@ def home_position(ctx):
     )
 
 
+def _pressure_reading(ctx) -> SensorReading | None:
+    r = ctx.core.sensors
+    return r if r is not None and health.finite((r.abs_pressure_hpa, r.temperature_c)) else None
+
+
+def _imu_reading(ctx) -> SensorReading | None:
+    r = ctx.core.sensors
+    return r if r is not None and health.finite(r.accel_body_m_s2 + r.gyro_body_rad_s) else None
+
+
+def _int16(value: float) -> int:
+    return max(-INT16_MAX, min(INT16_MAX, round(value)))
+
+
 def scaled_pressure(ctx):
-    """The depth sensor: absolute pressure of the water column over the vehicle [hPa]."""
-    x = _state(ctx)
-    if x is None:
+    """The depth sensor as the sim's HIL_SENSOR measured it: absolute pressure [hPa], temperature [cdegC]."""
+    r = _pressure_reading(ctx)
+    if r is None:
         return None
-    press_hpa = SEA_LEVEL_HPA + WATER_DENSITY_KG_M3 * GRAVITY_M_S2 * max(x[2], 0.0) / 100.0
-    return mavlink.MAVLink_scaled_pressure_message(_boot_ms(ctx), press_hpa, 0.0, WATER_TEMPERATURE_CDEG, 0)
+    return mavlink.MAVLink_scaled_pressure_message(
+        _ms(r.time_usec), r.abs_pressure_hpa, 0.0, _int16(r.temperature_c * 100), 0
+    )
+
+
+def _imu_mg_mrad_s(r: SensorReading) -> list[int]:
+    """Accelerometer [mG] and gyro [mrad/s], ArduPilot's `send_raw_imu` units."""
+    accel = [_int16(a * 1000 / STANDARD_GRAVITY_M_S2) for a in r.accel_body_m_s2]
+    return accel + [_int16(w * 1000) for w in r.gyro_body_rad_s]
+
+
+def raw_imu(ctx):
+    """RAW_IMU, as ArduPilot fills it for its first IMU: the sim's HIL_SENSOR accelerometer [mG] and gyro
+    [mrad/s]; no magnetometer, no IMU temperature (0: HIL_SENSOR's is the water's)."""
+    r = _imu_reading(ctx)
+    if r is None:
+        return None
+    return mavlink.MAVLink_raw_imu_message(r.time_usec, *_imu_mg_mrad_s(r), 0, 0, 0, 0, 0)
+
+
+def scaled_imu(ctx):
+    """SCALED_IMU (on request): the same first IMU in the same units, timestamped in ms."""
+    r = _imu_reading(ctx)
+    if r is None:
+        return None
+    return mavlink.MAVLink_scaled_imu_message(_ms(r.time_usec), *_imu_mg_mrad_s(r), 0, 0, 0, 0)
 
 
 def _pwm(ctx) -> np.ndarray:
@@ -374,7 +417,8 @@ def nav_controller_output(ctx):
 
 
 def scaled_pressure2(ctx):
-    """SCALED_PRESSURE2: ArduSub's external depth sensor (a Bar30 on a BlueROV2), the same water pressure."""
+    """SCALED_PRESSURE2: ArduSub's external depth sensor (a Bar30 on a BlueROV2); ArduSub SITL's barometers
+    are all water ones, so the same measured pressure."""
     m = scaled_pressure(ctx)
     if m is None:
         return None
@@ -428,6 +472,8 @@ BUILDERS = {
     mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
+    mavlink.MAVLINK_MSG_ID_RAW_IMU: raw_imu,
+    mavlink.MAVLINK_MSG_ID_SCALED_IMU: scaled_imu,
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
@@ -455,6 +501,7 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.2,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
     mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: 2.0,
+    mavlink.MAVLINK_MSG_ID_RAW_IMU: 2.0,  # ArduSub's RAW_SENS stream, with the pressures
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 5.0,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: 5.0,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 5.0,

@@ -104,6 +104,7 @@ HIL_ACTUATOR_CONTROLS = WireMessage(mavlink.MAVLink_hil_actuator_controls_messag
 ODOMETRY_TIME, ODOMETRY_POSE = ODOMETRY.index("time_usec"), ODOMETRY.span("x", "yawspeed")  # x y z q ν
 SENSOR_TIME, SENSOR_IMU = HIL_SENSOR.index("time_usec"), HIL_SENSOR.span("xacc", "zgyro")
 SENSOR_PRESSURE, SENSOR_PRESSURE_ALT = HIL_SENSOR.index("abs_pressure"), HIL_SENSOR.index("pressure_alt")
+SENSOR_TEMPERATURE = HIL_SENSOR.index("temperature")
 ACTUATOR_TIME, ACTUATOR_MODE = HIL_ACTUATOR_CONTROLS.index("time_usec"), HIL_ACTUATOR_CONTROLS.index("mode")
 ACTUATOR_CONTROLS = HIL_ACTUATOR_CONTROLS.index("controls")
 ODOMETRY_FRAMES = ODOMETRY.index("frame_id"), ODOMETRY.index("child_frame_id")
