@@ -9,14 +9,14 @@ import numpy as np
 
 from autopilot.control import ControlSettings, ControlStep, make_controller, solve_gains
 from sim.model.dynamics import VehicleDynamics
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 from sim.wire.names import CONTROLLERS
 
 PROBE_X12 = np.full(12, 0.1)  # a small error every controller must answer with a finite force
 MIXED_FIELDS = ("tau", "x_delta", "x_eps", "tau_delta", "tau_eps")  # the ControlStep fields that add up
 
 
-def controllers_for(vehicle: Vehicle, settings: ControlSettings) -> dict:
+def controllers_for(vehicle: VehicleModel, settings: ControlSettings) -> dict:
     """Every controller of CONTROLLERS for `settings`, by name, fresh.
 
     Raises ValueError (or TypeError) unless Q ≥ 0, R > 0, the gains solve, and every controller answers a

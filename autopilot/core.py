@@ -27,7 +27,8 @@ from autopilot.modes import (
     heading_frame,
 )
 from autopilot.navigation import Circle, approach, steered
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
+from sim.model.x12 import DOWN, EAST, NORTH, POS, YAW
 from sim.wire.names import CONTROLLERS, Mode
 from sim.wire.sensor_reading import SensorReading
 
@@ -128,7 +129,7 @@ class AutopilotCore:
 
     def __init__(
         self,
-        vehicle: Vehicle,
+        vehicle: VehicleModel,
         controller: str,
         settings: ControlSettings | None = None,
         blend_s: float = 1.0,
@@ -239,7 +240,7 @@ class AutopilotCore:
 
     def _check_fence(self) -> None:
         """A breach (a current pushed the vehicle out) runs FENCE_ACTION once, and is reported."""
-        breach = self.limits.breach(self.x12[:3])
+        breach = self.limits.breach(self.x12[POS])
         if breach == self._breach:
             return
         self._breach = breach
@@ -252,10 +253,10 @@ class AutopilotCore:
             self.disarm()
         elif action in (HOLD, SURFACE):
             self.set_mode(Mode.POSITION_HOLD)
-            pos = self.limits.inside(self.x12[:3])
+            pos = self.limits.inside(self.x12[POS])
             if action == SURFACE:
                 pos[2] = self.limits.surface_depth_m
-            self.target = Target(pos, float(self.x12[5]))
+            self.target = Target(pos, float(self.x12[YAW]))
 
     def plant_reset(self) -> None:
         """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
@@ -333,7 +334,7 @@ class AutopilotCore:
         yaw = _number(getattr(target, "yaw_rad", None))
         if pos is None or yaw is None or not math.isfinite(yaw):
             return self._refuse("Target refused: not finite")
-        reason = self.limits.setpoint_refusal(pos, self.x12[:3])
+        reason = self.limits.setpoint_refusal(pos, self.x12[POS])
         if reason is not None:
             return self._refuse(f"Target refused: {reason}"[:50])
         self.target = Target(pos, yaw)
@@ -424,7 +425,7 @@ class AutopilotCore:
 
     def _hold_here(self) -> None:
         if np.all(np.isfinite(self.x12)):
-            self.target = Target(self.x12[:3].copy(), float(self.x12[5]))
+            self.target = Target(self.x12[POS].copy(), float(self.x12[YAW]))
 
     def _enter(self, mode: Mode) -> None:
         """Set up the holds of `mode` from the current state."""
@@ -443,7 +444,7 @@ class AutopilotCore:
         self._mission_done = False
         if self.mode is Mode.AUTO and self.mission:
             wp = self.mission[seq]
-            yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[5])
+            yaw = wp.yaw_rad if math.isfinite(wp.yaw_rad) else float(self.x12[YAW])
             self.target = Target(wp.pos_ned_m.copy(), yaw)
             if not math.isnan(wp.speed_m_s):
                 self.speed_m_s = wp.speed_m_s
@@ -455,7 +456,8 @@ class AutopilotCore:
         if self.mode is Mode.AUTO:
             self._advance_mission()
         if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
-            self.target = Target(np.array([*self.x12[:2], SURFACE_DEPTH_M]), self.target.yaw_rad)
+            above = np.array([self.x12[NORTH], self.x12[EAST], SURFACE_DEPTH_M])
+            self.target = Target(above, self.target.yaw_rad)
             return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XY, ZEROS_6)
         if self.mode is Mode.POSITION_HOLD and self.manual_input.any():  # the sticks move the held pose
             speeds = self.pilot_speed_m_s, self.depth_rate_m_s
@@ -467,7 +469,7 @@ class AutopilotCore:
         if self._velocity is not None:
             self._move_target(dt_s)
         if self.mode in (Mode.GUIDED, Mode.AUTO) and math.isfinite(self.speed_m_s):
-            carrot = self.x12[:3] if self._carrot is None else self._carrot
+            carrot = self.x12[POS] if self._carrot is None else self._carrot
             self._carrot = approach(carrot, self.target.pos_ned_m, self.speed_m_s, dt_s)
             return Setpoint(self._carrot, self.target.yaw_rad, HOLD_ALL, ZEROS_6)
         self._carrot = None
@@ -478,15 +480,15 @@ class AutopilotCore:
             return self._hold
         # Attitude held; the heading follows the state while the pilot yaws, and is held where they let go.
         yawing = self.manual_input[3] != 0.0
-        yaw = float(self.x12[5]) if yawing else self.target.yaw_rad
+        yaw = float(self.x12[YAW]) if yawing else self.target.yaw_rad
         wrench = self._pilot_wrench()
         if self.mode is Mode.DEPTH_HOLD:  # its z stick is a depth rate, not a force
             sink_m_s = self.manual_input[2] * self.depth_rate_m_s
             depth = self.limits.depth_inside(self.target.pos_ned_m[2] + sink_m_s * dt_s)
             free, wrench[2] = FREE_XY, 0.0
         else:
-            depth, free = self.x12[2], FREE_XYZ
-        self.target = Target(np.array([self.x12[0], self.x12[1], depth]), yaw)
+            depth, free = self.x12[DOWN], FREE_XYZ
+        self.target = Target(np.array([self.x12[NORTH], self.x12[EAST], depth]), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
 
     def _move_target(self, dt_s: float) -> None:
@@ -497,7 +499,7 @@ class AutopilotCore:
         if left_s <= dt_s:
             self._velocity = None
         moved = self.limits.inside(self.target.pos_ned_m + vel * max(min(dt_s, left_s), 0.0))
-        if self.limits.jump_refusal(moved, self.x12[:3]) is None:  # `inside`: within the other limits
+        if self.limits.jump_refusal(moved, self.x12[POS]) is None:  # `inside`: within the other limits
             self.target = Target(moved, self.target.yaw_rad)
 
     def _pilot_wrench(self) -> np.ndarray:
@@ -513,7 +515,7 @@ class AutopilotCore:
         wp = self.mission[seq]
         if self._reached_usec is None:
             radius = wp.acceptance_radius_m or self.default_acceptance_radius_m
-            if np.linalg.norm(self.x12[:3] - wp.pos_ned_m) <= radius:
+            if np.linalg.norm(self.x12[POS] - wp.pos_ned_m) <= radius:
                 self._reached_usec = self.time_usec
                 self.mission_reached.append(seq)
                 self._event(INFO, f"Reached waypoint #{seq}")

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.model.x12 import DOWN, EAST, HEAVE, NORTH, SURGE, SWAY, YAW, YAW_RATE
+
 
 def _x12_mask(*indices: int) -> np.ndarray:
     """A read-only (12,) bool mask of x12 with `indices` set."""
@@ -22,9 +24,9 @@ def _x12_mask(*indices: int) -> np.ndarray:
 
 # The x12 components left to the pilot: a pilot axis frees the position (or angle) and velocity along it.
 HOLD_ALL = _x12_mask()
-FREE_XY = _x12_mask(0, 1, 6, 7)
-FREE_XYZ = _x12_mask(0, 1, 2, 6, 7, 8)
-FREE_YAW = _x12_mask(5, 11)
+FREE_XY = _x12_mask(NORTH, EAST, SURGE, SWAY)
+FREE_XYZ = _x12_mask(NORTH, EAST, DOWN, SURGE, SWAY, HEAVE)
+FREE_YAW = _x12_mask(YAW, YAW_RATE)
 
 
 @dataclass(frozen=True)

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.model.x12 import DOWN, EAST, NORTH, YAW
+
 __all__ = ["Circle", "approach", "steered"]
 
 PILOT_YAW_RATE_RAD_S = math.radians(45.0)  # full yaw stick in POSHOLD (ArduSub's ACRO_YAW_P-like default)
@@ -53,8 +55,9 @@ class Circle:
     @staticmethod
     def ahead_of(x12: np.ndarray, radius_m: float, rate_rad_s: float) -> tuple["Circle", float]:
         """The circle whose centre is radius_m ahead of the vehicle (x12), and the vehicle's angle on it."""
-        yaw = float(x12[5])
-        center = np.array([x12[0] + radius_m * math.cos(yaw), x12[1] + radius_m * math.sin(yaw), x12[2]])
+        yaw = float(x12[YAW])
+        ahead = radius_m * math.cos(yaw), radius_m * math.sin(yaw)
+        center = np.array([x12[NORTH] + ahead[0], x12[EAST] + ahead[1], x12[DOWN]])
         return Circle(center, radius_m, rate_rad_s), yaw + math.pi
 
     def point(self, angle_rad: float) -> tuple[np.ndarray, float]:

@@ -22,6 +22,7 @@ import numpy as np
 from autopilot.steplog import THRUST_COLUMNS, StepLog
 from sim.hil import SimLink, StateFrameEncoder
 from sim.model.sensor_noise import SensorNoise
+from sim.model.x12 import ETA, NU
 from sim.plant import INTEGRATORS, Plant, PlantState
 from sim.scenario import HOVER_KINDS, PAPER_KINDS, Scenario, hover_scenario, paper_scenario
 from sim.truth import TruthPublisher
@@ -171,7 +172,7 @@ def simulate(
 def measured_state(state: PlantState, sensors: SensorNoise) -> PlantState:
     """`state` as the sensors measure it (the accelerometer's specific force stays the plant's)."""
     x12 = sensors.measure(state.x12)
-    return PlantState.from_eta(x12[:6], x12[6:], state.t_s)
+    return PlantState.from_eta(x12[ETA], x12[NU], state.t_s)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:

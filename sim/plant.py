@@ -36,7 +36,7 @@ from sim.model.kinematics import (
 )
 from sim.model.rigid_body import RigidBody
 from sim.model.thrusters import ThrusterBank
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 
 INTEGRATORS = ("nonlinear", "paper")
 
@@ -126,7 +126,7 @@ def exponential_substeps(dt_s: float, fastest_1_s: float) -> tuple[float, ...]:
 class Plant:
     """A vehicle, its thrusters and its state; `step(command, dt, env)` advances it, returns the new state."""
 
-    def __init__(self, vehicle: Vehicle, state: PlantState, integrator: str = "nonlinear"):
+    def __init__(self, vehicle: VehicleModel, state: PlantState, integrator: str = "nonlinear"):
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, not {integrator!r}")
         self.vehicle = vehicle

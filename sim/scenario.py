@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from sim import disturbances as dist
-from sim.model.vehicle import Vehicle, load_vehicle
+from sim.model.vehicle import VehicleModel, load_vehicle
 from sim.plant import Environment, PlantState
 
 PAPER_KINDS = (
@@ -46,7 +46,7 @@ class Scenario:
     """
 
     name: str
-    vehicle: Vehicle
+    vehicle: VehicleModel
     dt_s: float
     steps: int
     initial: PlantState
@@ -79,7 +79,7 @@ def paper_scenario(
     kind: str = "current",
     seed: int = 0,
     current_file: str | Path | None = None,
-    vehicle: Vehicle | str = "paper-auv",
+    vehicle: VehicleModel | str = "paper-auv",
     thrust_noise_std_n: float = 0.0,
 ) -> Scenario:
     """The paper's hover experiment with the disturbance `kind` (one of PAPER_KINDS).

@@ -14,7 +14,7 @@ import zenoh
 
 from sim.model.dynamics import VehicleDynamics
 from sim.model.kinematics import rotation_from_quat
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 from sim.wire.bus import SessionLater, ZenohEndpoints, encode, key
 from sim.wire.schemas import TRUTH_TOPIC, TruthSample
 
@@ -40,7 +40,7 @@ class TruthPublisher:
     is open are not published, and `seq` counts the published ones.
     """
 
-    def __init__(self, endpoints: ZenohEndpoints, sysid: int, vehicle: Vehicle):
+    def __init__(self, endpoints: ZenohEndpoints, sysid: int, vehicle: VehicleModel):
         self._key = key(sysid, TRUTH_TOPIC)
         self._dyn = VehicleDynamics(vehicle)
         self._publisher: zenoh.Publisher | None = None

@@ -19,7 +19,7 @@ from autopilot.control.lqr import LQR, continuous_lqr, discrete_lqr
 from autopilot.control.smc import SMC
 from autopilot.control.step import ControlStep, tracking_error
 from sim.model.dynamics import VehicleDynamics
-from sim.model.vehicle import ControlTuning, Vehicle
+from sim.model.vehicle import ControlTuning, VehicleModel
 from sim.wire.names import CONTROLLERS
 
 __all__ = [
@@ -40,7 +40,7 @@ class ControlSettings(ControlTuning):
     dt_s: float = 1.0
 
     @staticmethod
-    def for_vehicle(vehicle: Vehicle, **overrides) -> "ControlSettings":
+    def for_vehicle(vehicle: VehicleModel, **overrides) -> "ControlSettings":
         """The vehicle's tuning (its preset's `[control]` table), then `overrides`; dt_s defaults to 1 / its
         control rate."""
         values = {"dt_s": 1.0 / vehicle.control_rate_hz, **overrides}
@@ -74,7 +74,7 @@ def solve_gains(dyn: VehicleDynamics, settings: ControlSettings) -> Gains:
 
 
 def make_controller(
-    name: str, vehicle: Vehicle, settings: ControlSettings | None = None, gains: Gains | None = None
+    name: str, vehicle: VehicleModel, settings: ControlSettings | None = None, gains: Gains | None = None
 ):
     """Build controller `name` (one of CONTROLLERS) for the nominal model of `vehicle`."""
     settings = settings or ControlSettings.for_vehicle(vehicle)

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from sim.model.dynamics import VehicleDynamics
-from sim.model.vehicle import Thrusters, Vehicle
+from sim.model.vehicle import Thrusters, VehicleModel
 
 ATTITUDE_PRIORITY = 10.0
 
@@ -48,7 +48,7 @@ PILOT_FULL_SPEED_M_S = 1.0
 PILOT_FULL_RATE_RAD_S = 0.5
 
 
-def pilot_wrench_scale(vehicle: Vehicle) -> np.ndarray:
+def pilot_wrench_scale(vehicle: VehicleModel) -> np.ndarray:
     """Body wrench of full stick on each axis, (6,) [N, N·m].
 
     Limited thrusters: the largest wrench along each axis, in both directions, that the minimum-norm

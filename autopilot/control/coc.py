@@ -35,6 +35,7 @@ from sim.model.dynamics import FloatMatrix, VehicleDynamics
 from sim.model.kinematics import down_axis_from_euler
 from sim.model.thrusters import ThrusterBank
 from sim.model.vehicle import Thrusters
+from sim.model.x12 import NU
 
 
 class MomentumResidual:
@@ -56,7 +57,7 @@ class MomentumResidual:
         nu = x[6:]
         coriolis = dyn.coriolis_force(nu)
         restoring = dyn.restoring_force(down_axis_from_euler(x[3], x[4]))
-        flow = self._minus_gamma_inv_phi.dot(x12[6:]).tolist()
+        flow = self._minus_gamma_inv_phi.dot(x12[NU]).tolist()
         return [
             f + c + q * abs(v) * v + g
             for f, c, q, v, g in zip(flow, coriolis, self._d_quad, nu, restoring, strict=True)
@@ -65,7 +66,7 @@ class MomentumResidual:
     def residual(self, x12: np.ndarray, held, tau_applied) -> list[float]:
         """r (6 floats) [N, N·m] at the state x12 (12,), from the last step's `held_terms` and the wrench
         delivered since (6 floats): Γ⁻¹ ν_n - τ_{n-1} + (-Γ⁻¹Φ ν_{n-1} + n(η_{n-1}, ν_{n-1}))."""
-        flow = self._gamma_inv.dot(x12[6:]).tolist()
+        flow = self._gamma_inv.dot(x12[NU]).tolist()
         return [f - t + h for f, t, h in zip(flow, tau_applied, held, strict=True)]
 
 

@@ -18,6 +18,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import Target
+from sim.model.x12 import POS
 from sim.wire.names import Mode
 
 __all__ = ["ACTIONS", "MESSAGE_HANDLERS", "GcsFailsafe", "PilotFailsafe"]
@@ -58,7 +59,7 @@ class GcsFailsafe:
             core.set_mode(Mode.DEPTH_HOLD)
         elif action == SURFACE:
             core.set_mode(Mode.GUIDED)
-            here = np.array(core.x12[:3], float)
+            here = np.array(core.x12[POS], float)
             up = np.array([here[0], here[1], core.limits.surface_depth_m])
             core.set_target(Target(up, core.target.yaw_rad))
         return f"GCS failsafe: no heartbeat for {timeout_s:g} s, {ACTIONS.get(action, 'warn only')}"

@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import Target
 from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.mission_plan import item_location
+from sim.model.x12 import POS, YAW
 from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, GLOBAL_SCALE, MISSION, RELATIVE_ALT_FRAMES, Item
 from sim.wire.names import Mode
 
@@ -82,7 +83,7 @@ def condition_yaw(link, peer, p):
         return FAILED, []
     if p[3] == 1.0:  # relative: turn by p1 in the direction p3 from the current heading
         sign = -1.0 if p[2] < 0 else 1.0
-        yaw = float(core.x12[5]) + sign * math.radians(p[0])
+        yaw = float(core.x12[YAW]) + sign * math.radians(p[0])
     else:
         yaw = math.radians(p[0])
     yaw = math.atan2(math.sin(yaw), math.cos(yaw))
@@ -112,7 +113,7 @@ def guided_item(link, msg) -> int:
         return result
     if item.frame != mavlink.MAV_FRAME_LOCAL_NED and item.x == 0 and item.y == 0:
         return mavlink.MAV_MISSION_ERROR  # Location::sanitize: no position given
-    pos = item_location(item, link.origin, core.x12[:3])
+    pos = item_location(item, link.origin, core.x12[POS])
     yaw = math.radians(item.param4) if math.isfinite(item.param4) else None
     ok = _go_guided(link, pos, yaw) == ACCEPTED
     return mavlink.MAV_MISSION_ACCEPTED if ok else mavlink.MAV_MISSION_ERROR

@@ -26,6 +26,7 @@ from autopilot.gcs_link.geodetic import Origin
 from autopilot.gcs_link.mission_plan import compile_plan
 from autopilot.gcs_link.mission_store import LIST_NAMES
 from autopilot.gcs_link.refusal import Refusal, result_name, statustext
+from sim.model.x12 import POS
 from sim.wire.mission_items import FENCE, GLOBAL_SCALE, MISSION, RALLY, Item
 
 __all__ = ["MissionProtocol"]
@@ -107,7 +108,7 @@ class MissionProtocol:
         them to the core; the refusal, naming the coordinate's code for a limit (PARAM7 depth, PARAM5_X
         horizontal)."""
         core = self.core
-        here = core.x12[:3] if np.all(np.isfinite(core.x12)) else np.zeros(3)
+        here = core.x12[POS] if np.all(np.isfinite(core.x12)) else np.zeros(3)
         plan = compile_plan(items, origin, home_ned_m, here, core.circle_radius_m, self.seq_offset)
         if isinstance(plan, tuple):
             result, index = plan

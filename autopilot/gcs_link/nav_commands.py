@@ -18,6 +18,7 @@ from autopilot.core import Target
 from autopilot.gcs_link import streams
 from autopilot.gcs_link.guided import location_ned
 from autopilot.params import apply_params
+from sim.model.x12 import POS
 from sim.wire.names import Mode
 
 __all__ = ["MESSAGE_HANDLERS", "change_speed", "do_set_home", "land", "loiter_unlim", "return_to_launch"]
@@ -64,7 +65,7 @@ def do_set_home(link, peer, p, frame: int):
     if p[0] == 1:
         if not np.all(np.isfinite(core.x12)):
             return FAILED, []
-        home = core.x12[:3].copy()
+        home = core.x12[POS].copy()
     else:
         home = location_ned(frame, p[4], p[5], 0.0, link.origin)
         if isinstance(home, str):

@@ -8,7 +8,7 @@ from pathlib import Path
 from autopilot.control import ControlSettings
 from autopilot.gcs_link.link import GcsLink, LinkConfig
 from autopilot.params import Params, definitions, params_for_core
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 from sim.wire.identity import IDENTITIES
 from sim.wire.names import CONTROLLERS
 from sim.wire.ports import API, GCS, is_loopback, port_refusal
@@ -165,7 +165,7 @@ def gcs_link(core, args: argparse.Namespace, sysid: int, instance: int) -> tuple
     return link, warnings + link.warnings
 
 
-def with_saved_thrust_limits(vehicle: Vehicle, param_file: Path | None) -> Vehicle:
+def with_saved_thrust_limits(vehicle: VehicleModel, param_file: Path | None) -> VehicleModel:
     """`vehicle` with the thruster limits THR_MIN_N / THR_MAX_N saved in `param_file` (those the autopilot
     allocates within; read before the core is built, hence "at the next start"). One limit for every thruster.
     """

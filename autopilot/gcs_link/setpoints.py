@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import Target
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import euler_from_quat
+from sim.model.x12 import POS, YAW
 from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, RELATIVE_ALT_FRAMES
 from sim.wire.names import Mode
 from sim.wire.position_target import ACCELERATION_IGNORE, POSITION_IGNORE, VELOCITY_IGNORE, YAW_IGNORE
@@ -94,14 +95,14 @@ def from_local_ned(msg, x12: np.ndarray) -> Command | str:
         return decoded
     pos, vel, yaw = decoded
     if msg.coordinate_frame in BODY_FRAMES:
-        c, s = math.cos(x12[5]), math.sin(x12[5])
+        c, s = math.cos(x12[YAW]), math.sin(x12[YAW])
         heading = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         pos = None if pos is None else heading @ pos
         vel = None if vel is None else heading @ vel
     if pos is not None and msg.coordinate_frame in OFFSET_FRAMES:
-        pos = pos + x12[:3]
+        pos = pos + x12[POS]
     if yaw is not None and msg.coordinate_frame == mavlink.MAV_FRAME_BODY_OFFSET_NED:
-        yaw += float(x12[5])
+        yaw += float(x12[YAW])
     return Command(pos, vel, yaw)
 
 

@@ -19,6 +19,7 @@ import zenoh
 from gcs.bus_tools import decode_sample
 from sim.model.kinematics import quat_from_euler
 from sim.model.vehicle import preset_names
+from sim.model.x12 import ETA
 from sim.wire.bus import key, sysid_of
 from sim.wire.schemas import (
     CONTROL_TOPIC,
@@ -78,7 +79,7 @@ class VehicleFeed:
         """(position world NED [m], attitude quaternion body → NED): the truth, else the autopilot's x12."""
         if self.truth is not None:
             return np.array(self.truth.pos_ned_m), np.array(self.truth.quat)
-        if self.control is not None and np.all(np.isfinite(self.control.x12[:6])):
+        if self.control is not None and np.all(np.isfinite(self.control.x12[ETA])):
             x = self.control.x12
             return np.array(x[:3]), quat_from_euler(*x[3:6])
         return None

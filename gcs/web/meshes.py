@@ -10,7 +10,7 @@ import math
 import numpy as np
 import trimesh
 
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 
 __all__ = ["HULL_RGB", "thruster_geometry", "vehicle_length_m", "vehicle_mesh"]
 
@@ -41,7 +41,7 @@ def _along(mesh: trimesh.Trimesh, direction, centre) -> trimesh.Trimesh:
     return mesh
 
 
-def _displaced_volume_m3(vehicle: Vehicle) -> float:
+def _displaced_volume_m3(vehicle: VehicleModel) -> float:
     return vehicle.buoyancy_n / (WATER_DENSITY_KG_M3 * vehicle.gravity_m_s2)
 
 
@@ -76,7 +76,7 @@ def _strut(a, b, width_m: float) -> trimesh.Trimesh:
     return _coloured(_along(plate, b - a, (a + b) / 2), FRAME_RGB)
 
 
-def _paper_auv(vehicle: Vehicle) -> list[trimesh.Trimesh]:
+def _paper_auv(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     length = PAPER_AUV_LENGTH_M
     # Hull diameter from the displaced volume: a Myring hull fills ~0.7 of its enclosing cylinder.
     diameter = math.sqrt(_displaced_volume_m3(vehicle) / (0.7 * math.pi / 4 * length))
@@ -91,7 +91,7 @@ def _paper_auv(vehicle: Vehicle) -> list[trimesh.Trimesh]:
     return parts
 
 
-def _bluerov2(vehicle: Vehicle) -> list[trimesh.Trimesh]:
+def _bluerov2(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     length, width, height = BLUEROV2_FRAME_M
     panel = 0.012  # the HDPE side panels' thickness
     parts = []
@@ -109,7 +109,7 @@ def _bluerov2(vehicle: Vehicle) -> list[trimesh.Trimesh]:
     return parts
 
 
-def _box_around_thrusters(vehicle: Vehicle) -> list[trimesh.Trimesh]:
+def _box_around_thrusters(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     p = _positions(vehicle)
     extent = np.maximum(p.max(axis=0) - p.min(axis=0), 0.1)
     body = trimesh.creation.box(0.8 * extent)
@@ -120,7 +120,7 @@ def _box_around_thrusters(vehicle: Vehicle) -> list[trimesh.Trimesh]:
     ]
 
 
-def _positions(vehicle: Vehicle) -> np.ndarray:
+def _positions(vehicle: VehicleModel) -> np.ndarray:
     """Thruster positions in body FRD [m] (n, 3), recovered from the allocation's columns [d; r × d]."""
     B = vehicle.thrusters.allocation
     d, m = B[:3].T, B[3:].T
@@ -128,23 +128,23 @@ def _positions(vehicle: Vehicle) -> np.ndarray:
     return np.cross(d, m) / np.maximum(np.sum(d * d, axis=1, keepdims=True), 1e-12)
 
 
-def _directions(vehicle: Vehicle) -> np.ndarray:
+def _directions(vehicle: VehicleModel) -> np.ndarray:
     return vehicle.thrusters.allocation[:3].T
 
 
 BUILDERS = {"paper-auv": _paper_auv, "bluerov2-heavy": _bluerov2}
 
 
-def vehicle_mesh(vehicle: Vehicle) -> trimesh.Trimesh:
+def vehicle_mesh(vehicle: VehicleModel) -> trimesh.Trimesh:
     """The vehicle's shape in body FRD [m], hull in HULL_RGB, thrusters at their mounting points."""
     return trimesh.util.concatenate(BUILDERS.get(vehicle.name, _box_around_thrusters)(vehicle))
 
 
-def vehicle_length_m(vehicle: Vehicle) -> float:
+def vehicle_length_m(vehicle: VehicleModel) -> float:
     """The vehicle's longest extent [m] (scales arrows, trail and the camera's distance)."""
     return float(np.max(vehicle_mesh(vehicle).extents))
 
 
-def thruster_geometry(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+def thruster_geometry(vehicle: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
     """Where the thrusters sit in body FRD [m] (n, 3) and where they push, (n, 3) unit vectors."""
     return _positions(vehicle), _directions(vehicle)

@@ -11,7 +11,7 @@ import viser
 
 from gcs.web.frames import attitude_to_viewer, position_to_viewer, vector_to_viewer
 from gcs.web.meshes import thruster_geometry, vehicle_length_m, vehicle_mesh
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 
 __all__ = ["TARGET_RGB", "VehicleScene", "target_marker"]
 
@@ -47,7 +47,7 @@ def target_marker(length_m: float) -> trimesh.Trimesh:
 class VehicleScene:
     """The scene nodes of vehicle `sysid` under /vehicles/<sysid>."""
 
-    def __init__(self, scene: viser.SceneApi, sysid: int, vehicle: Vehicle):
+    def __init__(self, scene: viser.SceneApi, sysid: int, vehicle: VehicleModel):
         self.scene, self.sysid, self.vehicle = scene, sysid, vehicle
         self.length_m = vehicle_length_m(vehicle)
         self.root = f"/vehicles/{sysid}"

@@ -1,4 +1,4 @@
-"""Fossen 6-DOF dynamics as pure functions of a `Vehicle`:
+"""Fossen 6-DOF dynamics as pure functions of a `VehicleModel`:
 
     M_RB ν̇ + M_A ν̇_r + C_RB(ν) ν + C_A(ν_r) ν_r + D(ν_r) ν_r + g(η) = τ + τ_env     (Fossen 2021, eq. 10.1)
 
@@ -15,7 +15,7 @@ import operator
 import numpy as np
 
 from sim.model.kinematics import skew
-from sim.model.vehicle import Vehicle
+from sim.model.vehicle import VehicleModel
 
 
 def coriolis_from_mass(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -84,7 +84,7 @@ class FloatMatrix:
 class VehicleDynamics:
     """The matrices of Fossen's model for one vehicle, constant parts computed once."""
 
-    def __init__(self, vehicle: Vehicle):
+    def __init__(self, vehicle: VehicleModel):
         self.vehicle = vehicle
         self.M = vehicle.mass_matrix
         self.M_inv = np.linalg.inv(self.M)

@@ -2,7 +2,7 @@
 the data files in `sim/model/vehicles/`.
 
 A preset is a TOML file whose every number cites its source. `load_vehicle("paper-auv")` returns an immutable
-`Vehicle`; `with_thrust_limits` gives a copy with saturation turned on. Frames: body FRD about the body
+`VehicleModel`; `with_thrust_limits` gives a copy with saturation turned on. Frames: body FRD about the body
 origin CO; SI units throughout. In a preset, added_mass and linear_damping may be given by their diagonal,
 thruster directions need not be unit vectors, and an ESC table (CSV beside the preset) gets its deadband made
 exact (see `_with_deadband`). The whole file is read strictly (`sim.model.preset`): an unknown key, a wrong
@@ -125,7 +125,7 @@ class BatterySpec:
 
 
 @dataclass(frozen=True)
-class Vehicle:
+class VehicleModel:
     """Fossen 6-DOF vehicle model data (Fossen 2021, eqs. 3.44, 6.3, 4.6).
 
     mass_rb, added_mass : (6, 6) ndarray
@@ -188,11 +188,11 @@ class Vehicle:
         """M = M_RB + M_A."""
         return self.mass_rb + self.added_mass
 
-    def with_mass(self, mass_kg: float) -> "Vehicle":
+    def with_mass(self, mass_kg: float) -> "VehicleModel":
         """The same vehicle with another mass, kept neutrally trimmed (B = m g): the paper's load change."""
         return dataclasses.replace(self, mass_kg=mass_kg, buoyancy_n=mass_kg * self.gravity_m_s2)
 
-    def with_thrust_limits(self, min_thrust_n: float, max_thrust_n: float) -> "Vehicle":
+    def with_thrust_limits(self, min_thrust_n: float, max_thrust_n: float) -> "VehicleModel":
         """The same vehicle with every thruster saturated to [min_thrust_n, max_thrust_n] N."""
         n = self.thrusters.count
         thrusters = dataclasses.replace(
@@ -208,7 +208,7 @@ def preset_names() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
 
 
-def load_vehicle(name_or_path: str | Path) -> Vehicle:
+def load_vehicle(name_or_path: str | Path) -> VehicleModel:
     """Load a preset by name (`paper-auv`, `bluerov2-heavy`) or from a TOML file path.
 
     PresetError (a ValueError), naming the file, when it is missing, unreadable or not TOML, and naming the
@@ -229,10 +229,10 @@ def load_vehicle(name_or_path: str | Path) -> Vehicle:
     return _vehicle(Table(data, path))
 
 
-def _vehicle(top: Table) -> Vehicle:
+def _vehicle(top: Table) -> VehicleModel:
     rb, hydro = top.table("rigid_body"), top.table("hydrodynamics")
     drag = hydro.value("current_drag_n_per_m2_s2", numbers(3), None)
-    vehicle = Vehicle(
+    vehicle = VehicleModel(
         name=top.value("name", string),
         source=top.value("source", string),
         control_rate_hz=top.value("control_rate_hz", _positive),
