@@ -121,7 +121,7 @@ SETTINGS_PARAMS = (
         description="coc: estimate used fully from this many std errors",
     ),
     FieldParam(
-        "COC_FLOOR", "coc_floor", 0.0, 1.0,
+        "COC_FLOOR", "coc_floor", 1e-6, 1.0,  # 0 would leave z = |d̂| / σ undefined on a quiet axis
         description="coc: residual resolution, share of full stick",
     ),
     FieldParam(

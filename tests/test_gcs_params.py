@@ -48,6 +48,14 @@ def test_refused_values_change_nothing(core, value, reason):
     assert params.value("SMC_RHO") == before
 
 
+def test_coc_floor_zero_is_refused(core):
+    """A zero floor would divide coc's |d̂| by a zero spread on a quiet axis and fault the controller."""
+    params, _ = params_for_core(core)
+    before = params.value("COC_FLOOR")
+    assert "out of range" in params.set("COC_FLOOR", 0.0)
+    assert params.value("COC_FLOOR") == before
+
+
 def test_integer_parameters_take_whole_numbers_only(core):
     params, _ = params_for_core(core)
     assert "whole" in params.set("CTRL_TYPE", 1.5)
