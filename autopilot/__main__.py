@@ -30,8 +30,8 @@ from sim.wire.tlog import RecordingSocket, Tlog
 
 
 class StepRecorder(Component):
-    """Writes each control step as a row of `sim.steplog.COLUMNS` (the autopilot's view: its measured state,
-    its error, its command and the controller's internals), so a SITL run compares line by line with
+    """Writes each control step as a row of `autopilot.steplog.COLUMNS` (the autopilot's view: its measured
+    state, its error, its command and the controller's internals), so a SITL run compares line by line with
     `tidehold-experiment`. Steps without a controller step (disarmed, failsafe, MANUAL) are not written.
 
     J_step is weighted with the controller's own Q and R (a scenario's cost_q_factor is the sim's business).

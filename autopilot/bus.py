@@ -91,7 +91,8 @@ class BusPublisher(Component):
 
 
 def open_bus(args, core, sysid: int) -> BusPublisher | None:
-    """The bus publisher of the autopilot process from its --zenoh-* options (`sim.bus.add_zenoh_arguments`).
+    """The bus publisher of the autopilot process from its --zenoh-* options
+    (`sim.wire.bus.add_zenoh_arguments`).
 
     With the default endpoint already taken (another autopilot on this instance number) the autopilot runs
     without the bus and says so: flying matters more than telemetry. A session asked for explicitly that

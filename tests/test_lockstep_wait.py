@@ -1,4 +1,5 @@
-"""The lockstep's choice between polling and blocking (`sim.lockstep_wait.PollBudget`), on synthetic waits."""
+"""The lockstep's choice between polling and blocking (`sim.wire.lockstep_wait.PollBudget`), on synthetic
+waits."""
 
 from sim.wire.lockstep_wait import FAST_STEPS_S, MAX_POLL_GAP, POLL_MAX_S, PollBudget
 

@@ -1,4 +1,4 @@
-"""`autopilot.gcs_link.signing.Signing` in this process with real pymavlink packers and parsers: the signature
+"""`sim.wire.signing.Signing` in this process with real pymavlink packers and parsers: the signature
 is checked before a timestamp is stored, refusals are counted by reason, and the replay state survives a
 restart (clean, or a crash after the last periodic save, with the margin); a corrupt state file is reported.
 """

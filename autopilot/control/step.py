@@ -46,8 +46,8 @@ class ControlStep:
 def tracking_error(x12: np.ndarray, x_ref: np.ndarray) -> np.ndarray:
     """e = x - x_ref on the 12-state (float arrays (12,)), with the three angle errors wrapped to [-π, π)."""
     e = x12 - x_ref
-    # wrapped as sim.kinematics.wrap_angle wraps a float (the same bits), inline: on 3 angles numpy's calls,
-    # or three function calls, would cost more than the arithmetic
+    # wrapped as sim.model.kinematics.wrap_angle wraps a float (the same bits), inline: on 3 angles numpy's
+    # calls, or three function calls, would cost more than the arithmetic
     pi, two_pi = math.pi, 2 * math.pi
     phi, theta, psi = e.item(3), e.item(4), e.item(5)
     e[3], e[4], e[5] = (phi + pi) % two_pi - pi, (theta + pi) % two_pi - pi, (psi + pi) % two_pi - pi

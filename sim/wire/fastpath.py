@@ -69,7 +69,7 @@ class WireMessage:
 
     def pack(self, mav: mavlink.MAVLink, values) -> bytes:
         """The packet of `values` from `mav`'s system and component with its next sequence number (as
-        `sim.hil.pack`): trailing zero bytes of the payload cut, as pymavlink does in MAVLink 2."""
+        `sim.wire.datagram.pack`): trailing zero bytes of the payload cut, as pymavlink does in MAVLink 2."""
         payload = self._struct.pack(*values).rstrip(b"\0") or b"\0"
         seq = mav.seq
         mav.seq = (seq + 1) % 256
