@@ -5,7 +5,9 @@ A `VehicleLink` is one UDP socket as a ground station (sysid 255, MAV_COMP_ID_MI
 `udpout:HOST:PORT` sends to one autopilot's port. A background thread receives; it tracks every vehicle's
 heartbeat (system id, identity ArduSub or PX4 by HEARTBEAT.autopilot, armed, mode), its latest message of
 each kind and its STATUSTEXTs, and sends the ground station's own heartbeat at 1 Hz (unless asked not to: a
-one-shot command line must not start the vehicle's GCS failsafe with a heartbeat that then stops).
+one-shot command line must not start the vehicle's GCS failsafe with a heartbeat that then stops). Without
+its heartbeat a `udpout` link says hello with a TIMESYNC request at the same rate instead: an autopilot
+answers whoever writes to its port, and a time request starts no failsafe.
 
 Requests block their caller until the answer arrives or the tries run out: COMMAND_LONG / COMMAND_INT
 answered by COMMAND_ACK, PARAM_SET answered by its PARAM_VALUE echo, the mission protocol (MISSION_ITEM_INT)
@@ -525,6 +527,8 @@ class VehicleLink:
                     )
                     for address in peers:
                         self._send_to(address, heartbeat)
+                elif self._remote:
+                    self._send_to(self._remote, mavlink.MAVLink_timesync_message(0, time.monotonic_ns()))
             try:
                 data, addr = self._sock.recvfrom(65535)
             except (TimeoutError, BlockingIOError):

@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from gcs_support import ROOT, Client, Launched, free_udp_port
+from gcs_support import ROOT, Client, Launched, Sitl, free_udp_port
 
 
 @pytest.fixture(scope="module")
@@ -126,3 +126,19 @@ def test_mission_upload_download_round_trip(sitl, tmp_path):
     assert [float(v) for v in rows[1][4:11]] == pytest.approx([5, 0.5, 0, 0, 47.00001, 8.00002, -3])
     assert [float(v) for v in rows[2][4:11]] == pytest.approx([0, 0, 0, 90, 2.5, -1.25, 4])
     assert rows[1][1] == "1"  # the first waypoint after ArduPilot's home item is current
+
+
+def test_udpout_to_the_autopilots_own_port_is_answered():
+    """`--connect udpout:` to the autopilot's --gcs-listen-port: the CLI writes first (a TIMESYNC request, no
+    heartbeat that would start a GCS failsafe when it exits), so the autopilot learns where to answer."""
+    listen = free_udp_port()
+    with Sitl(autopilot_args=("--gcs-listen-port", str(listen))):
+        r = subprocess.run(
+            [sys.executable, "-m", "gcs", "--connect", f"udpout:127.0.0.1:{listen}", "status"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert r.returncode == 0, r.stderr
+    assert "position NED" in r.stdout
