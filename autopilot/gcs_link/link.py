@@ -212,7 +212,9 @@ class GcsLink(Component):
         forgotten peers."""
         if now_s >= self._next_heartbeat_s:
             self.broadcast(streams.heartbeat(self))
-            self._next_heartbeat_s = max(self._next_heartbeat_s + HEARTBEAT_PERIOD_S, now_s)
+            self._next_heartbeat_s += HEARTBEAT_PERIOD_S
+            if self._next_heartbeat_s <= now_s:  # after a stall: one heartbeat now, the next a period on
+                self._next_heartbeat_s = now_s + HEARTBEAT_PERIOD_S
             self._refresh_peers(now_s)
         if now_s >= self._next_save_s:
             self._next_save_s = now_s + signing.SAVE_PERIOD_S
