@@ -18,11 +18,33 @@ from autopilot.control import ControlSettings
 from autopilot.limits import FENCE_ACTIONS, Limits
 from sim.wire.names import CONTROLLERS
 
-__all__ = ["ParamDef", "Params", "apply_params", "definitions", "params_for_core"]
+__all__ = [
+    "STREAM_RATE_DEFAULTS_HZ",
+    "ParamDef",
+    "Params",
+    "apply_params",
+    "definitions",
+    "params_for_core",
+]
 
 NAME_MAX_CHARS = 16
 Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
 GCS_ACTIONS = "0 none, 1 warn, 2 disarm, 3 depth hold, 4 surface"  # ArduSub's (gcs_link/failsafe.py)
+# ArduSub's SR0_<group> stream rates [Hz] and Tidehold's defaults, the default rate of each group's fastest
+# message (gcs_link/streams.py STREAM_GROUPS: which messages each group carries); ArduSub's range.
+STREAM_RATE_DEFAULTS_HZ = {
+    "RAW_SENS": 2,
+    "EXT_STAT": 2,
+    "RC_CHAN": 5,
+    "RAW_CTRL": 0,
+    "POSITION": 10,
+    "EXTRA1": 10,
+    "EXTRA2": 4,
+    "EXTRA3": 2,
+    "PARAMS": 0,
+    "ADSB": 0,
+}
+STREAM_RATE_MAX_HZ = 50
 
 
 @dataclass(frozen=True)
@@ -256,6 +278,18 @@ def definitions(
         ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
         ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
         *(p.definition(Limits()) for p in LIMIT_PARAMS),
+        *(
+            ParamDef(
+                f"SR0_{group}",
+                hz,
+                0,
+                STREAM_RATE_MAX_HZ,
+                True,
+                units="Hz",
+                description=f"stream rate of the {group} group to every ground station (0: off)",
+            )
+            for group, hz in STREAM_RATE_DEFAULTS_HZ.items()
+        ),
     ]
 
 

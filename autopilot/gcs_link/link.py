@@ -3,15 +3,17 @@
 A `GcsLink` is a component of the autopilot process loop (docs/internals.md): it streams to the configured
 targets (UDP 14550 for QGroundControl and MAVProxy, 14540 for MAVSDK and scripts, by default) and to
 every address that sends it MAVLink, each peer with its own parser, sequence numbers, signing state and stream
-rates. Each message goes to the handler of its protocol, one module each (as ArduPilot's GCS_MAVLink splits
-them): `commands` (COMMAND_LONG/INT, SET_MODE), `params_protocol`, `mission_messages`, `setpoints` (position
-and attitude targets, MANUAL_CONTROL), `nav_commands` (SET_GPS_GLOBAL_ORIGIN), `ftp`, `signing_setup`,
-`failsafe` (GCS heartbeats); a handler takes (link, peer, msg, now_s), reads the AutopilotCore, calls its
-requests and tells what happened (COMMAND_ACK, PARAM_VALUE, MISSION_ACK, STATUSTEXT) with the link's `send`,
-`broadcast`, `statustext` and `refuse`. The link itself answers TIMESYNC and PING; HEARTBEAT runs at 1 Hz on
-the wall clock, plus one right after an arm, mode or failsafe change.
+rates (at first the SR0_ parameters'). Each message goes to the handler of its protocol, one module each (as
+ArduPilot's GCS_MAVLink splits them): `commands` (COMMAND_LONG/INT, SET_MODE), `data_streams`
+(REQUEST_DATA_STREAM), `params_protocol`, `mission_messages`, `setpoints` (position and attitude targets,
+MANUAL_CONTROL), `nav_commands` (SET_GPS_GLOBAL_ORIGIN), `ftp`, `signing_setup`, `failsafe` (GCS heartbeats);
+a handler takes (link, peer, msg, now_s), reads the AutopilotCore, calls its requests and tells what happened
+(COMMAND_ACK, PARAM_VALUE, MISSION_ACK, STATUSTEXT) with the link's `send`, `broadcast`, `statustext` and
+`refuse`. The link itself answers TIMESYNC and PING; HEARTBEAT runs at 1 Hz on the wall clock, plus one right
+after an arm, mode or failsafe change.
 """
 
+import functools
 import logging
 import math
 import socket
@@ -25,6 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.app import Component
 from autopilot.gcs_link import (
     commands,
+    data_streams,
     failsafe,
     ftp,
     mission_messages,
@@ -92,12 +95,13 @@ def statustext_chunks(text: str) -> list[bytes]:
 
 
 class Peer:
-    """One ground station: its address, parser/packer and the stream schedule it asked for."""
+    """One ground station: its address, parser/packer and the stream schedule it asked for (from the
+    link's rates [Hz] at first: the SR0_ parameters')."""
 
-    def __init__(self, addr, mav: mavlink.MAVLink, now_s: float, static: bool):
+    def __init__(self, addr, mav: mavlink.MAVLink, now_s: float, static: bool, rates_hz: dict[int, float]):
         self.addr, self.mav, self.static = addr, mav, static
         self.last_rx_s = now_s
-        self.intervals_s = {msg_id: 1.0 / hz for msg_id, hz in streams.DEFAULT_RATES_HZ.items()}
+        self.intervals_s = {msg_id: 1.0 / hz for msg_id, hz in rates_hz.items() if hz > 0}
         self.next_s = dict.fromkeys(self.intervals_s, now_s)
 
 
@@ -141,9 +145,12 @@ class GcsLink(Component):
         self._notice_s: dict = {}
         self._statustext_id = 0  # of the last chunked STATUSTEXT
         self.home_ned_m = np.zeros(3)  # HOME_POSITION, where RTL goes: at the surface (DO_SET_HOME moves it)
-        self.param_hooks: dict[str, Callable[[float], None]] = {}  # parameters other components apply
+        self.param_hooks: dict[str, Callable[[float], None]] = {  # parameters other components apply
+            f"SR0_{group}": functools.partial(self.set_group_rate, group) for group in streams.STREAM_GROUPS
+        }
         self._handlers: dict[str, Callable] = {  # message type → handler(link, peer, msg, now_s)
             **commands.MESSAGE_HANDLERS,
+            **data_streams.MESSAGE_HANDLERS,
             **params_protocol.MESSAGE_HANDLERS,
             **mission_messages.MESSAGE_HANDLERS,
             **setpoints.MESSAGE_HANDLERS,
@@ -245,15 +252,30 @@ class GcsLink(Component):
         v = self.params.value
         return Origin(v("ORIGIN_LAT"), v("ORIGIN_LON"), v("ORIGIN_ALT_M"))
 
+    def rates_hz(self) -> dict[int, float]:
+        """Each streamed message's rate [Hz] as the SR0_ parameters set them (0: not streamed)."""
+        return streams.rates_hz(lambda group: self.params.value(f"SR0_{group}"))
+
     def set_interval(self, peer: Peer, msg_id: int, interval_us: float) -> None:
-        """SET_MESSAGE_INTERVAL for one peer: -1 stops the stream, 0 restores its default."""
-        if interval_us == -1 or (interval_us == 0 and msg_id not in streams.DEFAULT_RATES_HZ):
+        """SET_MESSAGE_INTERVAL for one peer: -1 stops the stream, 0 restores its default (its group's
+        rate)."""
+        default_hz = self.rates_hz().get(msg_id, 0.0)
+        if interval_us == -1 or (interval_us == 0 and default_hz == 0):
             peer.intervals_s.pop(msg_id, None)
             peer.next_s.pop(msg_id, None)
             return
-        interval_s = 1.0 / streams.DEFAULT_RATES_HZ[msg_id] if interval_us == 0 else interval_us * 1e-6
+        interval_s = 1.0 / default_hz if interval_us == 0 else interval_us * 1e-6
         peer.intervals_s[msg_id] = max(interval_s, MIN_INTERVAL_S)
         peer.next_s[msg_id] = 0.0
+
+    def set_group_rate(self, group: str, hz: float) -> None:
+        """Every peer streams `group` at the rate SR0_<group> now holds (`hz`, as the parameter hooks pass
+        it): it overrides the group's SET_MESSAGE_INTERVALs, as ArduPilot's stream rates do."""
+        rates = self.rates_hz()
+        for peer in self._peers.values():
+            for msg_id in streams.STREAM_GROUPS[group]:
+                interval_us = 1e6 / rates[msg_id] if rates[msg_id] > 0 else -1
+                self.set_interval(peer, msg_id, interval_us)
 
     def refuse(self, text: str, now_s: float | None = None) -> None:
         """Tell every ground station why something was refused (with now_s: once per NOTICE_PERIOD_S)."""
@@ -284,7 +306,7 @@ class GcsLink(Component):
         mav.robust_parsing = True
         self._link_ids += 1
         self.signing.attach(mav, self._link_ids)
-        peer = Peer(addr, mav, now_s, static)
+        peer = Peer(addr, mav, now_s, static, self.rates_hz())
         self._peers[addr] = peer
         return peer
 

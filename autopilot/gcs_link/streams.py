@@ -24,7 +24,15 @@ from sim.wire.names import Mode
 from sim.wire.position_target import MASK_POSITION_YAW
 from sim.wire.sensor_reading import SensorReading
 
-__all__ = ["BUILDERS", "DEFAULT_RATES_HZ", "autopilot_version", "available_modes", "heartbeat"]
+__all__ = [
+    "BUILDERS",
+    "DEFAULT_RATES_HZ",
+    "STREAM_GROUPS",
+    "autopilot_version",
+    "available_modes",
+    "heartbeat",
+    "rates_hz",
+]
 
 SW_VERSION = (0, 1, 0)
 FLIGHT_SW_RELEASE = 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
@@ -515,3 +523,47 @@ DEFAULT_RATES_HZ = {
     mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 2.0,
     mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: 2.0,
 }
+
+# ArduSub's stream groups (its GCS_Mavlink.cpp STREAM_*_msgs[]), restricted to the messages Tidehold streams;
+# each is rated by its SR0_<group> parameter. RAW_CTRL, PARAMS and ADSB carry none of Tidehold's streams.
+STREAM_GROUPS = {
+    "RAW_SENS": (
+        mavlink.MAVLINK_MSG_ID_RAW_IMU,
+        mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE,
+        mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2,
+    ),
+    "EXT_STAT": (
+        mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+        mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
+        mavlink.MAVLINK_MSG_ID_GPS_RAW_INT,
+        mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+    ),
+    "RC_CHAN": (mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, mavlink.MAVLINK_MSG_ID_RC_CHANNELS),
+    "RAW_CTRL": (),
+    "POSITION": (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED),
+    "EXTRA1": (mavlink.MAVLINK_MSG_ID_ATTITUDE,),
+    "EXTRA2": (mavlink.MAVLINK_MSG_ID_VFR_HUD,),
+    "EXTRA3": (
+        mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+        mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
+        ardupilotmega.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+    ),
+    "PARAMS": (),
+    "ADSB": (),
+}
+
+
+def group_default_hz(group: str) -> float:
+    """The default rate of a group's fastest message: its SR0_ parameter's default."""
+    return max((DEFAULT_RATES_HZ[m] for m in STREAM_GROUPS[group]), default=0.0)
+
+
+def rates_hz(group_hz) -> dict[int, float]:
+    """Every streamed message's rate [Hz], given each group's rate (`group_hz(group)`, its SR0_ parameter):
+    a group's fastest message at the group's rate, the others in their default proportion to it (at the
+    defaults: `DEFAULT_RATES_HZ`); 0: not streamed."""
+    rates = dict(DEFAULT_RATES_HZ)
+    for group, members in STREAM_GROUPS.items():
+        for msg_id in members:
+            rates[msg_id] = group_hz(group) * DEFAULT_RATES_HZ[msg_id] / group_default_hz(group)
+    return rates
