@@ -215,7 +215,7 @@ def definitions(
         ),
         ParamDef("FS_GCS_ENABLE", 2, 0, 4, True, description="GCS heartbeat lost: " + GCS_ACTIONS),
         ParamDef("FS_GCS_TIMEOUT", 5.0, 0.1, 120.0, units="s", description="GCS heartbeat silence before it"),
-        ParamDef("SYSID_MYGCS", 255, 1, 255, True, description="the GCS whose heartbeat FS_GCS_* watches"),
+        ParamDef("SYSID_MYGCS", 255, 1, 255, True, description="the GCS FS_GCS_* hears, whose sticks count"),
         ParamDef("AUTO_RESUME", 0, 0, 1, True, description="after a restart in AUTO: 0 hold, 1 resume"),
         ParamDef("FS_PILOT_INPUT", 1, 0, 2, True, description="pilot input lost: 0 none, 1 warn, 2 disarm"),
         ParamDef("ORIGIN_LAT", 47.0, -90.0, 90.0, units="deg", description="geodetic origin of local NED"),

@@ -452,21 +452,97 @@ def test_guided_position_and_velocity_setpoints(gcs):
     assert gcs.wait("POSITION_TARGET_LOCAL_NED").x < 8  # neither moved the target to 9 or nan
 
 
+def forward_push_us(c: Client, x: int, sends: int = 1) -> int:
+    """MANUAL_CONTROL forward stick x (`sends` times) from the client's system id; the largest horizontal
+    thruster offset from 1500 µs in the next SERVO_OUTPUT_RAW."""
+    for _ in range(sends):
+        c.mav.manual_control_send(c.sysid, x, 0, 500, 0, 0)
+    s = c.wait("SERVO_OUTPUT_RAW")
+    return max(abs(getattr(s, f"servo{i}_raw") - 1500) for i in range(1, 5))
+
+
+def push_until(c: Client, x: int, pushed: bool, timeout_s: float = 5.0) -> None:
+    """Forward stick x until the horizontal thrusters are pushed (at least 100 µs off neutral) or not."""
+    deadline = time.monotonic() + timeout_s
+    while (forward_push_us(c, x) >= 100) != pushed:
+        assert time.monotonic() < deadline, f"stick {x} from {c.mav.srcSystem}: never pushed={pushed}"
+
+
 def test_manual_control_drives_the_thrusters_in_manual(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-
-    def forward_pwm():
-        gcs.mav.manual_control_send(gcs.sysid, 800, 0, 500, 0, 0)
-        s = gcs.wait("SERVO_OUTPUT_RAW")
-        return [getattr(s, f"servo{i}_raw") for i in range(1, 5)]
-
-    deadline = time.monotonic() + 5
-    while max(abs(p - 1500) for p in forward_pwm()) < 100:
-        assert time.monotonic() < deadline, "full forward stick never reached the horizontal thrusters"
+    push_until(gcs, 800, pushed=True)  # full forward reaches the horizontal thrusters
     gcs.statustexts.clear()
     gcs.mav.manual_control_send(gcs.sysid, 5000, 0, 500, 0, 0)  # out of range: refused
     gcs.wait_text("Pilot input refused")
+
+
+def target(c: Client) -> tuple[float, float, float]:
+    t = c.wait("POSITION_TARGET_LOCAL_NED")
+    return t.x, t.y, t.z
+
+
+def ignored_from(c: Client, stranger: int, my_gcs: int) -> None:
+    """c's full forward stick from system `stranger` never reaches the thrusters (12 SERVO_OUTPUT_RAW, three
+    MANUAL_CONTROL before each), and why is told at most once a second, not per message."""
+    c.mav.srcSystem = my_gcs
+    push_until(c, 0, pushed=False)  # neutral from the permitted ground station first
+    c.mav.srcSystem = stranger
+    c.statustexts.clear()
+    start_s = time.monotonic()
+    assert max(forward_push_us(c, 800, sends=3) for _ in range(12)) < 100
+    told = [t for t in c.statustexts if t == f"Pilot input from {stranger} ignored: SYSID_MYGCS {my_gcs}"]
+    assert 1 <= len(told) <= time.monotonic() - start_s + 1 < 36
+
+
+def test_manual_control_steers_only_from_sysid_mygcs(gcs):
+    """ArduSub's GCS_MAVLINK_Sub::handle_message takes MANUAL_CONTROL only from system SYSID_MYGCS (default
+    255): a stranger's stick (254) is ignored in MANUAL and POSHOLD, 255's drives; SYSID_MYGCS 254 moves the
+    permission to 254."""
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+    try:
+        ignored_from(gcs, 254, 255)
+        gcs.mav.srcSystem = 255
+        push_until(gcs, 800, pushed=True)  # the same stick from 255 drives
+        assert gcs.set_param("SYSID_MYGCS", 254).param_value == 254
+        ignored_from(gcs, 255, 254)
+        gcs.mav.srcSystem = 254
+        push_until(gcs, 800, pushed=True)
+        push_until(gcs, 0, pushed=False)
+        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, POSHOLD).result == 0
+        held = target(gcs)
+        gcs.mav.srcSystem = 255
+        for _ in range(10):  # 2 s of a stranger's full forward stick: the held target stays
+            forward_push_us(gcs, 1000, sends=3)
+        assert target(gcs) == held
+        gcs.mav.srcSystem = 254
+        deadline = time.monotonic() + 5
+        while math.dist(target(gcs)[:2], held[:2]) < 0.1:  # SYSID_MYGCS's stick moves it (along the heading)
+            assert time.monotonic() < deadline, "the stick of SYSID_MYGCS did not move the POSHOLD target"
+            forward_push_us(gcs, 1000)
+        forward_push_us(gcs, 0)
+    finally:
+        gcs.mav.srcSystem = 255
+        assert gcs.set_param("SYSID_MYGCS", 255).param_value == 255
+
+
+def test_px4_identity_takes_manual_control_from_any_system():
+    """PX4 (mavlink_receiver's MANUAL_CONTROL handler) takes the sticks from any system: MAVSDK's default
+    system id 245 drives the thrusters in MANUAL, and so does 254."""
+    with Sitl(autopilot_args=("--identity", "px4")) as s:
+        c = Client(s.gcs_port, source_system=245)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            assert c.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 1).result == 0  # PX4's main mode MANUAL
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+            push_until(c, 800, pushed=True)
+            push_until(c, 0, pushed=False)
+            c.mav.srcSystem = 254
+            push_until(c, 800, pushed=True)
+            assert not [t for t in c.statustexts if "ignored" in t]
+        finally:
+            c.close()
 
 
 def test_timesync_ping_ftp_nak(gcs):

@@ -40,6 +40,7 @@ class Identity:
     bytewise_ints : integer parameters travel as their int32 bits in the float (PX4), not cast (ArduPilot)
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
+    pilot_from_my_gcs : MANUAL_CONTROL only from system SYSID_MYGCS (ArduSub); PX4 takes any system's
     """
 
     name: str
@@ -49,6 +50,7 @@ class Identity:
     bytewise_ints: bool
     home_item: bool
     return_mode: int | None = None
+    pilot_from_my_gcs: bool = False
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -131,6 +133,7 @@ ARDUSUB = Identity(
     aliases={},
     bytewise_ints=False,
     home_item=True,
+    pilot_from_my_gcs=True,  # GCS_MAVLINK_Sub::handle_message: "Only accept control from our gcs"
 )
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
