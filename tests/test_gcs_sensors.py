@@ -156,7 +156,7 @@ def test_hil_sensor_lost_while_the_state_flows_makes_only_the_sensors_unhealthy(
     t0 = time.monotonic()
     try:
         status = wait_sensors(gcs, False, SENSOR_TIMEOUT_S + LATENCY_S)
-        assert time.monotonic() - t0 > 0.25  # not before a timeout (the last reading may precede t0 on a loaded host)
+        assert time.monotonic() - t0 > 0.25  # not before a timeout (the last reading may precede t0 a little)
         assert sensor_bits(status)[:2] == (MEASURED, MEASURED)  # still there, as the sim has them
         assert status.onboard_control_sensors_health & STATED == STATED  # the state frames still flow
         gcs.drain()
