@@ -7,7 +7,8 @@ Baseline, measured in the same run: a plain pymavlink ping-pong of the same mess
 (HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed by pymavlink every time, both
 sides blocking), what a straightforward lockstep over this link costs. Every measurement is taken right
 after a ping-pong and its ratio to that one, so each ratio sees one load of this shared machine. The closed
-loops are the real `tidehold-sim` and `tidehold-autopilot` processes (COC, armed in GUIDED), timed by the sim
+loops are the real `tidehold-sim` and `tidehold-autopilot` processes (LQR, for which the targets are set,
+armed in GUIDED; idle also with the default controller, coc, whose step costs several LQR steps), timed by the sim
 from its first answered step, idle beside the same work done in one process without sockets (the sim's and
 the autopilot's work in sequence: the two processes beat it by overlapping them). They go past the
 ping-pong because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while
@@ -50,6 +51,8 @@ from sim.wire.names import Mode
 ROOT = Path(__file__).resolve().parents[1]
 PING_PONG_TRIPS = 5000
 CLOSED_LOOPS = (("paper-auv", 1999.0), ("bluerov2-heavy", 60.0))  # vehicle, sim seconds (1999 and 3000 steps)
+CONTROLLER = "lqr"  # of the targets' rows; the default controller gets an idle row for comparison
+DEFAULT_CONTROLLER = "coc"
 BUSY_PROGRAM = "while 1: pass"
 TARGET_RATIO = {0: 1.0, 1: 0.6, 2: 0.4}  # closed loop / ping-pong, by busy processes in the background
 TARGET_JITTER_P99_MS = 2.0
@@ -122,12 +125,12 @@ def ping_pong(trips: int) -> float:
     return rate
 
 
-def one_process(vehicle: str, steps: int) -> float:
+def one_process(vehicle: str, steps: int, controller: str = CONTROLLER) -> float:
     """Steps per second of the same work in one process without sockets: the sim's encode and plant step, the
     autopilot's parse, core step and answer, one after the other (the two processes overlap part of it)."""
     scenario, integrator = choose_scenario(vehicle, None, 0)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
-    core = AutopilotCore(scenario.vehicle, "coc-paper")
+    core = AutopilotCore(scenario.vehicle, controller)
     encoder = StateFrameEncoder(1, scenario.vehicle.gravity_m_s2)
     autopilot_mav = mavlink.MAVLink(None, 1, 1)
     answer = HIL_ACTUATOR_CONTROLS.values_of(
@@ -165,9 +168,11 @@ def busy_processes(count: int):
             process.wait()
 
 
-def run_sitl(vehicle: str, duration_s: float, speedup: str, poll: bool = True) -> tuple[str, str]:
-    """Sim and autopilot (COC, armed in GUIDED at the scenario's target) until the sim ends; their stderr.
-    poll False: both with `--no-poll`."""
+def run_sitl(
+    vehicle: str, duration_s: float, speedup: str, poll: bool = True, controller: str = CONTROLLER
+) -> tuple[str, str]:
+    """Sim and autopilot (`controller`, armed in GUIDED at the scenario's target) until the sim ends; their
+    stderr. poll False: both with `--no-poll`."""
     no_poll = [] if poll else ["--no-poll"]
     sim_port = free_udp_port()
     target = ["50", "50", "100"] if vehicle == "paper-auv" else ["0", "0", "10"]
@@ -203,6 +208,8 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str, poll: bool = True) -
             str(free_udp_port()),
             "--api-port",
             str(free_udp_port()),
+            "--controller",
+            controller,
             "--arm-on-start",
             "--mode",
             "GUIDED",
@@ -220,9 +227,9 @@ def run_sitl(vehicle: str, duration_s: float, speedup: str, poll: bool = True) -
     return sim_err, autopilot_err
 
 
-def closed_loop(vehicle: str, duration_s: float, poll: bool = True) -> float:
+def closed_loop(vehicle: str, duration_s: float, poll: bool = True, controller: str = CONTROLLER) -> float:
     """Lockstep steps per second of the two processes, as the sim counts them from its first answer."""
-    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max", poll)[0])
+    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max", poll, controller)[0])
 
 
 def paired(measure, repeats: int, floors: list[float]) -> tuple[float, float]:
@@ -256,7 +263,7 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
             ok = ok and ratio >= blocking_ratio
             verdict += f" and ≥ blocking-only ({blocking_ratio:.2f})"
         rows.append(
-            f"| {condition} | closed loop {vehicle}, coc-paper | {rate:,.0f} | {ratio:.2f} | "
+            f"| {condition} | closed loop {vehicle}, {CONTROLLER} | {rate:,.0f} | {ratio:.2f} | "
             f"{verdict}: {'met' if ok else 'missed'} |"
         )
         if busy == 2:
@@ -268,7 +275,13 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
             steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
             rate, ratio = paired(functools.partial(one_process, vehicle, steps), repeats, floors)
             rows.append(
-                f"| {condition} | same work in one process, no link ({vehicle}) | {rate:,.0f} | "
+                f"| {condition} | same work in one process, no link ({vehicle}, {CONTROLLER}) | "
+                f"{rate:,.0f} | {ratio:.2f} | for comparison |"
+            )
+            default = functools.partial(closed_loop, vehicle, duration_s, controller=DEFAULT_CONTROLLER)
+            rate, ratio = paired(default, repeats, floors)
+            rows.append(
+                f"| {condition} | closed loop {vehicle}, {DEFAULT_CONTROLLER} (the default) | {rate:,.0f} | "
                 f"{ratio:.2f} | for comparison |"
             )
     return [
