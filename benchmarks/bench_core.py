@@ -5,9 +5,10 @@
 Every step is timed on a realistic state sequence: the states each controller meets in the paper experiment
 (and, for the plant, the states and thrusts of a run), replayed in order. The machine may be shared and noisy,
 so the table gives medians and p99, and ratios against a baseline measured in the same run: a bare `K @ e`
-numpy matvec (6×12). Targets: the project's performance goals (the reference spent 62 µs per COC step in
-MATLAB on an i7-13700F); bluerov2-heavy's nonlinear step ≤ 15 baselines, paper-auv's (exponential, 1 s)
-< 1 ms.
+numpy matvec (6×12); the plant steps each also against a `K @ e` timed right before every step, so that ratio
+sees the same moments of the load. Targets: the project's performance goals (the reference spent 62 µs per COC
+step in MATLAB on an i7-13700F); bluerov2-heavy's nonlinear step ≤ 15 baselines, paper-auv's
+(exponential, 1 s) < 1 ms.
 """
 
 import os
@@ -64,24 +65,30 @@ def time_controller(
     return np.array(times) / 1e3, np.array(active)
 
 
-def time_plant(scenario: Scenario, r: Run, integrator: str, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """µs per `Plant.step` from every `stride`-th state of a run, with that step's thrust and environment, and
-    µs of its `finish` alone (what the SITL's sim does after the autopilot's answer)."""
+def time_plant(
+    scenario: Scenario, r: Run, integrator: str, stride: int = 1
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """µs per `Plant.step` from every `stride`-th state of a run, with that step's thrust and environment, µs
+    of its `finish` alone (what the SITL's sim does after the autopilot's answer), and µs of a bare `K @ e`
+    timed right before each step: a baseline that sees the same moment of this shared machine's load."""
     x12s, thrusts = states(r, scenario)[::stride], r.columns(THRUST_COLUMNS)[::stride]
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = zip(r.column("step").astype(int)[::stride], r.column("t")[::stride], strict=True)
     envs = [scenario.environment(n, t) for n, t in steps]
+    K = np.random.default_rng(0).normal(size=(6, 12))
     clock, times = time.perf_counter_ns, []
     for _ in range(PASSES):
         for x, f, env in zip(x12s, thrusts, envs, strict=True):
             plant.state = PlantState.from_eta(x[:6], x[6:])
+            t_base = clock()
+            K @ x
             t0 = clock()
             plant.prepare(scenario.dt_s, env)
             t1 = clock()
             plant.finish(f)
-            times.append((clock() - t0, clock() - t1))
-    step_ns, finish_ns = np.array(times).T
-    return step_ns / 1e3, finish_ns / 1e3
+            times.append((clock() - t0, clock() - t1, t0 - t_base))
+    step_ns, finish_ns, baseline_ns = np.array(times).T
+    return step_ns / 1e3, finish_ns / 1e3, baseline_ns / 1e3
 
 
 def time_baseline(x12s: np.ndarray) -> np.ndarray:
@@ -171,11 +178,11 @@ def main() -> None:
         plants.append((name, rov, run(rov, "lqr", "nonlinear"), "nonlinear", 1, "nonlinear"))
     rov_baselines = None
     for name, plant_scenario, plant_run, integrator, stride, target in plants:
-        step_us, finish_us = time_plant(plant_scenario, plant_run, integrator, stride)
+        step_us, finish_us, beside_us = time_plant(plant_scenario, plant_run, integrator, stride)
         rows.append(row(name, step_us, base_us, None if target is None else TARGET_US[target]))
         rows.append(row("  of which after the commands (finish)", finish_us, base_us, None))
         if plant_scenario.vehicle.name == ROV:
-            rov_baselines = float(np.median(step_us)) / base_us
+            rov_baselines = float(np.median(step_us)) / float(np.median(beside_us))
     print_table(rows)
     ratio = median_step_us["coc"] / median_step_us["lqr"]
     print(
@@ -187,7 +194,7 @@ def main() -> None:
     if rov_baselines is not None:
         verdict = "pass" if rov_baselines <= TARGET_ROV_STEP_BASELINES else "FAIL"
         print(
-            f"\n{ROV} nonlinear plant step = {rov_baselines:.1f} × baseline "
+            f"\n{ROV} nonlinear plant step = {rov_baselines:.1f} × the `K @ e` timed before each step "
             f"(target ≤ {TARGET_ROV_STEP_BASELINES:g}: {verdict})"
         )
     verdict = "pass" if wall_s < EXPERIMENT_TARGET_S else "FAIL"

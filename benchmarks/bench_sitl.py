@@ -5,20 +5,20 @@ processes, and real-time jitter.
 
 Baseline, measured in the same run: a plain pymavlink ping-pong of the same messages between two processes
 (HIL_ACTUATOR_CONTROLS one way, ODOMETRY + HIL_SENSOR back, packed and parsed by pymavlink every time, both
-sides blocking), what a straightforward lockstep over this link costs. Every measurement is taken right
-after a ping-pong and its ratio to that one, so each ratio sees one load of this shared machine. The closed
-loops are the real `tidehold-sim` and `tidehold-autopilot` processes (LQR, for which the targets are set,
-armed in GUIDED; idle also with the default controller, coc, whose step costs several LQR steps), timed by the sim
-from its first answered step, idle beside the same work done in one process without sockets (the sim's and
-the autopilot's work in sequence: the two processes beat it by overlapping them). They go past the
-ping-pong because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while
-polling pays (`sim.wire.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside
-one and two busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with
-polling off (`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy
-at 50 Hz, idle and beside one busy process; the autopilot reports its control-period jitter
-(|period − mean period|) and its CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong
-idle, ≥ 0.6× beside one busy process, ≥ 0.4× and not below the blocking-only loop beside two; real-time
-jitter p99 < 2 ms and autopilot CPU share ≤ 10 % beside one busy process.
+sides blocking), what a straightforward lockstep over this link costs. Every measurement is taken right after
+a ping-pong and its ratio to that one, so each ratio sees one load of this shared machine. The closed loops
+are the real `tidehold-sim` and `tidehold-autopilot` processes (LQR, for which the targets are set, armed in
+GUIDED; idle also with the default controller, coc, whose step costs several LQR steps), timed by the sim from
+its first answered step, idle beside the same work done in one process without sockets (the sim's and the
+autopilot's work in sequence: the two processes beat it by overlapping them). They can beat the ping-pong
+because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while polling pays
+(`sim.wire.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside one and two
+busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with polling off
+(`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy at 50 Hz, idle
+and beside one busy process; the autopilot reports its control-period jitter (|period − mean period|) and its
+CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong idle, ≥ 0.6× beside one busy
+process, ≥ 0.4× and not below the blocking-only loop beside two; real-time jitter p99 < 2 ms and autopilot CPU
+share ≤ 10 % beside one busy process.
 """
 
 import os
