@@ -40,6 +40,7 @@ SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
 CONTROLLER_FAULT = "controller fault"  # what a raising or non-finite controller latches until disarmed
 GUIDED_VELOCITY_TIMEOUT_S = 3.0  # a velocity target moves the target this long [s of sim time], as ArduSub's
 # GUIDED (GUIDED_VEL_TIMEOUT_MS): a ground station streams it to keep moving
+MAX_YAW_RATE_RAD_S = math.radians(90.0)  # yaw-rate setpoints beyond are clamped to it
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -176,7 +177,8 @@ class AutopilotCore:
         self._breach: str | None = None  # the fence limit the vehicle is outside (reported once)
         self._carrot: np.ndarray | None = None  # GUIDED/AUTO's setpoint on its way to the target
         self._circle: tuple[Circle, float] | None = None  # CIRCLE's circle and angle on it
-        self._velocity: tuple[np.ndarray, int] | None = None  # GUIDED's target velocity [m/s], until [usec]
+        # GUIDED's target velocity [m/s] and yaw rate [rad/s], until [usec]
+        self._velocity: tuple[np.ndarray, float, int] | None = None
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -341,19 +343,24 @@ class AutopilotCore:
         self._velocity = None
         return OK
 
-    def set_target_velocity(self, vel_ned_m_s: np.ndarray, yaw_rad: float) -> Result:
-        """Move the GUIDED target at vel_ned_m_s (3,) [m/s, world NED], clamped to the limits' speed, for
-        GUIDED_VELOCITY_TIMEOUT_S of sim time from now (a new one starts it again), heading yaw_rad. The
-        target stops at the limits; zero holds it. A mode change or a new target ends it."""
+    def set_target_velocity(
+        self, vel_ned_m_s: np.ndarray, yaw_rad: float, yaw_rate_rad_s: float = 0.0
+    ) -> Result:
+        """Move the GUIDED target at vel_ned_m_s (3,) [m/s, world NED], clamped to the limits' speed, and turn
+        its heading from yaw_rad at yaw_rate_rad_s [rad/s, clockwise from above positive], clamped to
+        MAX_YAW_RATE_RAD_S, for GUIDED_VELOCITY_TIMEOUT_S of sim time from now (a new one starts it again).
+        The target stops at the limits; zero holds it. A mode change or a new target ends it."""
         if self.mode is not Mode.GUIDED:
             return self._refuse("Velocity refused: not in GUIDED")
         vel = _vector(vel_ned_m_s, 3)
-        yaw = _number(yaw_rad)
-        if vel is None or yaw is None or not math.isfinite(yaw):
+        yaw, yaw_rate = _number(yaw_rad), _number(yaw_rate_rad_s)
+        if vel is None or yaw is None or yaw_rate is None or not math.isfinite(yaw + yaw_rate):
             return self._refuse("Velocity refused: not finite")
         self.target = Target(self.target.pos_ned_m, yaw)
         until_usec = self.time_usec + round(GUIDED_VELOCITY_TIMEOUT_S * 1e6)
-        self._velocity = (self.limits.clamp_velocity(vel), until_usec) if vel.any() else None
+        yaw_rate = min(max(yaw_rate, -MAX_YAW_RATE_RAD_S), MAX_YAW_RATE_RAD_S)
+        moving = vel.any() or yaw_rate != 0.0
+        self._velocity = (self.limits.clamp_velocity(vel), yaw_rate, until_usec) if moving else None
         return OK
 
     def set_manual_input(self, x: float, y: float, z: float, r: float) -> Result:
@@ -492,15 +499,18 @@ class AutopilotCore:
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
 
     def _move_target(self, dt_s: float) -> None:
-        """GUIDED's velocity target moves the target over the part of this step before it expires; at a limit
-        (or SETPT_MAX_DIST_M from the vehicle) it stops there."""
-        vel, until_usec = self._velocity
+        """GUIDED's velocity target moves and turns the target over the part of this step before it expires;
+        at a limit (or SETPT_MAX_DIST_M from the vehicle) it stops there, and still turns."""
+        vel, yaw_rate, until_usec = self._velocity
         left_s = (until_usec - self.time_usec) * 1e-6 + dt_s  # from the previous frame to the expiry
         if left_s <= dt_s:
             self._velocity = None
-        moved = self.limits.inside(self.target.pos_ned_m + vel * max(min(dt_s, left_s), 0.0))
-        if self.limits.jump_refusal(moved, self.x12[POS]) is None:  # `inside`: within the other limits
-            self.target = Target(moved, self.target.yaw_rad)
+        moving_s = max(min(dt_s, left_s), 0.0)
+        yaw = math.remainder(self.target.yaw_rad + yaw_rate * moving_s, math.tau)
+        moved = self.limits.inside(self.target.pos_ned_m + vel * moving_s)
+        if self.limits.jump_refusal(moved, self.x12[POS]) is not None:  # `inside`: within the other limits
+            moved = self.target.pos_ned_m
+        self.target = Target(moved, yaw)
 
     def _pilot_wrench(self) -> np.ndarray:
         """Body FRD wrench of the pilot's sticks x, y, z, r [N, N·m]."""

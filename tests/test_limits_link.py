@@ -1,14 +1,18 @@
 """The limits on the wire, as a new user or a hostile script meets them: a real SITL (sim and autopilot), a
 pymavlink ground station. Far, shallow and deep setpoints are refused with a STATUSTEXT naming the limit and
 the target stays; vx = 3e38 is clamped to WPNAV_SPEED and telemetry goes on; a mission item 1,000 km away gets
-MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters are ordinary parameters."""
+MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters are ordinary parameters. A
+yaw-rate setpoint turns the target for the 3 s a velocity setpoint lasts, clamped to 90°/s, and one streamed
+in the body frame with a forward speed flies the vehicle round (MAVSDK's "fly a circle")."""
 
 import math
 
 import pytest
 from gcs_support import Client, Sitl, armed_in_guided, mavlink
 
-from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
+from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY, YAW_IGNORE, YAW_RATE_IGNORE
+
+MASK_VELOCITY_YAW_RATE = MASK_VELOCITY & ~YAW_RATE_IGNORE  # a velocity and a yaw rate, no heading
 
 
 @pytest.fixture(scope="module")
@@ -21,10 +25,13 @@ def gcs():
             c.close()
 
 
-def setpoint(c: Client, mask: int, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0) -> None:
+def setpoint(
+    c: Client, mask: int, x=0.0, y=0.0, z=0.0, vx=0.0, vy=0.0, vz=0.0, yaw_rate=0.0,
+    frame=mavlink.MAV_FRAME_LOCAL_NED,
+) -> None:  # fmt: skip
     c.statustexts.clear()
     c.mav.set_position_target_local_ned_send(
-        0, c.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0, 0, 0, 0, 0
+        0, c.sysid, 1, frame, mask, x, y, z, vx, vy, vz, 0, 0, 0, 0, yaw_rate
     )
 
 
@@ -87,3 +94,50 @@ def test_the_limits_are_parameters(gcs):
     setpoint(gcs, MASK_POSITION_YAW, 0.0, 45.0, 10.0)
     assert "FENCE_RADIUS 40 m" in gcs.wait_text("Target refused")
     assert gcs.set_param("FENCE_ALT_MIN", 5.0).param_value == -300.0  # > 0: refused
+
+
+def target_yaws(c: Client, mask: int, yaw_rate: float) -> tuple[float, float]:
+    """The target's heading before a yaw-rate setpoint (its yaw field 0) and 5 s of sim time after [rad]."""
+    before = c.wait("POSITION_TARGET_LOCAL_NED")
+    setpoint(c, mask, yaw_rate=yaw_rate)
+    later_ms = before.time_boot_ms + 5000
+    later = c.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > later_ms, 30)
+    return before.yaw, later.yaw
+
+
+def target_turn(c: Client, mask: int, yaw_rate: float) -> float:
+    """How far a yaw-rate setpoint turned the target [rad, wrapped]."""
+    before, after = target_yaws(c, mask, yaw_rate)
+    return math.remainder(after - before, math.tau)
+
+
+def test_a_yaw_rate_turns_the_target_for_three_seconds_within_its_bound(gcs):
+    """ArduSub's case "yaw rate only" (`guided_set_yaw_state`): 0.4 rad/s for the 3 s of a velocity setpoint
+    turns the target 1.2 rad; 100 rad/s is clamped to 90°/s (3 s: 270°, i.e. -90° wrapped); with a heading
+    given too (0 here), the target turns to it and stays."""
+    assert target_turn(gcs, MASK_VELOCITY_YAW_RATE, 0.4) == pytest.approx(1.2, abs=0.03)
+    assert target_turn(gcs, MASK_VELOCITY_YAW_RATE, 100.0) == pytest.approx(-math.pi / 2, abs=0.03)
+    assert target_yaws(gcs, MASK_VELOCITY_YAW_RATE & ~YAW_IGNORE, 0.4)[1] == pytest.approx(0.0, abs=1e-6)
+    setpoint(gcs, MASK_VELOCITY_YAW_RATE, yaw_rate=math.inf)
+    assert "not finite" in gcs.wait_text("Setpoint refused")
+
+
+def test_a_body_velocity_with_a_yaw_rate_flies_round(gcs):
+    """Forward 0.3 m/s and 0.3 rad/s in BODY_NED, streamed once per target report for 15 s of sim time, as
+    MAVSDK's `set_velocity_body` streams it: the vehicle turns more than 2.5 rad and its track with it."""
+    start = gcs.wait("ATTITUDE")
+    first = gcs.wait("LOCAL_POSITION_NED")
+    turned, last_yaw, track = 0.0, start.yaw, []
+    while True:
+        setpoint(gcs, MASK_VELOCITY_YAW_RATE, vx=0.3, yaw_rate=0.3, frame=mavlink.MAV_FRAME_BODY_NED)
+        m = gcs.wait("ATTITUDE")
+        turned += math.remainder(m.yaw - last_yaw, math.tau)
+        last_yaw = m.yaw
+        p = gcs.wait("LOCAL_POSITION_NED")
+        track.append((p.vx, p.vy))
+        if m.time_boot_ms - start.time_boot_ms > 15_000:
+            break
+    assert turned > 2.5
+    headings = [math.atan2(vy, vx) for vx, vy in track[len(track) // 3 :] if math.hypot(vx, vy) > 0.1]
+    assert max(headings) - min(headings) > 1.5  # the track turned, not only the hull
+    setpoint(gcs, MASK_POSITION_YAW, first.x, first.y, first.z)  # back

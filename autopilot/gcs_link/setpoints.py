@@ -3,7 +3,8 @@
 Pure decoders from MAVLink messages to world NED targets, following ArduSub's handling
 (`GCS_MAVLink_Sub.cpp`): frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD
 (body frames rotated by the current heading, offset frames added to the current position, yaw relative only
-in BODY_OFFSET_NED); position + yaw, or velocity; anything using acceleration is refused. Then the link's
+in BODY_OFFSET_NED); position or velocity, with a yaw, or a yaw rate when no yaw is given (ArduSub's
+`guided_set_yaw_state`); anything using acceleration is refused. Then the link's
 handlers (`MESSAGE_HANDLERS`), which give the decoded setpoints to the core: a velocity moves the GUIDED
 target for the core's GUIDED_VELOCITY_TIMEOUT_S of sim time (`AutopilotCore.set_target_velocity`).
 """
@@ -20,7 +21,13 @@ from sim.model.kinematics import euler_from_quat
 from sim.model.x12 import POS, YAW
 from sim.wire.mission_items import ABSOLUTE_ALT_FRAMES, RELATIVE_ALT_FRAMES
 from sim.wire.names import Mode
-from sim.wire.position_target import ACCELERATION_IGNORE, POSITION_IGNORE, VELOCITY_IGNORE, YAW_IGNORE
+from sim.wire.position_target import (
+    ACCELERATION_IGNORE,
+    POSITION_IGNORE,
+    VELOCITY_IGNORE,
+    YAW_IGNORE,
+    YAW_RATE_IGNORE,
+)
 
 __all__ = [
     "MESSAGE_HANDLERS",
@@ -48,12 +55,14 @@ class Command:
     """A decoded setpoint: a position to hold, or a velocity to move the target at (world NED), and a yaw.
 
     pos_ned_m : (3,) [m] or None; vel_ned_m_s : (3,) [m/s] or None (only one of the two is set);
-    yaw_rad : heading [rad], or None to keep the target's
+    yaw_rad : heading [rad], or None to keep the target's; yaw_rate_rad_s : the heading's rate [rad/s] when
+    no heading is given (None: none)
     """
 
     pos_ned_m: np.ndarray | None
     vel_ned_m_s: np.ndarray | None
     yaw_rad: float | None
+    yaw_rate_rad_s: float | None = None
 
 
 def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
@@ -70,9 +79,7 @@ def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
     return parts[0], parts[1]
 
 
-def _decode(
-    type_mask: int, pos, vel, yaw: float
-) -> tuple[np.ndarray | None, np.ndarray | None, float | None] | str:
+def _decode(type_mask: int, pos, vel, yaw: float, yaw_rate: float) -> Command | str:
     parts = _mask_parts(type_mask)
     if isinstance(parts, str):
         return parts
@@ -80,20 +87,23 @@ def _decode(
     pos = np.array(pos, float) if use_pos else None
     vel = np.array(vel, float) if use_vel and not use_pos else None  # position wins: a hover holds it
     yaw = None if type_mask & YAW_IGNORE else float(yaw)
-    values = [v for v in (pos, vel) if v is not None] + ([np.array([yaw])] if yaw is not None else [])
+    # a heading with a rate is turned to as without one (ArduSub slews to it at that rate)
+    yaw_rate = None if type_mask & YAW_RATE_IGNORE or yaw is not None else float(yaw_rate)
+    angles = np.array([a for a in (yaw, yaw_rate) if a is not None])
+    values = [v for v in (pos, vel, angles) if v is not None]
     if not all(np.all(np.isfinite(v)) for v in values):
         return "setpoint not finite"
-    return pos, vel, yaw
+    return Command(pos, vel, yaw, yaw_rate)
 
 
 def from_local_ned(msg, x12: np.ndarray) -> Command | str:
     """SET_POSITION_TARGET_LOCAL_NED relative to the current state x12; or why it is refused."""
     if msg.coordinate_frame not in SETPOINT_LOCAL_FRAMES:
         return f"setpoint frame {msg.coordinate_frame} unsupported"
-    decoded = _decode(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.yaw)
+    decoded = _decode(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate)
     if isinstance(decoded, str):
         return decoded
-    pos, vel, yaw = decoded
+    pos, vel, yaw = decoded.pos_ned_m, decoded.vel_ned_m_s, decoded.yaw_rad
     if msg.coordinate_frame in BODY_FRAMES:
         c, s = math.cos(x12[YAW]), math.sin(x12[YAW])
         heading = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -103,21 +113,22 @@ def from_local_ned(msg, x12: np.ndarray) -> Command | str:
         pos = pos + x12[POS]
     if yaw is not None and msg.coordinate_frame == mavlink.MAV_FRAME_BODY_OFFSET_NED:
         yaw += float(x12[YAW])
-    return Command(pos, vel, yaw)
+    return Command(pos, vel, yaw, decoded.yaw_rate_rad_s)
 
 
 def from_global_int(msg, origin: Origin) -> Command | str:
     """SET_POSITION_TARGET_GLOBAL_INT (lat, lon degE7; alt AMSL or above home); or why it is refused."""
     if msg.coordinate_frame not in (*ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES):
         return f"setpoint frame {msg.coordinate_frame} unsupported"
-    decoded = _decode(msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz), msg.yaw)
-    if isinstance(decoded, str):
+    decoded = _decode(
+        msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate
+    )
+    if isinstance(decoded, str) or decoded.pos_ned_m is None:
         return decoded
-    pos, vel, yaw = decoded
-    if pos is not None:
-        alt = pos[2] if msg.coordinate_frame in ABSOLUTE_ALT_FRAMES else origin.alt_m + pos[2]
-        pos = origin.to_ned(pos[0] * 1e-7, pos[1] * 1e-7, alt)
-    return Command(pos, vel, yaw)
+    lat, lon, alt = decoded.pos_ned_m.tolist()
+    alt = alt if msg.coordinate_frame in ABSOLUTE_ALT_FRAMES else origin.alt_m + alt
+    pos = origin.to_ned(lat * 1e-7, lon * 1e-7, alt)
+    return Command(pos, None, decoded.yaw_rad, decoded.yaw_rate_rad_s)
 
 
 def pilot_sticks(msg) -> tuple[float, float, float, float] | str:
@@ -175,16 +186,19 @@ def _position_target(link, msg) -> Command | str:
 
 
 def on_position_target(link, peer, msg, now_s: float) -> None:
-    """SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT in GUIDED: a position holds, a velocity moves the target."""
+    """SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT in GUIDED: a position holds, a velocity moves the target; a
+    yaw rate turns it, for as long as a velocity setpoint lasts."""
     command = _decoded_in_guided(link, msg, now_s, "Setpoint", lambda m: _position_target(link, m))
     if command is None:
         return
     core = link.core
     yaw = core.target.yaw_rad if command.yaw_rad is None else command.yaw_rad
+    yaw_rate = command.yaw_rate_rad_s or 0.0
     if command.pos_ned_m is not None:
-        core.set_target(Target(command.pos_ned_m, yaw))
+        if core.set_target(Target(command.pos_ned_m, yaw)).ok and yaw_rate:
+            core.set_target_velocity(np.zeros(3), yaw, yaw_rate)
     else:  # clamped to WPNAV_SPEED
-        core.set_target_velocity(command.vel_ned_m_s, yaw)
+        core.set_target_velocity(command.vel_ned_m_s, yaw, yaw_rate)
 
 
 def on_attitude_target(link, peer, msg, now_s: float) -> None:
