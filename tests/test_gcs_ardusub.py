@@ -256,7 +256,7 @@ def test_long_statustext_is_chunked_as_mavlink2_defines(gcs):
         m = gcs.wait("STATUSTEXT", lambda m: m.id != 0 and (not chunks or m.id == chunks[0].id))
         chunks.append(m)
     assert [m.chunk_seq for m in chunks] == list(range(len(chunks)))
-    assert "".join(m.text for m in chunks) == "Setpoint refused: acceleration setpoints unsupported"
+    assert "".join(m.text for m in chunks) == "Setpoint refused: neither position nor velocity set"
 
 
 def test_health_follows_the_sim_link():
@@ -495,6 +495,36 @@ def test_set_position_target_global_int_moves_the_vehicle(gcs):
 
     gcs.wait("GLOBAL_POSITION_INT", moved, timeout_s=120)
     set_mode(gcs, MANUAL)
+
+
+def test_guided_pos_vel_accel_runs_back_and_forth(gcs):
+    """ardusub.py GuidedPosVelAccel: WP_SPD 0.5 m/s, 15 m deep, SET_POSITION_TARGET_LOCAL_NED with position
+    30 m south then back north, velocity 0 and an acceleration of 0.2 m/s² along the leg (yaw and yaw rate
+    ignored); each leg reached within 0.5 m in distance / speed + 20 s. The acceleration is a feed-forward
+    Tidehold's hover controllers do not use (docs/mavlink.md)."""
+    speed, distance = 0.5, 30.0
+    gcs.mav.param_request_read_send(gcs.sysid, 1, b"WP_SPD", -1)
+    default = gcs.wait("PARAM_VALUE", lambda m: m.param_id == "WP_SPD").param_value
+    assert gcs.set_param("WP_SPD", speed).param_value == pytest.approx(speed)
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    p = gcs.wait("LOCAL_POSITION_NED")
+    gcs.mav.set_position_target_local_ned_send(
+        0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, p.x, p.y, 15.0, *[0] * 8
+    )
+    wait_position(gcs, (p.x, p.y, 15.0), 0.5, 60)  # the autotest's dive(-15)
+    pva_mode = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+    for bearing in (180, 0):
+        p = gcs.wait("LOCAL_POSITION_NED")
+        cos, sin = math.cos(math.radians(bearing)), math.sin(math.radians(bearing))
+        dest = (p.x + distance * cos, p.y + distance * sin, 15.0)
+        accel = (0.2 * cos, 0.2 * sin, 0.0)
+        gcs.mav.set_position_target_local_ned_send(
+            0, gcs.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, pva_mode, *dest, 0, 0, 0, *accel, 0, 0
+        )
+        wait_position(gcs, dest, 0.5, distance / speed + 20)
+    set_mode(gcs, MANUAL)
+    gcs.set_param("WP_SPD", default)
 
 
 def test_a_velocity_setpoint_moves_the_target_for_3_sim_seconds_at_a_speed_up(gcs):

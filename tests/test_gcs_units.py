@@ -16,7 +16,13 @@ from sim.model.vehicle import load_vehicle
 from sim.wire.identity import IDENTITIES
 from sim.wire.mission_items import Item
 from sim.wire.names import Mode
-from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
+from sim.wire.position_target import (
+    ACCELERATION_IGNORE,
+    MASK_POSITION_YAW,
+    MASK_VELOCITY,
+    YAW_IGNORE,
+    YAW_RATE_IGNORE,
+)
 
 ARDUSUB, PX4 = IDENTITIES["ardusub"], IDENTITIES["px4"]
 
@@ -86,9 +92,9 @@ def test_geodetic_north_and_east_are_pymap3d_within_a_centimetre_at_a_kilometre(
 
 
 def local(frame=mavlink.MAV_FRAME_LOCAL_NED, mask=MASK_POSITION_YAW, pos=(1.0, 2.0, 3.0), vel=(0.0, 0.0, 0.0),
-          yaw=0.5):
+          yaw=0.5, acc=(0.0, 0.0, 0.0)):
     return mavlink.MAVLink_set_position_target_local_ned_message(
-        0, 1, 1, frame, mask, *pos, *vel, 0, 0, 0, yaw, 0
+        0, 1, 1, frame, mask, *pos, *vel, *acc, yaw, 0
     )
 
 
@@ -110,6 +116,8 @@ def test_setpoint_frames_follow_ardusub():
     [
         (local(frame=mavlink.MAV_FRAME_LOCAL_ENU), "frame"),
         (local(mask=MASK_POSITION_YAW & ~mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE), "acceleration"),
+        (local(mask=MASK_POSITION_YAW & ~ACCELERATION_IGNORE), "acceleration without velocity"),
+        (local(mask=MASK_VELOCITY & ~ACCELERATION_IGNORE, acc=(0, math.nan, 0)), "not finite"),
         (local(mask=MASK_POSITION_YAW | mavlink.POSITION_TARGET_TYPEMASK_X_IGNORE), "all three axes"),
         (local(mask=0xFFF), "neither"),
         (local(pos=(math.nan, 0, 0)), "not finite"),
@@ -118,6 +126,18 @@ def test_setpoint_frames_follow_ardusub():
 )
 def test_setpoints_refused_with_a_reason(msg, why):
     assert why in setpoints.from_local_ned(msg, np.zeros(12))
+
+
+def test_an_acceleration_is_taken_with_a_velocity_as_ardusub_does():
+    """Guided_VelAccel and Guided_PosVelAccel (ArduSub's GuidedPosVelAccel case sends position, velocity 0 and
+    an acceleration): the position or the velocity is followed, the acceleration unused."""
+    velocity_and_acceleration = MASK_VELOCITY & ~ACCELERATION_IGNORE
+    msg = local(mask=velocity_and_acceleration, vel=(0.2, 0, 0), acc=(1, 1, 0))
+    c = setpoints.from_local_ned(msg, np.zeros(12))
+    assert c.pos_ned_m is None and list(c.vel_ned_m_s) == [0.2, 0, 0]
+    everything = YAW_IGNORE | YAW_RATE_IGNORE
+    c = setpoints.from_local_ned(local(mask=everything, acc=(0.2, 0, 0)), np.zeros(12))
+    assert list(c.pos_ned_m) == [1, 2, 3] and c.vel_ned_m_s is None and c.yaw_rad is None
 
 
 def test_global_setpoint_relative_altitude_is_minus_depth():

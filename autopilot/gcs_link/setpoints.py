@@ -4,7 +4,8 @@ Pure decoders from MAVLink messages to world NED targets, following ArduSub's ha
 (`GCS_MAVLink_Sub.cpp`): frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD
 (body frames rotated by the current heading, offset frames added to the current position, yaw relative only
 in BODY_OFFSET_NED); position or velocity, with a yaw, or a yaw rate when no yaw is given (ArduSub's
-`guided_set_yaw_state`); anything using acceleration is refused. Then the link's
+`guided_set_yaw_state`); an acceleration only with a velocity (ArduSub's Guided_VelAccel and
+Guided_PosVelAccel), and then unused. Then the link's
 handlers (`MESSAGE_HANDLERS`), which give the decoded setpoints to the core: a velocity moves the GUIDED
 target for the core's GUIDED_VELOCITY_TIMEOUT_S of sim time (`AutopilotCore.set_target_velocity`).
 """
@@ -65,33 +66,35 @@ class Command:
     yaw_rate_rad_s: float | None = None
 
 
-def _mask_parts(type_mask: int) -> tuple[bool, bool] | str:
-    """(use position, use velocity), or why the mask cannot be followed."""
-    if type_mask & ACCELERATION_IGNORE != ACCELERATION_IGNORE:
-        return "acceleration setpoints unsupported"
+def _mask_parts(type_mask: int) -> tuple[bool, bool, bool] | str:
+    """(use position, use velocity, use acceleration), or why the mask cannot be followed."""
     parts = []
-    for bits, what in ((POSITION_IGNORE, "position"), (VELOCITY_IGNORE, "velocity")):
+    fields = (POSITION_IGNORE, "position"), (VELOCITY_IGNORE, "velocity")
+    for bits, what in (*fields, (ACCELERATION_IGNORE, "acceleration")):
         if type_mask & bits not in (0, bits):
             return f"{what} must be set on all three axes"
         parts.append(type_mask & bits == 0)
-    if not any(parts):
+    use_pos, use_vel, use_acc = parts
+    if not (use_pos or use_vel):
         return "neither position nor velocity set"
-    return parts[0], parts[1]
+    if use_acc and not use_vel:  # ArduSub takes it only as Guided_VelAccel or Guided_PosVelAccel
+        return "acceleration without velocity unsupported"
+    return use_pos, use_vel, use_acc
 
 
-def _decode(type_mask: int, pos, vel, yaw: float, yaw_rate: float) -> Command | str:
+def _decode(type_mask: int, pos, vel, acc, yaw: float, yaw_rate: float) -> Command | str:
     parts = _mask_parts(type_mask)
     if isinstance(parts, str):
         return parts
-    use_pos, use_vel = parts
+    use_pos, use_vel, use_acc = parts
     pos = np.array(pos, float) if use_pos else None
     vel = np.array(vel, float) if use_vel and not use_pos else None  # position wins: a hover holds it
+    acc = np.array(acc, float) if use_acc else None  # a feed-forward the hover controllers have no use for
     yaw = None if type_mask & YAW_IGNORE else float(yaw)
     # a heading with a rate is turned to as without one (ArduSub slews to it at that rate)
     yaw_rate = None if type_mask & YAW_RATE_IGNORE or yaw is not None else float(yaw_rate)
     angles = np.array([a for a in (yaw, yaw_rate) if a is not None])
-    values = [v for v in (pos, vel, angles) if v is not None]
-    if not all(np.all(np.isfinite(v)) for v in values):
+    if not all(np.all(np.isfinite(v)) for v in (pos, vel, acc, angles) if v is not None):
         return "setpoint not finite"
     return Command(pos, vel, yaw, yaw_rate)
 
@@ -100,7 +103,10 @@ def from_local_ned(msg, x12: np.ndarray) -> Command | str:
     """SET_POSITION_TARGET_LOCAL_NED relative to the current state x12; or why it is refused."""
     if msg.coordinate_frame not in SETPOINT_LOCAL_FRAMES:
         return f"setpoint frame {msg.coordinate_frame} unsupported"
-    decoded = _decode(msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate)
+    decoded = _decode(
+        msg.type_mask, (msg.x, msg.y, msg.z), (msg.vx, msg.vy, msg.vz), (msg.afx, msg.afy, msg.afz), msg.yaw,
+        msg.yaw_rate,
+    )  # fmt: skip
     if isinstance(decoded, str):
         return decoded
     pos, vel, yaw = decoded.pos_ned_m, decoded.vel_ned_m_s, decoded.yaw_rad
@@ -121,8 +127,9 @@ def from_global_int(msg, origin: Origin) -> Command | str:
     if msg.coordinate_frame not in (*ABSOLUTE_ALT_FRAMES, *RELATIVE_ALT_FRAMES):
         return f"setpoint frame {msg.coordinate_frame} unsupported"
     decoded = _decode(
-        msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz), msg.yaw, msg.yaw_rate
-    )
+        msg.type_mask, (msg.lat_int, msg.lon_int, msg.alt), (msg.vx, msg.vy, msg.vz),
+        (msg.afx, msg.afy, msg.afz), msg.yaw, msg.yaw_rate,
+    )  # fmt: skip
     if isinstance(decoded, str) or decoded.pos_ned_m is None:
         return decoded
     lat, lon, alt = decoded.pos_ned_m.tolist()
