@@ -202,7 +202,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"tidehold-autopilot: stopped; {hil.plant_resets} plant resets, "
             f"{hil.resent_answers} answers resent, {hil.stale_frames} stale frames dropped; "
-            f"{app.poll.catches} of {app.poll.polls} polls caught the state; {hil.timing.summary()}",
+            f"{app.poll.catches} of {app.poll.polls} polls caught the state, "
+            f"{app.poll.preempted} lost the core; {hil.timing.summary()}",
             file=sys.stderr,
             flush=True,
         )

@@ -299,7 +299,8 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"tidehold-sim: stopped at t = {plant.state.t_s:g} s after {c.answered} steps{rate}; "
             f"{c.resent} states resent, {c.duplicate} duplicate, {c.stale} stale and {c.invalid} invalid "
-            f"answers dropped; {link.poll.catches} of {link.poll.polls} polls caught the answer",
+            f"answers dropped; {link.poll.catches} of {link.poll.polls} polls caught the answer, "
+            f"{link.poll.preempted} lost the core",
             file=sys.stderr,
             flush=True,
         )

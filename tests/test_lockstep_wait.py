@@ -46,3 +46,23 @@ def test_never_polls_when_disabled_or_paced():
         assert budget.start(now_s) == now_s
         budget.end(now_s + 100e-6)
         now_s += 4 * FAST_STEPS_S
+
+
+def test_a_preempted_poll_hands_the_core_back():
+    """Polls that win on time but keep losing the core (another process wants it) stop: blocking wins, and
+    polling is only tried again, ever more rarely, while it is preempted; once polls run undisturbed, polling
+    wins again from a fresh mean."""
+    preemptions = [0]
+    budget = PollBudget(preemptions=lambda: preemptions[0])
+    polled, now_s = [], 0.0
+    for k in range(4000):
+        poll_until_s = budget.start(now_s)
+        poll = poll_until_s > now_s
+        if poll and k < 2000:
+            preemptions[0] += 1  # the scheduler ran someone else during this poll
+        arrival_s = now_s + 100e-6
+        budget.end(arrival_s if poll else arrival_s + 60e-6)  # polls would catch, 60 µs sooner
+        polled.append(poll)
+        now_s += STEP_S
+    assert sum(polled[1000:2000]) <= 1000 // 64 and budget.preempted == sum(polled[:2000])
+    assert sum(polled[3000:]) > 0.9 * 1000

@@ -16,10 +16,17 @@ measures it as it runs:
 * A polling wait polls for at most POLL_FACTOR times the usual time a poll took to catch the datagram plus
   POLL_MARGIN_S (never longer than POLL_MAX_S), then blocks: a peer that has not answered by then is not
   running, and the miss counts in polling's mean.
+* A poll during which the scheduler took the core away (the thread's involuntary context switches went up)
+  counts as lost whatever it waited: another process wanted that core, maybe the peer, and measured waits
+  cannot show that cost (a side that polls uses up its scheduler credit, so its blocking waits then wake
+  late and make polling look better than it is). Blocking wins from there; polling is tried again on the
+  schedule above, and its mean starts afresh from the first poll nobody preempted.
 * Only in a fast lockstep (waits starting less than FAST_STEPS_S apart): paced runs always block.
 
 Timing only: what a side computes never depends on how it waited (docs/sitl.md, "Cost of a step").
 """
+
+import resource
 
 FAST_STEPS_S = 0.005
 POLL_MAX_S = 0.0005
@@ -35,15 +42,25 @@ def _mean(mean_s: float | None, sample_s: float) -> float:
     return sample_s if mean_s is None else mean_s + SMOOTHING * (sample_s - mean_s)
 
 
+def thread_preemptions() -> int:
+    """How often the scheduler has taken the calling thread's core while it could have run on."""
+    return resource.getrusage(getattr(resource, "RUSAGE_THREAD", resource.RUSAGE_SELF)).ru_nivcsw
+
+
 class PollBudget:
     """One side's waits: `start` one (until when to poll), `end` it when the awaited datagram is in.
 
-    enabled False: never poll (the blocking-only lockstep, `--no-poll`).
+    enabled False: never poll (the blocking-only lockstep, `--no-poll`). preemptions: the count of the
+    waiting thread's preemptions (`thread_preemptions`; tests give their own).
     """
 
-    def __init__(self, enabled: bool = True):
+    def __init__(self, enabled: bool = True, preemptions=thread_preemptions):
         self.enabled = enabled
-        self.polls = self.catches = 0  # waits that polled, and those whose datagram came while polling
+        self._preemptions = preemptions
+        # waits that polled, those whose datagram came while polling, and those that lost the core
+        self.polls = self.catches = self.preempted = 0
+        self._preemptions_at = 0  # the count when the current poll started
+        self._fresh = False  # polling's mean restarts with the next poll nobody preempts
         self._wait_s: dict[bool, float | None] = {True: None, False: None}  # mean wait, polling or not
         self._catch_s: float | None = None  # mean time a poll took to catch the datagram
         self._started_s: float | None = None
@@ -80,6 +97,7 @@ class PollBudget:
             POLL_MAX_S if catch_s is None else min(POLL_FACTOR * catch_s + POLL_MARGIN_S, POLL_MAX_S)
         )
         self.polls += 1
+        self._preemptions_at = self._preemptions()
         return now_s + self._poll_s
 
     def end(self, now_s: float) -> None:
@@ -90,6 +108,15 @@ class PollBudget:
         self._poll_s = None
         wait_s = now_s - self._started_s
         polled = poll_s > 0
+        if polled and self._preemptions() > self._preemptions_at:
+            self.preempted += 1
+            blocking_s = self._wait_s[False]
+            lost_s = None if blocking_s is None else max(self._wait_s[True] or 0.0, blocking_s + MIN_GAIN_S)
+            self._wait_s[True] = lost_s
+            self._fresh = True
+            return
+        if polled and self._fresh:
+            self._wait_s[True], self._fresh = None, False
         self._wait_s[polled] = _mean(self._wait_s[polled], wait_s)
         if polled and wait_s <= poll_s:
             self.catches += 1
