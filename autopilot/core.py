@@ -7,6 +7,7 @@ STATUSTEXT.
 World NED, body FRD, SI.
 """
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -25,8 +26,10 @@ from autopilot.modes import (
     HOLD_ALL,
     Setpoint,
     heading_frame,
+    hydrostatic_moment,
 )
 from autopilot.navigation import Circle, approach, steered
+from sim.model.dynamics import VehicleDynamics
 from sim.model.vehicle import VehicleModel
 from sim.model.x12 import DOWN, EAST, NORTH, POS, YAW
 from sim.wire.names import CONTROLLERS, Mode
@@ -40,6 +43,10 @@ SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
 CONTROLLER_FAULT = "controller fault"  # what a raising or non-finite controller latches until disarmed
 GUIDED_VELOCITY_TIMEOUT_S = 3.0  # a velocity target moves the target this long [s of sim time], as ArduSub's
 # GUIDED (GUIDED_VEL_TIMEOUT_MS): a ground station streams it to keep moving
+# An attitude target (SET_ATTITUDE_TARGET) lasts this long [s of sim time] in the modes that take it, as
+# ArduSub's: GUIDED_ATTITUDE_TIMEOUT_MS (then level) and ALT_HOLD's 5 s (then the pilot's attitude, level)
+ATTITUDE_TIMEOUT_S = {Mode.GUIDED: 1.0, Mode.DEPTH_HOLD: 5.0}
+GUIDED_LEAN_MAX_RAD = math.radians(45.0)  # GUIDED scales roll and pitch to this tilt: ArduSub's ANGLE_MAX
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -177,6 +184,8 @@ class AutopilotCore:
         self._carrot: np.ndarray | None = None  # GUIDED/AUTO's setpoint on its way to the target
         self._circle: tuple[Circle, float] | None = None  # CIRCLE's circle and angle on it
         self._velocity: tuple[np.ndarray, int] | None = None  # GUIDED's target velocity [m/s], until [usec]
+        self._attitude: tuple[float, float, int] | None = None  # attitude target: roll, pitch, until [usec]
+        self._restoring = VehicleDynamics(vehicle).restoring_force  # g(η) of the controllers' model
 
     # ---- the control loop -------------------------------------------------------------------------------
 
@@ -220,7 +229,7 @@ class AutopilotCore:
 
     def _command(self, dt_s: float) -> np.ndarray:
         """The thrust of this step: the mode's setpoint through the controller, or the pilot's wrench."""
-        setpoint = self._setpoint(dt_s)
+        setpoint = self._tilted(self._setpoint(dt_s))
         if setpoint is None:  # MANUAL: the pilot's wrench alone
             tau = self._pilot_wrench()
         else:
@@ -229,6 +238,9 @@ class AutopilotCore:
             tau = self.last_step.tau
             if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
                 tau = tau + setpoint.wrench_ff
+            if setpoint.roll_rad or setpoint.pitch_rad:  # less what `coc` takes from its disturbance estimate
+                moment = hydrostatic_moment(self._restoring, self.x12, x_h)
+                tau = tau + (1.0 - self.last_step.weight) * moment
         return self._allocator.allocate(tau)
 
     def _controller_fault(self, what: str) -> None:
@@ -262,7 +274,7 @@ class AutopilotCore:
         """The sim restarted (its time went backwards): clear the controller's memory and the hold timer."""
         self._control.reset()
         self._reached_usec = None
-        self._velocity = None  # its expiry was on the old clock
+        self._velocity = self._attitude = None  # their expiry was on the old clock
 
     def set_sim_link(self, alive: bool) -> None:
         """The HIL link's health: losing it raises the failsafe (zero thrust), its return clears it."""
@@ -279,6 +291,11 @@ class AutopilotCore:
         None while the link has no fresh one. For the telemetry and the sensors' health only: the
         controllers fly the state frames."""
         self.sensors = reading
+
+    @property
+    def target_tilt_rad(self) -> tuple[float, float]:
+        """The attitude target's roll and pitch [rad] while one lasts (`set_attitude_target`), else level."""
+        return (0.0, 0.0) if self._attitude is None else self._attitude[:2]
 
     # ---- requests ---------------------------------------------------------------------------------------
 
@@ -356,6 +373,26 @@ class AutopilotCore:
         self._velocity = (self.limits.clamp_velocity(vel), until_usec) if vel.any() else None
         return OK
 
+    def set_attitude_target(self, roll_rad: float, pitch_rad: float, yaw_rad: float) -> Result:
+        """Hold the attitude roll_rad, pitch_rad, yaw_rad [rad, zyx Euler angles] for ATTITUDE_TIMEOUT_S of
+        sim time from now (a new one starts it again), as ArduSub's attitude targets: in GUIDED with the
+        position held, the tilt scaled down to GUIDED_LEAN_MAX_RAD, then level; in DEPTH_HOLD with the depth
+        and the sticks' forward and lateral force the pilot's, the pilot's yaw ignored, then level. The
+        heading stays the target's afterwards. A mode change ends it."""
+        if self.mode not in ATTITUDE_TIMEOUT_S:
+            return self._refuse("Attitude refused: not in GUIDED or DEPTH_HOLD")
+        angles = [_number(a) for a in (roll_rad, pitch_rad, yaw_rad)]
+        if not all(a is not None and math.isfinite(a) for a in angles):
+            return self._refuse("Attitude refused: not finite")
+        roll, pitch, yaw = angles
+        tilt = math.hypot(roll, pitch)
+        if self.mode is Mode.GUIDED and tilt > GUIDED_LEAN_MAX_RAD:
+            roll, pitch = roll * GUIDED_LEAN_MAX_RAD / tilt, pitch * GUIDED_LEAN_MAX_RAD / tilt
+        self.target = Target(self.target.pos_ned_m, yaw)
+        until_usec = self.time_usec + round(ATTITUDE_TIMEOUT_S[self.mode] * 1e6)
+        self._attitude = (roll, pitch, until_usec)
+        return OK
+
     def set_manual_input(self, x: float, y: float, z: float, r: float) -> Result:
         """The pilot's sticks, each in -1..1 (0 neutral): x forward, y right, z down, r yaw right (body FRD).
 
@@ -430,7 +467,7 @@ class AutopilotCore:
     def _enter(self, mode: Mode) -> None:
         """Set up the holds of `mode` from the current state."""
         self._carrot = None
-        self._velocity = None
+        self._velocity = self._attitude = None
         if mode is Mode.AUTO:
             self._start_waypoint(self.mission_current)
         else:
@@ -479,7 +516,7 @@ class AutopilotCore:
                 self._hold = Setpoint(self.target.pos_ned_m, self.target.yaw_rad, HOLD_ALL, ZEROS_6)
             return self._hold
         # Attitude held; the heading follows the state while the pilot yaws, and is held where they let go.
-        yawing = self.manual_input[3] != 0.0
+        yawing = self.manual_input[3] != 0.0 and self._attitude is None  # an attitude target has the heading
         yaw = float(self.x12[YAW]) if yawing else self.target.yaw_rad
         wrench = self._pilot_wrench()
         if self.mode is Mode.DEPTH_HOLD:  # its z stick is a depth rate, not a force
@@ -490,6 +527,18 @@ class AutopilotCore:
             depth, free = self.x12[DOWN], FREE_XYZ
         self.target = Target(np.array([self.x12[NORTH], self.x12[EAST], depth]), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
+
+    def _tilted(self, setpoint: Setpoint | None) -> Setpoint | None:
+        """The mode's setpoint with the attitude target's roll and pitch while one lasts, else as it is."""
+        if self._attitude is None:
+            return setpoint
+        roll, pitch, until_usec = self._attitude
+        if self.time_usec > until_usec:
+            self._attitude = None
+            return setpoint
+        if not (roll or pitch):  # a level one: the mode's setpoint itself
+            return setpoint
+        return dataclasses.replace(setpoint, roll_rad=roll, pitch_rad=pitch)
 
     def _move_target(self, dt_s: float) -> None:
         """GUIDED's velocity target moves the target over the part of this step before it expires; at a limit

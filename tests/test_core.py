@@ -1,18 +1,19 @@
 """The autopilot core closed around the plant in process: arming, modes, targets, missions, failsafe."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
-from autopilot.control import ControlSettings, make_controller
+from autopilot.control import ControlSettings, make_controller, tracking_error
 from autopilot.control.allocation import Allocator, pilot_wrench_scale
 from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Target, Waypoint
-from autopilot.modes import Setpoint, heading_frame
+from autopilot.modes import FREE_XY, Setpoint, heading_frame
 from sim.model.vehicle import load_vehicle
 from sim.plant import Plant, PlantState
 from sim.scenario import paper_scenario
-from sim.wire.names import Mode
+from sim.wire.names import CONTROLLERS, Mode
 
 BLUEROV = load_vehicle("bluerov2-heavy")
 PAPER_AUV = load_vehicle("paper-auv")
@@ -93,6 +94,7 @@ def test_every_refused_request_leaves_the_state_unchanged():
     assert_refused(core, core.set_mode, "GUIDED")
     assert_refused(core, core.set_target, Target(np.array([1.0, 2.0, 3.0]), 0.0))  # not in GUIDED
     assert_refused(core, core.set_target_velocity, np.array([0.1, 0.0, 0.0]), 0.0)  # not in GUIDED
+    assert_refused(core, core.set_attitude_target, 0.5, 0.0, 0.0)  # not in GUIDED nor DEPTH_HOLD
     core.set_mode(Mode.GUIDED)
     for vel, yaw in (([np.nan, 0.0, 0.0], 0.0), ([0.1, 0.0], 0.0), ([0.1, 0.0, 0.0], np.inf), ("up", 0.0)):
         assert_refused(core, core.set_target_velocity, vel, yaw)
@@ -106,6 +108,8 @@ def test_every_refused_request_leaves_the_state_unchanged():
         assert_refused(core, core.set_target, bad)
     for sticks in ((2.0, 0, 0, 0), (0, np.nan, 0, 0), (0, 0, "up", 0)):
         assert_refused(core, core.set_manual_input, *sticks)
+    for angles in ((np.nan, 0.0, 0.0), (0.0, np.inf, 0.0), (0.0, 0.0, "north")):
+        assert_refused(core, core.set_attitude_target, *angles)
     for bad in (
         [good, Waypoint(np.array([np.nan, 0.0, 0.0]), 0.0)],
         [Waypoint(np.array([1.0, 0.0, 0.0]), np.inf)],
@@ -347,6 +351,37 @@ def test_heading_frame_is_the_identity_at_yaw_0_and_rotates_the_position_error()
     east = Setpoint(np.array([0.0, 0.0, 0.0]), np.pi / 2, np.zeros(12, bool), np.zeros(6))
     x_h, _ = heading_frame(np.r_[0.0, 1.0, 0.0, 0.0, 0.0, np.pi / 2, np.zeros(6)], east)
     np.testing.assert_allclose(x_h[:6], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0], atol=1e-15)
+
+
+def test_a_tilted_setpoint_is_seen_from_its_own_attitude():
+    """Upside down (roll 180°) facing east: the vehicle there has zero attitude error, and 1 m too deep is an
+    error of -1 m along its body z (which points up), so a body force still corrects it; its free velocities
+    are the heading frame's (the depth rate stays held)."""
+    setpoint = Setpoint(np.array([0.0, 0.0, 5.0]), np.pi / 2, FREE_XY, np.zeros(6), roll_rad=np.pi)
+    x12 = np.r_[0.0, 0.0, 6.0, np.pi, 0.0, np.pi / 2, 0.3, 0.2, 0.1, np.zeros(3)]
+    x_h, ref_h = heading_frame(x12, setpoint)
+    np.testing.assert_allclose(tracking_error(x_h, ref_h)[:9], [0, 0, -1.0, 0, 0, 0, 0, 0, 0.1], atol=1e-12)
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_attitude_targets_tilt_in_guided_and_depth_hold_and_lapse_level(controller):
+    """As ArduSub: GUIDED scales a 90° roll to ANGLE_MAX's 45°, holds it ±5° with the position, and levels
+    1 s after the last target; DEPTH_HOLD rolls upside down, holds the depth, and levels 5 s after it. Every
+    controller, though linearised about level (`smc` is the slowest: ~6 s to 180° and back)."""
+    for mode, roll_deg, held_deg, lapse_s in ((Mode.GUIDED, 90, 45, 1.0), (Mode.DEPTH_HOLD, 180, 180, 5.0)):
+        core, plant = armed_core(mode=mode, pose=(0, 0, 5, 0, 0, 0), controller=controller)
+        for _ in range(10):  # 10 s, a target a second
+            assert core.set_attitude_target(math.radians(roll_deg), 0.0, 0.0).ok
+            fly(core, plant, round(1.0 / BLUEROV_DT_S), BLUEROV_DT_S)
+        roll = math.degrees(plant.state.x12[3])
+        assert abs(math.remainder(roll - held_deg, 360)) < 5, (mode, roll)
+        assert core.set_attitude_target(math.radians(roll_deg), 0.0, 0.0).ok  # the last one
+        assert np.linalg.norm(plant.state.x12[:3] - [0, 0, 5]) < (0.1 if mode is Mode.GUIDED else 1.0)
+        fly(core, plant, round((lapse_s - 0.1) / BLUEROV_DT_S), BLUEROV_DT_S)
+        assert abs(math.remainder(math.degrees(plant.state.x12[3]) - held_deg, 360)) < 10, mode
+        fly(core, plant, round(8.0 / BLUEROV_DT_S), BLUEROV_DT_S)
+        assert abs(math.degrees(plant.state.x12[3])) < 5, mode
+        assert abs(plant.state.x12[2] - 5.0) < 0.1
 
 
 # ---- missions -------------------------------------------------------------------------------------------

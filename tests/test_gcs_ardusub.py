@@ -596,28 +596,118 @@ def test_position_hold_holds_and_the_sticks_move_it():
             c.close()
 
 
-def test_set_attitude_target_heading_and_climb_level_only(gcs):
-    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust): heading 45° held, thrust 0.25
-    sinks (earlier tests may have left the vehicle at the surface); a 45° roll (ardusub.py UpsideDown's first
-    step) is refused: level attitudes only here."""
+RATES_IGNORED = 0b00000111  # ATTITUDE_TARGET_TYPEMASK_BODY_{ROLL,PITCH,YAW}_RATE_IGNORE
+THROTTLE_IGNORED = RATES_IGNORED | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+
+
+def send_attitude(c: Client, roll_deg, yaw_deg, thrust=0.5, type_mask=RATES_IGNORED, q=None) -> None:
+    q = quat_from_euler(math.radians(roll_deg), 0.0, math.radians(yaw_deg)) if q is None else q
+    c.mav.set_attitude_target_send(0, c.sysid, 1, type_mask, list(q), 0, 0, 0, thrust)
+
+
+def wait_roll(c: Client, roll_deg, send, accuracy_deg=5, timeout_sim_s=30, hold_sim_s=2) -> None:
+    """ardusub.py's wait_roll(absolute_value=True, minimum_duration=hold_sim_s, called_function=send): |roll|
+    within accuracy_deg of roll_deg for hold_sim_s, within timeout_sim_s of the vehicle's clock, calling
+    send() at every ATTITUDE."""
+    start_ms = c.wait("ATTITUDE").time_boot_ms
+    since_ms = None
+    while True:
+        send()
+        m = c.wait("ATTITUDE")
+        assert (m.time_boot_ms - start_ms) * 1e-3 <= timeout_sim_s, f"roll {math.degrees(m.roll):.1f}°"
+        if abs(abs(math.degrees(m.roll)) - roll_deg) > accuracy_deg:
+            since_ms = None
+        elif since_ms is None:
+            since_ms = m.time_boot_ms
+        elif (m.time_boot_ms - since_ms) * 1e-3 >= hold_sim_s:
+            return
+
+
+def dive_below(c: Client, depth_m: float) -> None:
+    """In GUIDED, to depth_m if shallower (earlier tests may have left the vehicle at the surface)."""
+    p = c.wait("LOCAL_POSITION_NED")
+    c.mav.set_position_target_local_ned_send(
+        0, c.sysid, 1, mavlink.MAV_FRAME_LOCAL_NED, MASK_POSITION_YAW, p.x, p.y, max(p.z, depth_m),
+        *[0] * 6, 0.0, 0
+    )
+    wait_position(c, (p.x, p.y, max(p.z, depth_m)), 0.5, 60)
+
+
+def test_set_attitude_target_in_guided_heading_climb_and_roll(gcs):
+    """SET_ATTITUDE_TARGET as ArduSub's GUIDED takes it (attitude and thrust, `guided_set_angle`): heading 45°
+    held, thrust 0.25 sinks (earlier tests may have left the vehicle at the surface); a 45° roll held ±5°
+    for 2 s while streamed, 90° scaled to ArduSub's ANGLE_MAX 45°; level again within 1 + 5 s of the last
+    one (GUIDED_ATTITUDE_TIMEOUT_MS), the heading kept."""
     set_mode(gcs, GUIDED)
     arm(gcs)
-
-    def send(roll_deg, yaw_deg, thrust):
-        q = quat_from_euler(math.radians(roll_deg), 0.0, math.radians(yaw_deg))
-        gcs.mav.set_attitude_target_send(0, gcs.sysid, 1, 0b00000111, list(q), 0, 0, 0, thrust)
-
-    send(0, 45, 0.5)
+    send_attitude(gcs, 0, 45)
     gcs.wait("ATTITUDE", lambda m: abs(math.degrees(m.yaw) - 45) < 5, timeout_s=30)
     depth = gcs.wait("LOCAL_POSITION_NED").z
     deadline_ms = gcs.wait("LOCAL_POSITION_NED").time_boot_ms + 10_000
     while (p := gcs.wait("LOCAL_POSITION_NED")).z < depth + 1:
         assert p.time_boot_ms < deadline_ms, "did not sink 1 m in 10 s"
-        send(0, 45, 0.25)
-    send(0, 45, 0.5)
-    gcs.statustexts.clear()
-    send(45, 45, 0.5)
-    gcs.wait_text("roll and pitch targets")  # the first of two STATUSTEXT chunks
+        send_attitude(gcs, 0, 45, 0.25)
+    send_attitude(gcs, 0, 45, 0.5)
+    wait_roll(gcs, 45, lambda: send_attitude(gcs, 45, 45))
+    wait_roll(gcs, 45, lambda: send_attitude(gcs, 90, 45))
+    last_ms = gcs.wait("ATTITUDE").time_boot_ms
+    level = gcs.wait("ATTITUDE", lambda m: abs(math.degrees(m.roll)) < 5, timeout_s=30)
+    assert level.time_boot_ms - last_ms < 6000
+    assert abs(math.degrees(level.yaw) - 45) < 5
+
+
+def test_upside_down(gcs):
+    """ardusub.py UpsideDown: in ALT_HOLD, SET_ATTITUDE_TARGET with the body rates and the thrust ignored,
+    streamed at every ATTITUDE: roll 45°, 90°, 120°, 180°, each back to 0°, each |roll| within 5° for 2 s
+    within 30 sim s. Adapted: bluerov2-heavy instead of SITL's vectored_6dof frame, and first a dive to 5 m
+    in GUIDED (the autotest starts under water; here earlier tests may have left the vehicle at the
+    surface)."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    dive_below(gcs, 5.0)
+    set_mode(gcs, ALT_HOLD)
+    depth = gcs.wait("LOCAL_POSITION_NED").z
+    for roll_deg in (45, 90, 120, 180):
+        for target_deg in (roll_deg, 0):
+            send = lambda t=target_deg: send_attitude(gcs, t, 0, type_mask=THROTTLE_IGNORED)  # noqa: E731
+            wait_roll(gcs, target_deg, send)
+    assert gcs.wait("LOCAL_POSITION_NED").z == pytest.approx(depth, abs=0.5)  # ALT_HOLD kept the depth
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+
+
+def told(c: Client) -> str:
+    """The STATUSTEXTs since the last clear, joined: a long one comes in 50-character chunks."""
+    return "".join(c.statustexts)
+
+
+def test_bad_attitude_targets_are_refused_and_change_nothing(gcs):
+    """A SET_ATTITUDE_TARGET for a 60° roll that is not a unit quaternion (NaN, twice its length), has its
+    thrust outside 0..1 (or NaN) in GUIDED, or its thrust set in ALT_HOLD, or comes in POSHOLD, is refused
+    with a STATUSTEXT saying why (once a wall second per reason: streamed until it is told, at least 2 sim
+    s), and the vehicle stays level on its heading."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    heading = gcs.wait("ATTITUDE").yaw
+    q = quat_from_euler(math.radians(60), 0.0, heading)
+    cases = [
+        (GUIDED, dict(q=[math.nan, 0, 0, 0]), "not a unit quaternion"),
+        (GUIDED, dict(q=2 * q), "not a unit quaternion"),
+        (GUIDED, dict(q=q, thrust=1.5), "thrust not in 0..1"),
+        (GUIDED, dict(q=q, thrust=math.nan), "thrust not in 0..1"),
+        (GUIDED, dict(q=q, type_mask=THROTTLE_IGNORED), "attitude and thrust must both be set"),
+        (ALT_HOLD, dict(q=q), "thrust must be ignored, attitude set"),
+        (POSHOLD, dict(q=q, type_mask=THROTTLE_IGNORED), "not in GUIDED or ALT_HOLD"),
+    ]
+    for mode, fields, reason in cases:
+        set_mode(gcs, mode)
+        gcs.statustexts.clear()
+        start_ms = gcs.wait("ATTITUDE").time_boot_ms
+        while (m := gcs.wait("ATTITUDE")).time_boot_ms - start_ms < 2000 or reason not in told(gcs):
+            assert m.time_boot_ms - start_ms < 20_000, (reason, gcs.statustexts)
+            send_attitude(gcs, 0, 0, **fields)
+            assert abs(math.degrees(m.roll)) < 3, (reason, math.degrees(m.roll))
+            assert abs(math.degrees(math.remainder(m.yaw - heading, math.tau))) < 3, reason
+    set_mode(gcs, MANUAL)
 
 
 def test_poshold_bounce_back():

@@ -1,4 +1,5 @@
-"""What the GCS asks the vehicle to do: position and attitude targets (GUIDED) and the pilot's joystick.
+"""What the GCS asks the vehicle to do: position and attitude targets (GUIDED; attitude also in ALT_HOLD) and
+the pilot's joystick.
 
 Pure decoders from MAVLink messages to world NED targets, following ArduSub's handling
 (`GCS_MAVLink_Sub.cpp`): frames LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD
@@ -37,10 +38,10 @@ SETPOINT_LOCAL_FRAMES = (mavlink.MAV_FRAME_LOCAL_NED, *OFFSET_FRAMES)
 JOYSTICK_FULL = 1000.0
 JOYSTICK_Z_NEUTRAL = 500.0
 AXIS_UNUSED = 32767  # INT16_MAX: MANUAL_CONTROL's "this axis is invalid"
-ATTITUDE_OR_THRUST_IGNORED = (
-    mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE | mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
-)
-LEVEL_RAD = math.radians(2.0)  # roll and pitch targets within this are level
+ATTITUDE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+THROTTLE_IGNORE = mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE
+UNIT_QUAT_TOLERANCE = 1e-3  # |q| further from 1 than this is no attitude (float32 rounding is ~1e-7)
+ATTITUDE_MODES = (Mode.GUIDED, Mode.DEPTH_HOLD)  # ArduSub's GUIDED and ALT_HOLD take attitude targets
 
 
 @dataclass(frozen=True)
@@ -136,19 +137,25 @@ def pilot_sticks(msg) -> tuple[float, float, float, float] | str:
     )
 
 
-def attitude_target(msg) -> tuple[float, float] | str:
-    """SET_ATTITUDE_TARGET as ArduSub's `guided_set_angle` takes it (attitude and thrust both set): (heading
-    [rad], climb as a fraction -1..1 of full, thrust 0.5 holding the depth); or why it is refused. Only level
-    attitudes: a hover autopilot holds roll and pitch at zero."""
-    if msg.type_mask & ATTITUDE_OR_THRUST_IGNORED:
+def attitude_target(msg, mode: Mode) -> tuple[float, float, float, float | None] | str:
+    """SET_ATTITUDE_TARGET as ArduSub takes it in `mode`: (roll, pitch, yaw [rad], climb as a fraction
+    -1..1 of full with thrust 0.5 holding the depth, or None when the thrust is ignored); or why it is
+    refused. GUIDED needs attitude and thrust (`guided_set_angle`), ALT_HOLD the attitude with the thrust
+    ignored (its depth stays the pilot's); the body rates are ignored, as ArduSub ignores them."""
+    mask = msg.type_mask & (ATTITUDE_IGNORE | THROTTLE_IGNORE)
+    if mode is Mode.GUIDED and mask:
         return "attitude and thrust must both be set"
+    if mode is Mode.DEPTH_HOLD and mask != THROTTLE_IGNORE:
+        return "thrust must be ignored, attitude set"
     q = np.array(msg.q, float)
-    if not (np.all(np.isfinite(q)) and math.isfinite(msg.thrust)) or not np.linalg.norm(q) > 0:
-        return "attitude target not finite"
-    roll, pitch, yaw = euler_from_quat(q / np.linalg.norm(q))
-    if abs(roll) > LEVEL_RAD or abs(pitch) > LEVEL_RAD:
-        return "roll and pitch targets unsupported"
-    return float(yaw), (min(max(msg.thrust, 0.0), 1.0) - 0.5) * 2.0
+    if not (np.all(np.isfinite(q)) and abs(np.linalg.norm(q) - 1.0) <= UNIT_QUAT_TOLERANCE):
+        return "attitude not a unit quaternion"
+    roll, pitch, yaw = euler_from_quat(q / np.linalg.norm(q)).tolist()
+    if mask:
+        return roll, pitch, yaw, None
+    if not 0.0 <= msg.thrust <= 1.0:  # NaN too; ArduSub clamps
+        return "thrust not in 0..1"
+    return roll, pitch, yaw, (msg.thrust - 0.5) * 2.0
 
 
 # ---- the link's handlers: (link, peer, msg, now_s) ---------------------------------------------------------
@@ -188,14 +195,25 @@ def on_position_target(link, peer, msg, now_s: float) -> None:
 
 
 def on_attitude_target(link, peer, msg, now_s: float) -> None:
-    """SET_ATTITUDE_TARGET in GUIDED: the heading, and a climb rate (thrust above 0.5, up to
-    PILOT_DEPTH_RATE) that moves the target as a velocity setpoint does."""
-    decoded = _decoded_in_guided(link, msg, now_s, "Attitude target", attitude_target)
-    if decoded is None:
+    """SET_ATTITUDE_TARGET in GUIDED (the attitude, and a climb rate: thrust above 0.5, up to
+    PILOT_DEPTH_RATE, moves the target as a velocity setpoint does) and ALT_HOLD (the attitude, the thrust
+    ignored). Told why (once a second) when ignored or refused."""
+    if not link.for_us(msg):
         return
-    yaw, climb = decoded
-    up_m_s = climb * link.params.value("PILOT_DEPTH_RATE")
-    link.core.set_target_velocity(np.array([0.0, 0.0, -up_m_s]), yaw)
+    mode = link.core.mode
+    if mode not in ATTITUDE_MODES:
+        names = " or ".join(link.identity.mode_name(m) for m in ATTITUDE_MODES)
+        link.refuse(f"Attitude target ignored: not in {names}", now_s)
+        return
+    decoded = attitude_target(msg, mode)
+    if isinstance(decoded, str):
+        link.refuse(f"Attitude target refused: {decoded}", now_s)
+        return
+    roll, pitch, yaw, climb = decoded
+    if climb is not None:
+        up_m_s = climb * link.params.value("PILOT_DEPTH_RATE")
+        link.core.set_target_velocity(np.array([0.0, 0.0, -up_m_s]), yaw)
+    link.core.set_attitude_target(roll, pitch, yaw)
 
 
 def on_manual_control(link, peer, msg, now_s: float) -> None:

@@ -407,8 +407,9 @@ def rc_channels(ctx):
 
 
 def nav_controller_output(ctx):
-    """NAV_CONTROLLER_OUTPUT: the target attitude (level, the target heading), bearing and horizontal
-    distance to the target, depth error (positive: the target is above)."""
+    """NAV_CONTROLLER_OUTPUT: the target attitude (the attitude target's roll and pitch, else level; the
+    target heading), bearing and horizontal distance to the target, depth error (positive: the target is
+    above)."""
     x = _state(ctx)
     if x is None:
         return None
@@ -416,11 +417,12 @@ def nav_controller_output(ctx):
     holding = core.armed and core.mode is not Mode.MANUAL
     t = core.target.pos_ned_m if holding else x[:3]
     yaw = core.target.yaw_rad if holding else float(x[5])
+    roll, pitch = (math.degrees(a) for a in core.target_tilt_rad)
     d_n, d_e = t[0] - x[0], t[1] - x[1]
     bearing = round(math.degrees(math.atan2(d_e, d_n))) % 360
     dist = min(round(math.hypot(d_n, d_e)), 0xFFFF)
     return mavlink.MAVLink_nav_controller_output_message(
-        0.0, 0.0, round(math.degrees(yaw)), bearing, dist, float(x[2] - t[2]), 0.0, 0.0
+        roll, pitch, round(math.degrees(yaw)), bearing, dist, float(x[2] - t[2]), 0.0, 0.0
     )
 
 
