@@ -386,6 +386,11 @@ class AutopilotCore:
         self._start_waypoint(0)
         return OK
 
+    @property
+    def mission_complete(self) -> bool:
+        """Whether the mission's last waypoint has been reached and held (until it is flown again)."""
+        return self._mission_done
+
     def set_mission_current(self, seq: int) -> Result:
         """Fly the mission from waypoint seq (0-based)."""
         if isinstance(seq, bool) or not isinstance(seq, int | np.integer) or not 0 <= seq < len(self.mission):

@@ -361,6 +361,7 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
     ]
     assert core.set_mission(mission).ok
     assert core.set_mode(Mode.AUTO).ok
+    assert not core.mission_complete
     reached_at = {}
     yaw_of_1 = None
     for _ in range(int(40 / BLUEROV_DT_S)):
@@ -376,7 +377,7 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
             break
     texts = [text for _, text in core.events if text.startswith(("Reached", "Mission"))]
     assert texts == ["Reached waypoint #0", "Reached waypoint #1", "Reached waypoint #2", "Mission complete"]
-    assert list(reached_at) == [0, 1, 2]
+    assert list(reached_at) == [0, 1, 2] and core.mission_complete
     assert yaw_of_1 == pytest.approx(plant_yaw_at_1, abs=1e-12)  # nan: the yaw it had when #1 started
     assert reached_at[1] - reached_at[0] > 2.0  # held waypoint 0 for its hold_s before going on
     assert core.mission_current == 2
@@ -384,6 +385,7 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
     assert np.linalg.norm(plant.state.pos_ned_m - mission[2].pos_ned_m) < 0.03
     assert plant.state.euler_rad[2] == pytest.approx(np.pi / 2, abs=np.radians(1))
     assert not core.mission_reached
+    assert core.set_mission_current(0).ok and not core.mission_complete  # flown again
 
 
 def test_set_mission_current_restarts_from_that_waypoint():

@@ -1,38 +1,127 @@
-"""What MAVSDK-Python's own examples (mavlink/MAVSDK-Python examples/) ask of a PX4 vehicle, asked through
-MAVSDK's native binding of the same calls, against the px4 identity: their health gate
-(`is_global_position_ok and is_home_position_ok`, and `is_armable`), firmware_version, all_params, and the
-action plugin's land / return_to_launch / hold / goto_location with a sub's meaning. The examples themselves,
-run by hand with the gRPC binding, are listed in docs/mavlink.md."""
+"""MAVSDK-Python's own examples (mavlink/MAVSDK-Python examples/, vendored in tests/mavsdk_examples/) run as
+subprocesses against `tidehold-sitl --identity px4`, with only the changes docs/mavlink.md lists; what they
+print is checked, and what the vehicle did, as a ground station on the SITL's other port sees it. Then the
+action plugin's calls that goto.py and takeoff_and_land.py cannot reach (their `takeoff()` is refused: a sub
+has none), through MAVSDK's native binding."""
 
 import asyncio
 import math
+import re
 
-from gcs_support import Sitl
+import pytest
+from gcs_support import Launched, Sitl, vehicle_link
 from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.info import InfoAsync
-from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+from mavsdk_examples_support import Example
+from pymavlink.dialects.v20 import common as mavlink
 from test_gcs_mavsdk import connected, first
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.wire.names import Mode
+
+SPEEDUP = "10"  # the examples sleep in wall time: ten sim seconds for each, enough to get there
+PX4_HOME = (47.397742, 8.545594)  # PX4 SITL's home, where mission.py's waypoints are
+MISSION_DEEP = ("\n            25,\n", "\n            -25,\n")  # its relative_altitude_m: 25 m deep, not up
+CONNECT_S = 30.0  # mavsdk_server's start and discovery, on a loaded machine
 
 
-def test_examples_health_gate_info_params_and_actions():
+@pytest.fixture
+def sitl(tmp_path):
+    """A px4-identity SITL whose geodetic origin is PX4 SITL's home (its parameter file)."""
+    params = tmp_path / "params.parm"
+    params.write_text(f"ORIGIN_LAT {PX4_HOME[0]}\nORIGIN_LON {PX4_HOME[1]}\n")
+    args = ("--identity", "px4", "--param-file", str(params))
+    with Launched(speedup=SPEEDUP, launcher_args=args) as launched:
+        yield launched
+
+
+def arrived(box) -> list:
+    """The messages an inbox holds now."""
+    return list(iter(lambda: box.next(0.05), None))
+
+
+def position(v) -> tuple[float, float, float]:
+    p = v.messages["LOCAL_POSITION_NED"]
+    return p.x, p.y, p.z
+
+
+def test_info_params_telemetry_and_the_refusals(sitl, tmp_path):
+    with vehicle_link(sitl.gcs_port) as (link, v):
+        with Example("firmware_version.py", sitl.api_port, tmp_path) as example:
+            out = example.finish(CONNECT_S)
+        assert "-- Connected to drone!" in out
+        assert "Version: [flight_sw_major: 0, flight_sw_minor: 1, flight_sw_patch: 0," in out[-1]
+
+        with Example("all_params.py", sitl.api_port, tmp_path) as example:
+            out = example.finish(CONNECT_S)
+        listed = dict(line.split(": ") for line in out)
+        assert set(listed) == {p.name for p in link.param_list(v.sysid)}  # every parameter, once
+        assert listed["COC_WINDOW"] == "12"  # an integer, decoded from PX4's bytewise encoding
+        assert float(listed["ORIGIN_LAT"]) == pytest.approx(PX4_HOME[0])
+
+        with Example("telemetry.py", sitl.api_port, tmp_path) as example:  # it streams until stopped
+            assert example.expect("GPS info: GpsInfo: [num_satellites: 10, fix_type: FIX_3D]", CONNECT_S)
+            assert float(example.expect("Battery: ", 10).split()[-1]) > 0
+            assert example.expect("In air: ", 10)
+            line = example.expect("Position: [latitude_deg: ", 10)
+            lat = float(re.search(r"latitude_deg: ([-\d.]+)", line)[1])
+            assert lat == pytest.approx(PX4_HOME[0], abs=1e-3)
+
+        for name in ("takeoff_and_land.py", "goto.py"):  # NAV_TAKEOFF: a sub has none
+            with Example(name, sitl.api_port, tmp_path) as example:
+                example.expect("-- Taking off", CONNECT_S)
+                example.expect("ActionError: UNSUPPORTED", 10)  # it stops there (mavsdk_server's log
+                # thread then keeps it alive: `close` ends it)
+
+        with Example("mission.py", sitl.api_port, tmp_path) as example:  # as upstream: 25 m up, out of water
+            example.expect("-- Uploading mission", CONNECT_S)
+            example.expect("MissionError: INVALID_ARGUMENT", 10)  # MISSION_ACK INVALID_PARAM7
+        assert link.mission_download(v.sysid) == ([], 0)  # refused whole
+
+
+@pytest.mark.slow
+def test_offboard_and_mission(sitl, tmp_path):
+    with vehicle_link(sitl.gcs_port) as (link, v):
+        with link.inbox(v.sysid, "STATUSTEXT") as texts:
+            with Example("offboard_position_ned.py", sitl.api_port, tmp_path) as example:
+                out = example.finish(90)
+            refused = {m.text for m in arrived(texts)}
+        assert out[-1] == "-- Stopping offboard" and out[-2].startswith("-- Go 0m North, 10m East, 0m Down")
+        assert any(t.startswith("Target refused: above SURFACE_DEPTH") for t in refused)  # its -5 m down
+        assert math.dist(position(v), (0.0, 10.0, 0.0)) < 0.5  # its last setpoint, then held
+        assert v.mode is Mode.POSITION_HOLD  # offboard.stop(): PX4's hold
+
+        with Example("offboard_velocity_ned.py", sitl.api_port, tmp_path) as example:
+            out = example.finish(60)
+        assert out[-2:] == ["-- Go down 1 m/s, turn to face North", "-- Stopping offboard"]
+        assert position(v)[2] > 5.0  # 40 sim seconds down, at up to WPNAV_SPEED
+        assert v.mode is Mode.POSITION_HOLD
+
+        start = position(v)
+        with Example("offboard_velocity_body.py", sitl.api_port, tmp_path) as example:
+            out = example.finish(100)
+        assert out[-2:] == ["-- Wait for a bit", "-- Stopping offboard"]
+        assert math.dist(position(v)[:2], start[:2]) > 10.0
+        assert v.mode is Mode.POSITION_HOLD
+
+        with link.inbox(v.sysid, "MISSION_ITEM_REACHED") as reached:
+            with Example("mission.py", sitl.api_port, tmp_path, (MISSION_DEEP,)) as example:
+                out = example.finish(120)  # it ends once in_air is False: surfaced at home
+            seqs = [m.seq for m in arrived(reached)]
+        progress = [line for line in out if line.startswith("Mission progress:")]
+        assert progress[0] == "Mission progress: 0/3" and progress[-1] == "Mission progress: 3/3"
+        assert seqs == sorted(set(seqs)) and len(seqs) >= 4  # its three waypoints and the RTL
+        assert math.dist(position(v), (0.0, 0.0, 0.0)) < 1.0  # home, at the surface
+        ext = link.wait(v.sysid, "EXTENDED_SYS_STATE", 5)
+        assert ext.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and v.armed
+
+
+def test_actions_goto_hold_land_and_return():
     async def scenario(port):
         mavsdk, system = await connected(port)
         try:
             telemetry = TelemetryAsync(system)
-            health = await first(
-                telemetry.subscribe_health(),
-                lambda h: h.is_global_position_ok and h.is_home_position_ok and h.is_armable,
-            )
-            assert health.is_local_position_ok and health.is_gyrometer_calibration_ok
-            version = await InfoAsync(system).get_version()
-            assert (version.flight_sw_major, version.flight_sw_minor) == (0, 1)
-            params = await ParamAsync(system).get_all_params()
-            names = {p.name for p in params.int_params} | {p.name for p in params.float_params}
-            assert {"CTRL_TYPE", "WP_SPD", "ORIGIN_LAT"} <= names
-
+            await first(telemetry.subscribe_health(), lambda h: h.is_armable)
             action = ActionAsync(system)
             await action.arm()
             start = (await first(telemetry.subscribe_position_velocity_ned())).position
@@ -49,6 +138,7 @@ def test_examples_health_gate_info_params_and_actions():
             assert await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.POSCTL)
             await action.land()  # a sub's landing: SURFACE
             assert await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.LAND)
+            assert not await first(telemetry.subscribe_in_air(), lambda in_air: not in_air, 90)  # surfaced
             await action.return_to_launch()  # home at the surface, in GUIDED (OFFBOARD)
             assert await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.OFFBOARD)
             await action.disarm()

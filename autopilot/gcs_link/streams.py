@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.gcs_link import battery, health
 from sim.model.kinematics import quat_from_euler, rotation_from_euler
 from sim.model.thrusters import thrust_to_pwm
+from sim.model.x12 import DOWN, POS
 from sim.wire.identity import STANDARD_MODES
 from sim.wire.names import Mode
 from sim.wire.position_target import MASK_POSITION_YAW
@@ -40,6 +41,7 @@ STANDARD_GRAVITY_M_S2 = 9.80665  # the unit of MAVLink's mG (ArduPilot's GRAVITY
 INT16_MAX = 32767
 GPS_DOP = 100  # eph, epv [cm]: a 1 m fix
 GPS_SATELLITES = 10
+SURFACED_M = 0.5  # the px4 identity's land detector: this near the surface (depth 0) and the target is landed
 EKF_GOOD = (
     ardupilotmega.EKF_ATTITUDE
     | ardupilotmega.EKF_VELOCITY_HORIZ
@@ -139,8 +141,22 @@ def sys_status(ctx):
 
 
 def extended_sys_state(ctx):
-    landed = mavlink.MAV_LANDED_STATE_IN_AIR if ctx.core.armed else mavlink.MAV_LANDED_STATE_ON_GROUND
-    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, _landed_state(ctx))
+
+
+def _landed_state(ctx) -> int:
+    """ON_GROUND when disarmed; armed, IN_AIR, but with the px4 identity a sub's landing is at the surface:
+    ON_GROUND while it holds there (it and its target within SURFACED_M of the surface and of each other),
+    LANDING while SURFACE (PX4's AUTO.LAND) takes it up."""
+    core = ctx.core
+    if not core.armed:
+        return mavlink.MAV_LANDED_STATE_ON_GROUND
+    if not ctx.identity.surfaced_is_landed:
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+    x12, target = _state(ctx), core.target.pos_ned_m
+    if x12 is not None and max(x12[DOWN], target[2], np.linalg.norm(x12[POS] - target)) < SURFACED_M:
+        return mavlink.MAV_LANDED_STATE_ON_GROUND
+    return mavlink.MAV_LANDED_STATE_LANDING if core.mode is Mode.SURFACE else mavlink.MAV_LANDED_STATE_IN_AIR
 
 
 def battery_status(ctx):
@@ -321,14 +337,17 @@ def position_target_local_ned(ctx):
 
 
 def mission_current(ctx):
-    """MISSION_CURRENT: the item being flown, of all the uploaded ones (the home item counted)."""
+    """MISSION_CURRENT: the item being flown, of all the uploaded ones (the home item counted); its state
+    COMPLETE once the last one is done (MAVLink: "has executed all mission items"; MAVSDK's progress
+    ends then)."""
     core, mission = ctx.core, ctx.mission
     total = len(mission.items) + mission.seq_offset if core.mission else 0
-    state = (
-        mavlink.MISSION_STATE_NO_MISSION
-        if not core.mission
-        else (mavlink.MISSION_STATE_ACTIVE if core.mode is Mode.AUTO else mavlink.MISSION_STATE_NOT_STARTED)
-    )
+    if not core.mission:
+        state = mavlink.MISSION_STATE_NO_MISSION
+    elif core.mission_complete:
+        state = mavlink.MISSION_STATE_COMPLETE
+    else:
+        state = mavlink.MISSION_STATE_ACTIVE if core.mode is Mode.AUTO else mavlink.MISSION_STATE_NOT_STARTED
     return mavlink.MAVLink_mission_current_message(mission.seq_of(core.mission_current), total, state, 0)
 
 

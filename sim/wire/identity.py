@@ -41,6 +41,9 @@ class Identity:
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
     pilot_from_my_gcs : MANUAL_CONTROL only from system SYSID_MYGCS (ArduSub); PX4 takes any system's
+    surfaced_is_landed : EXTENDED_SYS_STATE tells a sub holding at the surface ON_GROUND and one surfacing
+        LANDING, as PX4's land detector tells a landed / landing vehicle (MAVSDK's in_air ends there);
+        otherwise IN_AIR whenever armed (ArduSub)
     """
 
     name: str
@@ -51,6 +54,7 @@ class Identity:
     home_item: bool
     return_mode: int | None = None
     pilot_from_my_gcs: bool = False
+    surfaced_is_landed: bool = False
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -158,6 +162,7 @@ PX4 = Identity(
     bytewise_ints=True,
     home_item=False,
     return_mode=px4_custom_mode(PX4_MAIN_AUTO, PX4_SUB_AUTO_RTL),
+    surfaced_is_landed=True,
 )
 
 IDENTITIES = {i.name: i for i in (ARDUSUB, PX4)}
