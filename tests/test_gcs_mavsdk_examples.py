@@ -55,7 +55,8 @@ def test_info_params_telemetry_and_the_refusals(sitl, tmp_path):
         with Example("all_params.py", sitl.api_port, tmp_path) as example:
             out = example.finish(CONNECT_S)
         listed = dict(line.split(": ") for line in out)
-        assert set(listed) == {p.name for p in link.param_list(v.sysid)}  # every parameter, once
+        assert len(listed) == len(out)  # each once
+        assert set(listed) == {p.name for p in link.param_list(v.sysid)}  # every parameter
         assert listed["COC_WINDOW"] == "12"  # an integer, decoded from PX4's bytewise encoding
         assert float(listed["ORIGIN_LAT"]) == pytest.approx(PX4_HOME[0])
 
