@@ -5,6 +5,7 @@ action plugin's calls that goto.py and takeoff_and_land.py cannot reach (their `
 has none), through MAVSDK's native binding."""
 
 import asyncio
+import itertools
 import math
 import re
 
@@ -99,10 +100,16 @@ def test_offboard_and_mission(sitl, tmp_path):
         assert v.mode is Mode.POSITION_HOLD
 
         start = position(v)
-        with Example("offboard_velocity_body.py", sitl.api_port, tmp_path) as example:
-            out = example.finish(100)
+        with link.inbox(v.sysid, "ATTITUDE") as attitudes:
+            with Example("offboard_velocity_body.py", sitl.api_port, tmp_path) as example:
+                out = example.finish(100)
+            yaws = [m.yaw for m in arrived(attitudes)]
         assert out[-2:] == ["-- Wait for a bit", "-- Stopping offboard"]
-        assert math.dist(position(v)[:2], start[:2]) > 10.0
+        # its yaw rates turn it (60°/s both ways, then two "circles" at 30°/s, 150 sim seconds each at
+        # WPNAV_SPEED: radius ~2 m), so it comes round again and does not fly off
+        turned = sum(abs(math.remainder(b - a, math.tau)) for a, b in itertools.pairwise(yaws))
+        assert turned > 4 * math.tau
+        assert math.dist(position(v)[:2], start[:2]) < 10.0
         assert v.mode is Mode.POSITION_HOLD
 
         with link.inbox(v.sysid, "MISSION_ITEM_REACHED") as reached:
