@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.control import ControlSettings
+from autopilot.gcs_link import buttons
 from autopilot.limits import FENCE_ACTIONS, Limits
 from sim.wire.names import CONTROLLERS
 
@@ -59,6 +60,7 @@ class ParamDef:
     units: str = ""
     description: str = ""
     restart: bool = False  # takes effect at the next start only
+    values: tuple[int, ...] = ()  # the only values allowed (empty: any within the bounds)
 
 
 @dataclass(frozen=True)
@@ -290,6 +292,26 @@ def definitions(
             )
             for group, hz in STREAM_RATE_DEFAULTS_HZ.items()
         ),
+        *button_params(),
+    ]
+
+
+def button_params() -> list[ParamDef]:
+    """ArduSub's BTNn_FUNCTION and BTNn_SFUNCTION of the joystick's buttons, AP_JSButton's values only, with
+    ArduSub's defaults (gcs_link/buttons.py)."""
+    values = tuple(buttons.FUNCTIONS)
+    return [
+        ParamDef(
+            f"BTN{n}_{kind}",
+            default,
+            min(values),
+            max(values),
+            True,
+            description=f"joystick button {n}{shifted}: AP_JSButton's function number",
+            values=values,
+        )
+        for n, pair in enumerate(buttons.DEFAULTS)
+        for kind, shifted, default in zip(("FUNCTION", "SFUNCTION"), ("", " with shift"), pair, strict=True)
     ]
 
 
@@ -336,6 +358,8 @@ class Params:
             return f"{name}: out of range {d.min:g}..{d.max:g}"
         if d.integer and v != round(v):
             return f"{name}: must be a whole number"
+        if d.values and v not in d.values:
+            return f"{name}: {v:g} is not one of its values"
         return ""
 
     def set(self, name: str, value) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from gcs_support import Client, Sitl, armed, ground_station, mavlink
 
-GUIDED, MANUAL, ALT_HOLD = 4, 19, 2  # ArduSub custom modes
+GUIDED, MANUAL, ALT_HOLD, SURFACE = 4, 19, 2, 9  # ArduSub custom modes
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +35,10 @@ def vehicle(m) -> bool:
     return m.get_srcComponent() == 1
 
 
-@pytest.mark.parametrize(("action", "text"), [(2, "disarm"), (3, "depth hold")])
-def test_gcs_heartbeat_loss_runs_the_action_and_the_returning_gcs_takes_over(gcs, action, text):
+@pytest.mark.parametrize(
+    ("action", "text", "mode"), [(2, "disarm", None), (3, "depth hold", ALT_HOLD), (4, "surface", SURFACE)]
+)
+def test_gcs_heartbeat_loss_runs_the_action_and_the_returning_gcs_takes_over(gcs, action, text, mode):
     set_param(gcs, "FS_GCS_TIMEOUT", 1.0)
     set_param(gcs, "FS_GCS_ENABLE", action)
     gcs_heartbeat(gcs)  # a ground station is heard: from now on its silence counts
@@ -45,12 +47,12 @@ def test_gcs_heartbeat_loss_runs_the_action_and_the_returning_gcs_takes_over(gcs
     gcs_heartbeat(gcs)
     gcs.statustexts.clear()
     assert text in gcs.wait_text("GCS failsafe: no heartbeat for 1 s", 10)  # ... and then silence
-    if action == 2:
+    if mode is None:
         gcs.wait("HEARTBEAT", lambda m: vehicle(m) and not armed(m), 5)
-    else:
-        gcs.wait("HEARTBEAT", lambda m: vehicle(m) and armed(m) and m.custom_mode == ALT_HOLD, 5)
+    else:  # ArduSub's modes: ALT_HOLD, SURFACE
+        gcs.wait("HEARTBEAT", lambda m: vehicle(m) and armed(m) and m.custom_mode == mode, 5)
     gcs_heartbeat(gcs)
-    gcs.wait_text("GCS failsafe cleared", 5)
+    gcs.wait_text("GCS Failsafe Cleared", 5)
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, GUIDED).result == 0  # it takes over
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     gcs.wait("HEARTBEAT", lambda m: vehicle(m) and armed(m) and m.custom_mode == GUIDED, 5)
@@ -63,7 +65,7 @@ def test_pilot_input_loss_disarms_when_asked(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     gcs.mav.manual_control_send(gcs.sysid, 0, 0, 500, 300, 0)  # then silence
-    gcs.wait_text("Pilot input lost: disarmed", 5)
+    gcs.wait_text("Lost manual control", 5)
     gcs.wait("HEARTBEAT", lambda m: vehicle(m) and not armed(m), 5)
     set_param(gcs, "FS_PILOT_INPUT", 1)
 

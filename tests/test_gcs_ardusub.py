@@ -9,7 +9,7 @@ import math
 import threading
 
 import pytest
-from gcs_support import Client, Launched, Sitl, ground_station, mavlink, stop
+from gcs_support import Client, Launched, Sitl, armed, ground_station, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
@@ -756,5 +756,85 @@ def test_altitude_hold_follows_the_throttle_and_holds():
                 wait_altitude(c, low, high, pwm)
                 delay_sim(c, 2)  # "vehicle to settle"
                 watch_altitude_maintained(c)
+        finally:
+            c.close()
+
+
+def gcs_heartbeat(c: Client) -> None:
+    c.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE)
+
+
+def wait_sim(c: Client, found, timeout_sim_s: float, heartbeats: bool):
+    """The first message `found` accepts within timeout_sim_s of the vehicle's clock (LOCAL_POSITION_NED's
+    time_boot_ms); with `heartbeats` a GCS heartbeat at each LOCAL_POSITION_NED (10 Hz of sim time, as
+    ardusub.py's set_heartbeat_rate(speedup) keeps its 1 Hz in sim time), without them silence."""
+    start_ms = None
+    while True:
+        m = c.recv(1.0)
+        assert m is not None, "the vehicle fell silent"
+        if found(m):
+            return m
+        if m.get_type() == "LOCAL_POSITION_NED":
+            start_ms = m.time_boot_ms if start_ms is None else start_ms
+            assert (m.time_boot_ms - start_ms) * 1e-3 <= timeout_sim_s, f"not within {timeout_sim_s} sim s"
+            if heartbeats:
+                gcs_heartbeat(c)
+
+
+def vehicle_mode(mode: int):
+    return lambda m: m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1 and m.custom_mode == mode
+
+
+def statustext(fragment: str):
+    return lambda m: m.get_type() == "STATUSTEXT" and fragment in m.text
+
+
+def test_gcs_failsafe_surfaces_and_clears():
+    """ardusub.py GCSFailsafe: armed, MAV_GCS_SYSID (ArduSub's new name of SYSID_MYGCS, Tidehold's name) the
+    autotest's own system, FS_GCS_ENABLE 4, heartbeats stopped: SURFACE within 60 s; heartbeats again: "GCS
+    Failsafe Cleared" within 60 s; disarm. Adapted: the parameters are set before the arm and the first
+    heartbeat (the default action, disarm, could otherwise run in between at the SITL's speed-up), the
+    autotest's MANUAL is entered first (its default mode), and FS_GCS_TIMEOUT (5 s, ArduSub's default) runs on
+    the wall clock here, on the sim's in ArduSub's SITL: at --speedup 8 the 60 sim s are 7.5 wall s. Own
+    SITL: a heard ground station's silence would disarm the module's later tests."""
+    with Sitl(speedup=SPEEDUP) as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            assert c.set_param("SYSID_MYGCS", c.conn.mav.srcSystem).param_value == 255
+            assert c.set_param("FS_GCS_ENABLE", 4).param_value == 4
+            set_mode(c, MANUAL)
+            gcs_heartbeat(c)
+            arm(c)
+            wait_sim(c, vehicle_mode(SURFACE), 60, heartbeats=False)
+            text = wait_sim(c, statustext("GCS Failsafe Cleared"), 60, heartbeats=True).text
+            assert text == "GCS Failsafe Cleared"
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+        finally:
+            c.close()
+
+
+def test_pilot_input_failsafe_disabled_then_enabled_as_throttle_failsafe():
+    """ardusub.py ThrottleFailsafe, on the pilot input Tidehold has: its RC receiver failsafe (RC_PROTOCOLS,
+    SIM_RC_FAIL, FS_THR_ENABLE) has no counterpart here, the pilot's sticks being MANUAL_CONTROL, whose loss
+    is FS_PILOT_INPUT's (ArduSub's failsafe_pilot_input_check, compiled out of ArduSub's SITL). As the case:
+    GCS failsafe off, the input lost with its failsafe disabled (FS_PILOT_INPUT 0): no action; the action
+    switched on while the input is still lost: it runs. Adapted: the vehicle is armed, and the action is
+    disarm (FS_PILOT_INPUT 2; ArduSub's pilot input failsafe has no surface); FS_PILOT_TMO_S 0.5 s, on the
+    wall clock (as the GCS failsafe's). Own SITL: the joystick's silence would leak into the module's."""
+    with Sitl(speedup=SPEEDUP) as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            for name, value in (("FS_GCS_ENABLE", 0), ("FS_PILOT_INPUT", 0), ("FS_PILOT_TMO_S", 0.5)):
+                assert c.set_param(name, value).param_value == value
+            set_mode(c, MANUAL)
+            arm(c)
+            manual_control(c)  # the pilot is heard, then silent
+            assert c.absent("STATUSTEXT", lambda m: "Lost manual control" in m.text, 2.0)
+            assert armed(c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1))
+            assert c.set_param("FS_PILOT_INPUT", 2).param_value == 2
+            c.wait_text("Lost manual control", 5)
+            c.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and not armed(m), 5)
         finally:
             c.close()

@@ -121,7 +121,7 @@ def test_the_gcs_heartbeat_is_heard_as_the_vehicle_ground_station(sitl):
             assert watcher.arm(v.sysid, True).ok
             assert texts.next(10, lambda m: m.text == "GCS failsafe: no heartbeat for 1 s, warn only")
             with VehicleLink(f"udpin:127.0.0.1:{sitl.gcs_port}"):
-                assert texts.next(10, lambda m: m.text == "GCS failsafe cleared: ground station back")
+                assert texts.next(10, lambda m: m.text == "GCS Failsafe Cleared")
         assert watcher.arm(v.sysid, False).ok
         assert watcher.param_set(v.sysid, "FS_GCS_TIMEOUT", 5.0).accepted
         assert watcher.param_set(v.sysid, "FS_GCS_ENABLE", 2).accepted

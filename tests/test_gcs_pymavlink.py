@@ -666,7 +666,7 @@ def test_pilot_input_lost_sticks_go_neutral(gcs):
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
     gcs.mav.manual_control_send(gcs.sysid, 0, 0, 500, 900, 0)  # yaw right, then silence
-    gcs.wait_text("Pilot input lost", 5)
+    gcs.wait_text("Lost manual control", 5)
     gcs.drain()
     s = gcs.wait("SERVO_OUTPUT_RAW")
     assert all(

@@ -177,7 +177,7 @@ def test_any_parameter_value_is_stored_exactly_within_its_bounds_or_refused_unch
     reason = PARAMS.set(name, value)
     if not reason:
         d = PARAMS.defs[PARAMS.index(name)]
-        assert PARAMS.value(name) == value and d.min <= value <= d.max
+        assert PARAMS.value(name) == value and d.min <= value <= d.max and (not d.values or value in d.values)
         PARAMS.set(name, before)
     else:
         assert name not in PARAMS or PARAMS.value(name) == before

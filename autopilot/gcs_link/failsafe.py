@@ -2,23 +2,24 @@
 
 The ground-station failsafe (`failsafe_gcs_check`): once a ground station has been heard, FS_GCS_TIMEOUT
 seconds without a GCS heartbeat while armed runs FS_GCS_ENABLE's action once (0 disabled, 1 warn only, 2
-disarm, 3 depth hold, 4 surface), and says so; a heartbeat ends it, and the returning ground station sees the
-state the action left (disarmed, or the mode) and takes over from there.
+disarm, 3 depth hold: ALT_HOLD, 4 surface: SURFACE, as ArduSub's), and says so; a heartbeat ends it ("GCS
+Failsafe Cleared", what ArduSub's autotest waits for), and the returning ground station sees the state the
+action left (disarmed, or the mode) and takes over from there.
 
 Only heartbeats of MAV_TYPE_GCS from system SYSID_MYGCS (default 255: MAVProxy, QGroundControl, the web GCS)
-count, as in ArduSub. Difference: "surface" is GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub:
-its SURFACE mode, which Tidehold has not).
+count, as in ArduSub. Difference: the loss is told once, with the action (ArduSub: "MYGCS: 255, heartbeat
+lost" every 30 s while it lasts, and the action's own texts).
 
 The pilot input failsafe (`failsafe_pilot_input_check`): once MANUAL_CONTROL has been heard, FS_PILOT_TMO_S
-seconds of silence set the sticks neutral (told unless FS_PILOT_INPUT is 0) and, with FS_PILOT_INPUT 2,
-disarm; the next MANUAL_CONTROL starts it again.
+seconds of silence set the sticks neutral (whatever FS_PILOT_INPUT says: a difference, ArduSub's check does
+nothing at 0) and, FS_PILOT_INPUT not 0, run its action once: "Lost manual control", and with 2 disarm. As
+in ArduSub the action waits while FS_PILOT_INPUT is 0, so enabling it during the silence runs it then; the
+next MANUAL_CONTROL starts it all again.
 """
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Target
-from sim.model.x12 import POS
 from sim.wire.names import Mode
 
 __all__ = ["ACTIONS", "MESSAGE_HANDLERS", "GcsFailsafe", "PilotFailsafe"]
@@ -40,7 +41,7 @@ class GcsFailsafe:
         if not self.active:
             return None
         self.active = False
-        return "GCS failsafe cleared: ground station back"
+        return "GCS Failsafe Cleared"
 
     def check(self, core, action: int, timeout_s: float, now_s: float) -> str | None:
         """Run `action` on `core` once the silence passes timeout_s while armed; the text to tell, or None."""
@@ -58,10 +59,7 @@ class GcsFailsafe:
         elif action == DEPTH_HOLD:
             core.set_mode(Mode.DEPTH_HOLD)
         elif action == SURFACE:
-            core.set_mode(Mode.GUIDED)
-            here = np.array(core.x12[POS], float)
-            up = np.array([here[0], here[1], core.limits.surface_depth_m])
-            core.set_target(Target(up, core.target.yaw_rad))
+            core.set_mode(Mode.SURFACE)
         return f"GCS failsafe: no heartbeat for {timeout_s:g} s, {ACTIONS.get(action, 'warn only')}"
 
 
@@ -69,26 +67,26 @@ class PilotFailsafe:
     """The joystick's silence: the link calls `heard` on each MANUAL_CONTROL taken, `check` on its timer."""
 
     def __init__(self):
-        self.last_input_s: float | None = None  # None: no joystick heard since the last failsafe
+        self.last_input_s: float | None = None  # None: no joystick heard yet
+        self.active = False  # the action has run since the joystick was last heard
 
     def heard(self, now_s: float) -> None:
         self.last_input_s = now_s
+        self.active = False
 
-    def check(self, core, action: int, timeout_s: float, now_s: float) -> list[tuple[int, str]]:
-        """Once the silence passes timeout_s: neutral sticks and `action` on `core`; what to tell, as
-        (severity, text)."""
+    def check(self, core, action: int, timeout_s: float, now_s: float) -> str | None:
+        """Once the silence passes timeout_s: neutral sticks, and `action` on `core` once; the text to tell,
+        or None."""
         if self.last_input_s is None or now_s - self.last_input_s <= timeout_s:
-            return []
-        self.last_input_s = None
-        told = []
-        if action == DISARM and core.armed:
-            core.disarm()
-            told.append((mavlink.MAV_SEVERITY_CRITICAL, "Pilot input lost: disarmed"))
+            return None
         if np.any(core.manual_input):
             core.set_manual_input(0.0, 0.0, 0.0, 0.0)
-            if action != DISABLED:
-                told.append((mavlink.MAV_SEVERITY_WARNING, "Pilot input lost: sticks neutral"))
-        return told
+        if action == DISABLED or self.active:
+            return None
+        self.active = True
+        if action == DISARM and core.armed:
+            core.disarm()
+        return "Lost manual control"
 
 
 def on_heartbeat(link, peer, msg, now_s: float) -> None:

@@ -6,7 +6,8 @@ every address that sends it MAVLink, each peer with its own parser, sequence num
 rates (at first the SR0_ parameters'). Each message goes to the handler of its protocol, one module each (as
 ArduPilot's GCS_MAVLink splits them): `commands` (COMMAND_LONG/INT, SET_MODE), `data_streams`
 (REQUEST_DATA_STREAM), `params_protocol`, `mission_messages`, `setpoints` (position and attitude targets,
-MANUAL_CONTROL), `nav_commands` (SET_GPS_GLOBAL_ORIGIN), `ftp`, `signing_setup`, `failsafe` (GCS heartbeats);
+MANUAL_CONTROL, whose joystick buttons `buttons` runs), `nav_commands` (SET_GPS_GLOBAL_ORIGIN), `ftp`,
+`signing_setup`, `failsafe` (GCS heartbeats);
 a handler takes (link, peer, msg, now_s), reads the AutopilotCore, calls its requests and tells what happened
 (COMMAND_ACK, PARAM_VALUE, MISSION_ACK, STATUSTEXT) with the link's `send`, `broadcast`, `statustext` and
 `refuse`. The link itself answers TIMESYNC and PING; HEARTBEAT runs at 1 Hz on the wall clock, plus one right
@@ -26,6 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.gcs_link import (
+    buttons,
     commands,
     data_streams,
     failsafe,
@@ -142,6 +144,7 @@ class GcsLink(Component):
         self._reached_seq: int | None = None  # of the last MISSION_ITEM_REACHED
         self.gcs_failsafe = failsafe.GcsFailsafe()
         self.pilot_failsafe = failsafe.PilotFailsafe()
+        self.buttons = buttons.Buttons()  # the joystick's, from MANUAL_CONTROL (ArduSub identity)
         self._notice_s: dict = {}
         self._statustext_id = 0  # of the last chunked STATUSTEXT
         self.home_ned_m = np.zeros(3)  # HOME_POSITION, where RTL goes: at the surface (DO_SET_HOME moves it)
@@ -234,8 +237,8 @@ class GcsLink(Component):
                 self.send(self._peers[addr], msg)
         v = self.params.value
         pilot = self.pilot_failsafe.check(self.core, int(v("FS_PILOT_INPUT")), v("FS_PILOT_TMO_S"), now_s)
-        for severity, text in pilot:
-            self.statustext(severity, text)
+        if pilot:
+            self.statustext(CRITICAL, pilot)
         mission_messages.resume_auto(self)
         lost = self.gcs_failsafe.check(self.core, int(v("FS_GCS_ENABLE")), v("FS_GCS_TIMEOUT"), now_s)
         if lost:

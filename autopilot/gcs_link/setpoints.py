@@ -199,15 +199,18 @@ def on_attitude_target(link, peer, msg, now_s: float) -> None:
 
 
 def on_manual_control(link, peer, msg, now_s: float) -> None:
-    """MANUAL_CONTROL in the pilot's modes: the sticks, and the pilot input failsafe hears the joystick. Under
-    the ArduSub identity only from the ground station SYSID_MYGCS: another system's sticks are ignored, told
-    once a second, and do not keep the pilot input failsafe quiet."""
+    """MANUAL_CONTROL: its buttons in any mode (ArduSub identity, `buttons`), then in the pilot's modes the
+    sticks, and the pilot input failsafe hears the joystick. Under the ArduSub identity only from the ground
+    station SYSID_MYGCS: another system's sticks and buttons are ignored, told once a second, and do not keep
+    the pilot input failsafe quiet."""
     if msg.target != link.sysid:
         return
     my_gcs = int(link.params.value("SYSID_MYGCS"))
     if link.identity.pilot_from_my_gcs and msg.get_srcSystem() != my_gcs:
         link.refuse(f"Pilot input from {msg.get_srcSystem()} ignored: SYSID_MYGCS {my_gcs}", now_s)
         return
+    if link.identity.joystick_buttons:
+        link.buttons.update(link.core, msg.buttons | msg.buttons2 << 16, link.params.value)
     if not link.core.mode.pilot:
         return
     sticks = pilot_sticks(msg)

@@ -41,6 +41,7 @@ class Identity:
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
     pilot_from_my_gcs : MANUAL_CONTROL only from system SYSID_MYGCS (ArduSub); PX4 takes any system's
+    joystick_buttons : MANUAL_CONTROL's buttons run their BTNn_FUNCTION (ArduSub); PX4 maps none
     """
 
     name: str
@@ -51,6 +52,7 @@ class Identity:
     home_item: bool
     return_mode: int | None = None
     pilot_from_my_gcs: bool = False
+    joystick_buttons: bool = False
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -134,6 +136,7 @@ ARDUSUB = Identity(
     bytewise_ints=False,
     home_item=True,
     pilot_from_my_gcs=True,  # GCS_MAVLINK_Sub::handle_message: "Only accept control from our gcs"
+    joystick_buttons=True,  # ArduSub/joystick.cpp
 )
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
