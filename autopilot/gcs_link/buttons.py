@@ -7,7 +7,7 @@ AP_JSButton's and the defaults ArduSub's (`Sub::default_js_buttons`: 1 manual, 2
 where the previous MANUAL_CONTROL taken had it clear. ArduSub calls its handler at every message while a
 button is held and lets each function decide; for arm, disarm and the modes that is the same as once, but
 its arm_toggle would toggle at every message (the comment there says "only act upon pressing button and
-ignore holding"): here it toggles once per press.
+ignore holding"), and a held mode button would undo a failsafe's mode change: here each acts once per press.
 
 Tidehold runs arm_toggle, arm, disarm, mode_manual, mode_stabilize, mode_depth_hold (ALT_HOLD),
 mode_poshold, mode_auto, mode_circle and mode_guided, through the core's requests (refusals told as any

@@ -41,7 +41,7 @@ class Identity:
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
     pilot_from_my_gcs : MANUAL_CONTROL only from system SYSID_MYGCS (ArduSub); PX4 takes any system's
-    joystick_buttons : MANUAL_CONTROL's buttons run their BTNn_FUNCTION (ArduSub); PX4 maps none
+    joystick_buttons : MANUAL_CONTROL's buttons run their BTNn_FUNCTION (ArduSub); PX4 has no such mapping
     """
 
     name: str
