@@ -44,6 +44,7 @@ class Identity:
     surfaced_is_landed : EXTENDED_SYS_STATE tells a sub holding at the surface ON_GROUND and one surfacing
         LANDING, as PX4's land detector tells a landed / landing vehicle (MAVSDK's in_air ends there);
         otherwise IN_AIR whenever armed (ArduSub)
+    joystick_buttons : MANUAL_CONTROL's buttons run their BTNn_FUNCTION (ArduSub); PX4 has no such mapping
     """
 
     name: str
@@ -55,6 +56,7 @@ class Identity:
     return_mode: int | None = None
     pilot_from_my_gcs: bool = False
     surfaced_is_landed: bool = False
+    joystick_buttons: bool = False
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -138,6 +140,7 @@ ARDUSUB = Identity(
     bytewise_ints=False,
     home_item=True,
     pilot_from_my_gcs=True,  # GCS_MAVLINK_Sub::handle_message: "Only accept control from our gcs"
+    joystick_buttons=True,  # ArduSub/joystick.cpp
 )
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
