@@ -758,3 +758,110 @@ def test_altitude_hold_follows_the_throttle_and_holds():
                 watch_altitude_maintained(c)
         finally:
             c.close()
+
+
+def rc_stick(pwm: int) -> int:
+    """MANUAL_CONTROL x, y or r of an ArduSub RC pulse: 1500 µs neutral, ±400 µs full (±1000)."""
+    return round((pwm - 1500) * 1000 / 400)
+
+
+class ManualDive:
+    """ardusub.py's DiveManual pilot: the sticks resent at every LOCAL_POSITION_NED, the largest roll and
+    pitch of every ATTITUDE kept, the timeouts on the vehicle's clock."""
+
+    def __init__(self, c: Client):
+        self.c = c
+        self.max_tilt_deg = 0.0
+        # 50 Hz of wall clock (the stream rates' clock): ~6 per sim second at the SITL's speed-up
+        for msg_id in (mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_VFR_HUD):
+            assert c.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, 20_000).result == 0
+
+    def fly(self, sticks: dict, reached, timeout_sim_s: float) -> None:
+        """Hold `sticks` until reached(LOCAL_POSITION_NED or VFR_HUD, the previous one of its kind or None) is
+        true, from the LOCAL_POSITION_NED at which they are first sent."""
+        first = self.c.wait("LOCAL_POSITION_NED")
+        manual_control(self.c, **sticks)
+        start_ms, previous = first.time_boot_ms, {"LOCAL_POSITION_NED": first}
+        while True:
+            m = self.c.recv(5)
+            assert m is not None, "the vehicle went silent"
+            kind = m.get_type()
+            if kind == "ATTITUDE":
+                tilt = max(abs(math.degrees(m.roll)), abs(math.degrees(m.pitch)))
+                self.max_tilt_deg = max(self.max_tilt_deg, tilt)
+            if kind not in ("LOCAL_POSITION_NED", "VFR_HUD"):
+                continue
+            if kind == "LOCAL_POSITION_NED":
+                manual_control(self.c, **sticks)
+                assert (m.time_boot_ms - start_ms) * 1e-3 <= timeout_sim_s, f"{sticks}: not reached in time"
+            if reached(m, previous.get(kind)):
+                return
+            previous[kind] = m
+
+    def distance(self, sticks: dict, distance_m: float, accuracy_m: float, timeout_sim_s: float, along_track):
+        """wait_distance: the horizontal distance from here within distance_m ± accuracy_m, failing on an
+        overshoot; straight from the start or, `along_track`, summed along the track."""
+        start, travelled = None, 0.0
+
+        def reached(m, before):
+            nonlocal start, travelled
+            if m.get_type() != "LOCAL_POSITION_NED":
+                return False
+            if start is None:
+                start = before
+            travelled += math.dist((m.x, m.y), (before.x, before.y))
+            now = travelled if along_track else math.dist((m.x, m.y), (start.x, start.y))
+            assert now <= distance_m + accuracy_m, f"overshoot: {now:.1f} m"
+            return abs(now - distance_m) <= accuracy_m
+
+        self.fly(sticks, reached, timeout_sim_s)
+
+    def heading(self, sticks: dict, heading_deg: int = 0, accuracy_deg: int = 5, timeout_sim_s: float = 30):
+        """wait_heading on VFR_HUD's heading (0..359), or its passing through heading ± accuracy between two
+        samples: 1550 µs of yaw turns the vehicle at ~90 °/s, 15° from one sample to the next."""
+
+        def reached(m, before):
+            if m.get_type() != "VFR_HUD":
+                return False
+            if abs(m.heading - heading_deg) <= accuracy_deg:
+                return True
+            turned = (m.heading - before.heading) % 360 if before else 360  # yawing right
+            return turned < 180 and (heading_deg - before.heading) % 360 <= turned
+
+        self.fly(sticks, reached, timeout_sim_s)
+
+
+def test_dive_manual_flies_its_legs_upright():
+    """ardusub.py DiveManual in MANUAL: throttle 1600, forward 1600, lateral 1550 µs (MANUAL_CONTROL z 625,
+    x 250, y 125) until 50 ± 7 m (200 s); yaw 1550 (r 125) to heading 0 (30 s); 50 ± 7 m again (100 s);
+    heading 0; forward neutral, lateral 1100 (y −1000) until 75 ± 7 m (100 s). The vehicle stays upright all
+    the way: the combined quarter sticks tilt it (Munk moments of the added mass against W·BG) less than 25°,
+    the full lateral stick with the throttle up less than 45°. Adapted: the two 50 m legs are measured along
+    the track. Their diagonal sticks make a Munk yaw moment (Y_v̇ − X_u̇) u v ≈ 0.08 N·m that only the
+    preset's quadratic yaw damping opposes, so bluerov2-heavy turns at ~13°/s on a 2.3 m circle and never
+    gets 43 m from where the leg began (ArduSub SITL's submarine has no added mass, so none of that). The
+    heading counts as reached when VFR_HUD (asked for at 50 Hz: its default 4 Hz of wall clock is 0.5 Hz of
+    sim time here) passes through it between two samples. ArduSub SITL starts at the surface, where throttle
+    1600 holds it; this plant has no surface, so from 11 m the vehicle climbs through it. Its closing check of
+    SCALED_PRESSURE3 (a TSYS01 temperature sensor at 40 °C) does not apply: there is no such sensor. Own
+    SITL: the joystick's 3 s pilot timeout would leak into the module's tests."""
+    with Sitl(speedup=SPEEDUP) as s:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            assert c.set_param("FENCE_ENABLE", 0.0).param_value == 0.0  # the legs leave the default fence
+            set_mode(c, MANUAL)
+            arm(c)
+            pilot = ManualDive(c)
+            dive = {"x": rc_stick(1600), "y": rc_stick(1550), "z": rc_throttle(1600)}
+            pilot.distance(dive, 50, 7, 200, along_track=True)
+            pilot.heading({**dive, "r": rc_stick(1550)})
+            pilot.distance(dive, 50, 7, 100, along_track=True)
+            pilot.heading({**dive, "r": rc_stick(1550)})
+            assert pilot.max_tilt_deg < 25, f"tilted {pilot.max_tilt_deg:.0f}°"
+            pilot.distance({"y": rc_stick(1100), "z": rc_throttle(1600)}, 75, 7, 100, along_track=False)
+            assert pilot.max_tilt_deg < 45, f"tilted {pilot.max_tilt_deg:.0f}°"
+            manual_control(c)
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+        finally:
+            c.close()
