@@ -17,7 +17,7 @@ from autopilot.bumpless import BumplessController, controllers_for
 from autopilot.control import ControlSettings, ControlStep, make_controller
 from autopilot.control.allocation import Allocator, pilot_wrench_scale
 from autopilot.control.step import ZEROS_6
-from autopilot.limits import DISARM, FENCE_ACTIONS, HOLD, SURFACE, Limits
+from autopilot.limits import DISARM, FENCE_ACTIONS, HOLD, SURFACE, SURFACE_APPROACH_M, Limits
 from autopilot.modes import (
     FREE_XY,
     FREE_XYZ,
@@ -36,10 +36,10 @@ __all__ = ["AutopilotCore", "Result", "Target", "Waypoint"]
 
 # MAV_SEVERITY of the events
 CRITICAL, WARNING, NOTICE, INFO = 2, 4, 5, 6
-SURFACE_DEPTH_M = 0.0  # SURFACE's target depth
 CONTROLLER_FAULT = "controller fault"  # what a raising or non-finite controller latches until disarmed
 GUIDED_VELOCITY_TIMEOUT_S = 3.0  # a velocity target moves the target this long [s of sim time], as ArduSub's
 # GUIDED (GUIDED_VEL_TIMEOUT_MS): a ground station streams it to keep moving
+DEPTH_HOLDING = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD)  # ArduSub's modes that run `ModeAlthold::control_depth`
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -147,7 +147,8 @@ class AutopilotCore:
         self.blend_s = float(blend_s)
         self.default_acceptance_radius_m = float(default_acceptance_radius_m)
         self.depth_rate_m_s = float(depth_rate_m_s)
-        self.limits = Limits()  # checked on every target and mission (autopilot/limits.py); params set it
+        # checked on every target and mission (autopilot/limits.py), the surface the preset's; params set them
+        self.limits = Limits(surface_depth_m=vehicle.surface_depth_m)
         self.speed_m_s = math.inf  # GUIDED and AUTO's speed over ground (WP_SPD, DO_CHANGE_SPEED)
         self.pilot_speed_m_s = 1.0  # POSITION_HOLD: the held position's speed at full stick (PILOT_SPEED)
         self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
@@ -229,7 +230,19 @@ class AutopilotCore:
             tau = self.last_step.tau
             if setpoint.wrench_ff is not ZEROS_6:  # the hold modes' setpoints add no pilot wrench
                 tau = tau + setpoint.wrench_ff
+            near_surface_m = self.limits.surface_depth_m + SURFACE_APPROACH_M
+            if self.mode in DEPTH_HOLDING and self.x12[DOWN] < near_surface_m:
+                tau = self._upward_limited(tau)
         return self._allocator.allocate(tau)
+
+    def _upward_limited(self, tau: np.ndarray) -> np.ndarray:
+        """tau with its upward heave force (body -z) no more than SURFACE_MAX_THR's share allows here."""
+        most_up_n = self.limits.upward_thrust_share(float(self.x12[DOWN])) * self._pilot_scale[2]
+        if tau[2] >= -most_up_n:
+            return tau
+        limited = np.array(tau, float)
+        limited[2] = -most_up_n
+        return limited
 
     def _controller_fault(self, what: str) -> None:
         """Latched until disarmed: zero thrust, and arming refused while it lasts."""
@@ -456,12 +469,14 @@ class AutopilotCore:
         if self.mode is Mode.AUTO:
             self._advance_mission()
         if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
-            above = np.array([self.x12[NORTH], self.x12[EAST], SURFACE_DEPTH_M])
+            above = np.array([self.x12[NORTH], self.x12[EAST], self.limits.surface_depth_m])
             self.target = Target(above, self.target.yaw_rad)
             return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XY, ZEROS_6)
         if self.mode is Mode.POSITION_HOLD and self.manual_input.any():  # the sticks move the held pose
             speeds = self.pilot_speed_m_s, self.depth_rate_m_s
-            self.target = steered(self.target, self.manual_input, *speeds, dt_s)
+            moved = steered(self.target, self.manual_input, *speeds, dt_s)
+            moved.pos_ned_m[2] = self.limits.depth_inside(moved.pos_ned_m[2])  # as DEPTH_HOLD's stick
+            self.target = moved
         if self.mode is Mode.CIRCLE and self._circle is not None:
             circle, angle = self._circle
             self._circle = circle, angle + circle.rate_rad_s * dt_s

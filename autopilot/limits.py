@@ -5,9 +5,12 @@ setpoint, a largest commanded speed. Pure functions of numbers (world NED, SI).
 ArduSub's names and meanings (AC_Fence, ArduSub Parameters.cpp) where they exist: FENCE_ENABLE, FENCE_ALT_MIN
 (the deepest the vehicle may go, as a negative altitude: -300 m is 300 m deep), FENCE_RADIUS (m from home),
 FENCE_ACTION, SURFACE_DEPTH (cm, negative: the depth reading at the surface; the vehicle never targets above
-it), WPNAV_SPEED (cm/s). SETPT_MAX_DIST_M has no ArduSub counterpart. Deliberate differences: the fence is on
-by default with ArduPilot's 300 m radius and a 300 m depth (ArduSub: off, 10 m), so that a fresh vehicle
-refuses 1e30 m; and FENCE_ACTION's values are Tidehold's (below), not ArduPilot's flight-mode actions.
+it), SURFACE_MAX_THR (the share of the upward thrust left at SURFACE_DEPTH in the depth-holding modes,
+`ModeAlthold::control_depth`), WPNAV_SPEED (cm/s). SETPT_MAX_DIST_M has no ArduSub counterpart. Deliberate
+differences: the fence is on by default with ArduPilot's 300 m radius and a 300 m depth (ArduSub: off, 10 m),
+so that a fresh vehicle refuses 1e30 m; FENCE_ACTION's values are Tidehold's (below), not ArduPilot's
+flight-mode actions; SURFACE_DEPTH defaults to the preset's surface (the depth of CO with the hull's top at
+the water line) rather than ArduSub's -10 cm.
 """
 
 import math
@@ -23,6 +26,7 @@ FLOAT32_MAX = 3.4e38
 # FENCE_ACTION: what a breach while armed does
 REPORT, HOLD, SURFACE, DISARM = 0, 1, 2, 3
 FENCE_ACTIONS = {REPORT: "report only", HOLD: "hold at the fence", SURFACE: "surface", DISARM: "disarm"}
+SURFACE_APPROACH_M = 1.0  # SURFACE_MAX_THR's limit starts this far below SURFACE_DEPTH (ArduSub's 1 m)
 ZONE_MARGIN_M = 0.5  # a point moved inside a zone goes this far past its boundary
 INSIDE_PASSES = 16  # pushes into one zone after another before the nearest single push is taken
 
@@ -34,7 +38,8 @@ class Limits:
     max_depth_m : deepest target [m, NED z]; surface_depth_m : shallowest target [m] (ArduSub SURFACE_DEPTH);
     fence_radius_m : horizontal distance from home [m]; max_setpoint_m : largest distance of a new target
     from the vehicle [m] (0: none); max_speed_m_s : velocity setpoints are clamped to this;
-    action : FENCE_ACTION; zones : the fence's inclusion and exclusion zones (world NED)
+    action : FENCE_ACTION; zones : the fence's inclusion and exclusion zones (world NED);
+    surface_max_throttle : the share of the full upward thrust left at the surface (SURFACE_MAX_THR)
     """
 
     enabled: bool = True
@@ -46,6 +51,7 @@ class Limits:
     action: int = HOLD
     home_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     zones: tuple[Zone, ...] = ()
+    surface_max_throttle: float = 0.1
 
     def position_refusal(self, pos_ned_m: np.ndarray) -> str | None:
         """Why a target at `pos_ned_m` is refused (naming the limit), or None."""
@@ -144,6 +150,13 @@ class Limits:
         scale = float(np.max(np.abs(vel)))  # the norm of 3e38 overflows; of vel / scale it does not
         speed = scale * float(np.linalg.norm(vel / scale)) if scale > 0 else 0.0
         return vel * (self.max_speed_m_s / speed) if speed > self.max_speed_m_s else vel
+
+    def upward_thrust_share(self, depth_m: float) -> float:
+        """The share of the full upward thrust allowed at depth_m [m] (ArduSub `ModeAlthold::control_depth`):
+        all of it from SURFACE_APPROACH_M below SURFACE_DEPTH, falling linearly to SURFACE_MAX_THR there and
+        above, so that near the surface the depth controller cannot drive the hull out of the water."""
+        below = min(max(depth_m - self.surface_depth_m, 0.0), SURFACE_APPROACH_M) / SURFACE_APPROACH_M
+        return self.surface_max_throttle + (1.0 - self.surface_max_throttle) * below
 
     def depth_inside(self, depth_m: float) -> float:
         """A target depth kept between the surface and the maximum depth."""

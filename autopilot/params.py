@@ -174,8 +174,13 @@ LIMIT_PARAMS = (
         from_param=int,
     ),
     FieldParam(
-        "SURFACE_DEPTH", "surface_depth_m", -100, 0, units="cm", description="shallowest",
+        "SURFACE_DEPTH", "surface_depth_m", -100, 0, units="cm",
+        description="shallowest target (default: the preset's hull top at the surface)",
         to_param=lambda m: -100 * m, from_param=lambda v: -v / 100,
+    ),
+    FieldParam(
+        "SURFACE_MAX_THR", "surface_max_throttle", 0.0, 1.0,
+        description="upward thrust share left at the surface, depth hold (1: none taken)",
     ),
     FieldParam(
         "SETPT_MAX_DIST_M", "max_setpoint_m", 0, 1e5, units="m", description="largest jump, 0 any"
@@ -187,14 +192,18 @@ LIMIT_PARAMS = (
 )
 
 
+DEFAULT_LIMITS = Limits()
+
+
 def definitions(
     settings: ControlSettings,
     controller: str,
     acceptance_radius_m: float = 0.5,
     depth_rate_m_s: float = 0.5,
     blend_s: float = 1.0,
+    limits: Limits = DEFAULT_LIMITS,
 ) -> list[ParamDef]:
-    """The autopilot's parameters, defaulting to the given controller tuning and core settings."""
+    """The autopilot's parameters, defaulting to the given controller tuning, core settings and limits."""
     return [
         ParamDef(
             "CTRL_TYPE",
@@ -277,7 +286,7 @@ def definitions(
         ),
         ParamDef("CIRCLE_RADIUS", 10.0, 0.0, 1000.0, units="m", description="CIRCLE mode radius"),
         ParamDef("CIRCLE_RATE", 3.0, -90.0, 90.0, units="deg/s", description="CIRCLE rate (> 0 clockwise)"),
-        *(p.definition(Limits()) for p in LIMIT_PARAMS),
+        *(p.definition(limits) for p in LIMIT_PARAMS),
         *(
             ParamDef(
                 f"SR0_{group}",
@@ -452,6 +461,7 @@ def params_for_core(core, path: Path | None = None) -> tuple[Params, list[str]]:
         core.default_acceptance_radius_m,
         core.depth_rate_m_s,
         core.blend_s,
+        core.limits,
     )
     params = Params(defs)
     warnings = params.load(path) if path is not None else []

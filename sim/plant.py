@@ -139,6 +139,8 @@ class Plant:
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
         self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
         self._prepared = None  # what `prepare` made of the next step, for `finish`
+        # deeper than this (CO's depth), every thruster is under water whatever the attitude
+        self._thrusters_under_m = float(np.max(np.linalg.norm(vehicle.thrusters.position_m, axis=1)))
 
     def dynamics_for(self, mass_kg: float | None) -> VehicleDynamics:
         if mass_kg is not None and mass_kg != self._dynamics.vehicle.mass_kg:
@@ -186,6 +188,8 @@ class Plant:
         thrust = self.thrusters.step(thrust_command_n, dt_s)
         if env.thrust_noise_n is not None:
             thrust = thrust + env.thrust_noise_n
+        if self.state.pos_ned_m[2] < self._thrusters_under_m:  # some thruster may be out of the water
+            thrust = thrust * self._thrusters_wet()
         self.tau_thrust = self.vehicle.thrusters.allocation @ thrust
         self.tau_env, self._current_ned_m_s = tau_env, current
         if flow is not None:
@@ -196,6 +200,12 @@ class Plant:
         else:
             self.state = self._step_rk4(dyn, self.tau_thrust + tau_env, current, dt_s)
         return self.state
+
+    def _thrusters_wet(self) -> np.ndarray:
+        """1 for each thruster under the surface now, 0 for one above it: a propeller in air pushes nothing
+        (air is 800 times lighter than water), held over the step as the commands are."""
+        down = np.array(down_axis_from_quat(*self.state.quat.tolist()))
+        return (self.state.pos_ned_m[2] + self.vehicle.thrusters.position_m @ down >= 0.0).astype(float)
 
     def _step_rk4(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
@@ -228,7 +238,11 @@ class Plant:
         s = self.state
         nu, quat = s.nu_body.tolist(), s.quat.tolist()
         eta = [*s.pos_ned_m.tolist(), *euler_floats_from_quat(*quat)]
-        tau_held = tau_env - np.array(dyn.restoring_force(down_axis_from_quat(*quat)))
+        down = down_axis_from_quat(*quat)
+        tau_held = tau_env - np.array(dyn.restoring_force(down))
+        surface = dyn.surface_restoring(eta[2], down)
+        if surface is not None:  # held over the step, as g(η) is
+            tau_held = tau_held - surface
         if current is not None:
             current_body = (rotation_from_quat(s.quat).T @ current).tolist()
             tau_held = tau_held + dyn.current_wrench(nu, current_body)
@@ -249,6 +263,9 @@ class Plant:
         # Rᵀ c as `acceleration` takes it (numpy's 3×3 product rounds unlike a float sum)
         current_body = (0.0, 0.0, 0.0) if current is None else (rotation_from_quat(quat).T @ current).tolist()
         tau = (self.tau_thrust + self.tau_env).tolist()
+        surface = dyn.surface_restoring(float(s.pos_ned_m[2]), down)
+        if surface is not None:
+            tau = [t - g for t, g in zip(tau, surface, strict=True)]
         u, v, w, p, q, r = nu = s.nu_body.tolist()
         a1, a2, a3, _, _, _ = dyn.nu_dot(nu, down, current_body, tau)
         g = self.vehicle.gravity_m_s2

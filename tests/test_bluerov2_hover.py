@@ -14,10 +14,11 @@ from sim.plant import Environment, Plant, PlantState
 from sim.wire.names import CONTROLLERS
 
 VEHICLE = load_vehicle("bluerov2-heavy")
-TARGET = np.zeros(12)  # hover at the NED origin, heading north, at rest
+DEPTH_M = 10.0  # well under the surface
+TARGET = np.array([0.0, 0.0, DEPTH_M, *[0.0] * 9])  # hover 10 m below the NED origin, heading north, at rest
 STARTS = {
-    "1 m diagonal, 10° yaw": [0.6, -0.6, 0.52915, 0.0, 0.0, np.radians(10)],
-    "1 m deeper, 10° roll and pitch": [0.0, 0.0, 1.0, np.radians(10), np.radians(-10), 0.0],
+    "1 m diagonal, 10° yaw": [0.6, -0.6, DEPTH_M + 0.52915, 0.0, 0.0, np.radians(10)],
+    "1 m deeper, 10° roll and pitch": [0.0, 0.0, DEPTH_M + 1.0, np.radians(10), np.radians(-10), 0.0],
 }
 
 
@@ -46,7 +47,7 @@ def test_preset_is_limited_and_50_hz():
 @pytest.mark.parametrize("controller", CONTROLLERS)
 def test_hover_within_5_cm_and_2_degrees_in_30_s(controller, start):
     x12, commands = hover(controller, STARTS[start])
-    assert np.linalg.norm(x12[:3]) < 0.05
+    assert np.linalg.norm(x12[:3] - TARGET[:3]) < 0.05
     assert np.degrees(np.abs(x12[3:6])).max() < 2.0
     assert np.all(commands >= -39.9 - 1e-9) and np.all(commands <= 51.4 + 1e-9)
 
@@ -60,11 +61,11 @@ def test_holds_station_in_a_current(controller):
     dt_s = 1.0 / VEHICLE.control_rate_hz
     ctrl = make_controller(controller, VEHICLE)
     allocator = Allocator(VEHICLE.thrusters)
-    plant = Plant(VEHICLE, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    plant = Plant(VEHICLE, PlantState.from_eta(TARGET[:6], np.zeros(6)))
     env = Environment(current_ned_m_s=np.array([-0.3, 0.0, 0.1]))
     for _ in range(round(30.0 / dt_s)):
         plant.step(allocator.allocate(ctrl.step(plant.state.x12, TARGET).tau), dt_s, env)
     x12 = plant.state.x12
     assert np.abs(x12[6:]).max() < 0.01
     assert np.degrees(np.abs(x12[3:6])).max() < 5.0
-    assert np.linalg.norm(x12[:3]) < (0.05 if controller == "smc" else 0.25)
+    assert np.linalg.norm(x12[:3] - TARGET[:3]) < (0.05 if controller == "smc" else 0.25)

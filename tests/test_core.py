@@ -33,6 +33,9 @@ def fly(core: AutopilotCore, plant: Plant, steps: int, dt_s: float) -> list[np.n
     return thrusts
 
 
+DEEP = (0.0, 0.0, 10.0, 0.0, 0.0, 0.0)  # a pose well under the surface
+
+
 def at_rest(pose=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)) -> PlantState:
     return PlantState.from_eta(np.array(pose, float), np.zeros(6))
 
@@ -232,8 +235,8 @@ def test_disarmed_or_failsafe_gives_zero_thrust_and_does_not_advance_the_control
 
 
 def test_a_non_finite_state_stops_the_thrusters_and_says_so_once():
-    core, plant = armed_core()
-    core.set_target(Target(np.array([1.0, 0.0, 0.0]), 0.0))
+    core, plant = armed_core(pose=DEEP)
+    core.set_target(Target(np.array([1.0, 0.0, 10.0]), 0.0))
     assert core.control_step(20_000, plant.state.x12).any()
     bad = np.r_[np.nan, np.zeros(11)]
     for k in (2, 3):
@@ -270,9 +273,9 @@ def test_leaving_manual_clears_the_controller_memory():
 
 def test_retargeting_keeps_the_controller_memory():
     """The core's steps equal one COC stepped without interruption through the target change."""
-    core, plant = armed_core(controller="coc-paper")
+    core, plant = armed_core(controller="coc-paper", pose=DEEP)
     coc = make_controller("coc-paper", BLUEROV, core.settings)
-    for target in (Target(np.array([0.5, 0.0, 0.2]), 0.0), Target(np.array([0.0, 0.5, 0.0]), 1.0)):
+    for target in (Target(np.array([0.5, 0.0, 10.2]), 0.0), Target(np.array([0.0, 0.5, 10.0]), 1.0)):
         core.set_target(target)
         for _ in range(40):
             state = plant.state
@@ -387,12 +390,12 @@ def test_auto_flies_a_three_waypoint_mission_in_order():
 
 
 def test_set_mission_current_restarts_from_that_waypoint():
-    core, plant = armed_core(mode=Mode.POSITION_HOLD)
-    mission = [Waypoint(np.array([5.0, 0.0, 0.0]), 0.0), Waypoint(np.array([0.0, 0.0, 0.3]), 0.0)]
+    core, plant = armed_core(mode=Mode.POSITION_HOLD, pose=DEEP)
+    mission = [Waypoint(np.array([5.0, 0.0, 10.0]), 0.0), Waypoint(np.array([0.0, 0.0, 10.3]), 0.0)]
     core.set_mission(mission)
     assert core.set_mission_current(1).ok
     core.set_mode(Mode.AUTO)
-    assert core.target.pos_ned_m.tolist() == [0.0, 0.0, 0.3]
+    assert core.target.pos_ned_m.tolist() == [0.0, 0.0, 10.3]
     fly(core, plant, int(5 / BLUEROV_DT_S), BLUEROV_DT_S)
     assert list(core.mission_reached) == [1]
 
@@ -465,8 +468,8 @@ def test_depth_hold_holds_depth_and_the_pilot_changes_it_at_a_rate():
 
 def max_thrust_jump_around_a_switch(blend_s: float, switch) -> float:
     """Largest step-to-step thrust change [N] when `switch` happens with a 0.1 m error, below saturation."""
-    core, plant = armed_core(controller="lqr", blend_s=blend_s)
-    core.set_target(Target(np.array([0.1, 0.0, 0.1]), 0.0))
+    core, plant = armed_core(controller="lqr", blend_s=blend_s, pose=DEEP)
+    core.set_target(Target(np.array([0.1, 0.0, 10.1]), 0.0))
     before = fly(core, plant, 5, BLUEROV_DT_S)
     assert switch(core).ok
     after = fly(core, plant, int(1.5 / BLUEROV_DT_S), BLUEROV_DT_S)

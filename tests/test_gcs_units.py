@@ -170,8 +170,11 @@ def item(**changes):
     return Item(**{**fields, **changes})
 
 
+SURFACE_M = 0.127  # SURFACE_DEPTH -12.7 cm: where "at the surface" goes
+
+
 def waypoint(it: Item, origin: Origin):
-    plan = compile_plan([it], origin, np.zeros(3), np.zeros(3), 10.0)
+    plan = compile_plan([it], origin, np.zeros(3), np.zeros(3), 10.0, SURFACE_M)
     assert isinstance(plan, Plan), plan
     return plan.waypoints[0]
 
@@ -211,18 +214,18 @@ def test_mission_plan_compiles_ardusub_items():
         item(command=C.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=2, x=0, y=0, z=0),  # 7: home at the surface
         item(command=C.MAV_CMD_NAV_LOITER_UNLIM),  # 8
     ]
-    plan = compile_plan(items, origin, home, here, 10.0)
+    plan = compile_plan(items, origin, home, here, 10.0, SURFACE_M)
     assert isinstance(plan, Plan)
     wps, of = plan.waypoints, plan.item_of
     assert of == [0, 3, *[4] * 9, 3, *[4] * 9, 6, 7, 8]
     assert wps[0].speed_m_s == 0.7 and wps[0].yaw_rad == pytest.approx(math.pi / 2)
     assert wps[1].hold_s == 3.0 and wps[-1].hold_s == math.inf
     assert all(np.hypot(*w.pos_ned_m[:2]) == pytest.approx(2.0) for w in wps[2:11])
-    assert list(wps[-3].pos_ned_m) == pytest.approx([*wps[-4].pos_ned_m[:2], 0.0])  # NAV_LAND: surface
-    assert list(wps[-2].pos_ned_m) == [1.0, 2.0, 0.0]  # RTL: home
-    assert compile_plan([item(command=C.MAV_CMD_NAV_TAKEOFF)], origin, home, here, 10.0) == (
+    assert list(wps[-3].pos_ned_m) == pytest.approx([*wps[-4].pos_ned_m[:2], SURFACE_M])  # NAV_LAND: surface
+    assert list(wps[-2].pos_ned_m) == [1.0, 2.0, SURFACE_M]  # RTL: home, at the surface depth
+    assert compile_plan([item(command=C.MAV_CMD_NAV_TAKEOFF)], origin, home, here, 10.0, SURFACE_M) == (
         C.MAV_MISSION_UNSUPPORTED,
         0,
     )
     jump_ahead = [item(), item(command=C.MAV_CMD_DO_JUMP, frame=2, param1=5, param2=1, x=0, y=0, z=0)]
-    assert compile_plan(jump_ahead, origin, home, here, 10.0) == (C.MAV_MISSION_INVALID_PARAM1, 1)
+    assert compile_plan(jump_ahead, origin, home, here, 10.0, SURFACE_M) == (C.MAV_MISSION_INVALID_PARAM1, 1)

@@ -136,13 +136,17 @@ def test_float_coriolis_force_equals_the_matrix_form():
         np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-12)
 
 
+DEEP_M = 50.0  # deeper than any hull or thruster reaches from its centre (random depths about 0 move here)
+DEEP_ETA = np.array([0.0, 0.0, DEEP_M, 0.0, 0.0, 0.0])
+
+
 def test_float_kinematics_equal_the_kinematics_module():
     rng = np.random.default_rng(3)
     dyn = VehicleDynamics(load_vehicle("bluerov2-heavy"))
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
     nu = rng.normal(size=6)
-    x_dot = RigidBody(dyn).derivative_function([0.0] * 6, None)(*q, *nu)
+    x_dot = RigidBody(dyn).derivative_function([0.0] * 6, None)(DEEP_M, *q, *nu)
     np.testing.assert_allclose(x_dot[:3], rotation_from_quat(q) @ nu[:3], atol=1e-14)
     np.testing.assert_allclose(x_dot[3:7], quat_rate(q, nu[3:]), atol=1e-14)
 
@@ -158,9 +162,32 @@ def test_float_model_equals_nu_dot(preset):
         q /= np.linalg.norm(q)
         R, tau = rotation_from_quat(q), (rng.normal(size=6) * 50).tolist()
         for c in (current, None):
-            x_dot = RigidBody(dyn).derivative_function(tau, None if c is None else c.tolist())(*q, *nu)
+            f = RigidBody(dyn).derivative_function(tau, None if c is None else c.tolist())
+            x_dot = f(DEEP_M, *q, *nu)
             expected = dyn.acceleration(nu, R, np.array(tau), c)
             np.testing.assert_allclose(x_dot[7:], expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_float_model_near_the_surface_is_nu_dot_less_the_lost_buoyancy(preset):
+    """Where the hull emerges, the written-out ν̇ is `nu_dot` with g(η) + `surface_restoring`; under water and
+    out of it whole, the lost buoyancy is none and all of B."""
+    vehicle = load_vehicle(preset)
+    dyn = VehicleDynamics(vehicle)
+    rng = np.random.default_rng(11)
+    for nu, depth in zip(random_nu(rng, 10), rng.uniform(-vehicle.hull_height_m, vehicle.hull_height_m, 10),
+                         strict=True):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        R, tau = rotation_from_quat(q), rng.normal(size=6) * 50
+        surface = dyn.surface_restoring(depth, R[2].tolist())
+        x_dot = RigidBody(dyn).derivative_function(tau.tolist(), None)(depth, *q, *nu)
+        expected = dyn.acceleration(nu, R, tau - (0.0 if surface is None else np.array(surface)))
+        np.testing.assert_allclose(x_dot[7:], expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+    down = [0.0, 0.0, 1.0]
+    assert dyn.surface_restoring(vehicle.surface_depth_m, down) is None
+    assert dyn.surface_restoring(-vehicle.surface_depth_m, down)[2] == pytest.approx(-vehicle.buoyancy_n)
+    assert dyn.surface_restoring(0.0, down)[2] == pytest.approx(-vehicle.buoyancy_n / 2)
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -188,7 +215,7 @@ def test_kinetic_energy_never_grows(preset, dt_s, steps):
     vehicle = without_restoring(load_vehicle(preset))
     M = vehicle.mass_matrix
     for nu0 in random_nu(np.random.default_rng(5), 3):
-        plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), nu0))
+        plant = Plant(vehicle, PlantState.from_eta(DEEP_ETA, nu0))
         energy = [0.5 * nu0 @ M @ nu0]
         for _ in range(steps):
             nu = plant.step(np.zeros(vehicle.thrusters.count), dt_s).nu_body
@@ -202,7 +229,7 @@ def test_kinetic_energy_is_conserved_without_damping():
     ½νᵀMν; RK4's drift over 60 s at 50 Hz stays far below a part in a million."""
     vehicle = without_damping(without_restoring(load_vehicle("bluerov2-heavy")))
     nu0 = np.array([0.3, -0.2, 0.1, 0.8, -0.5, 1.2])
-    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), nu0))
+    plant = Plant(vehicle, PlantState.from_eta(DEEP_ETA, nu0))
     M = vehicle.mass_matrix
     for _ in range(3000):
         state = plant.step(np.zeros(8), 0.02)
@@ -216,7 +243,7 @@ def test_quaternion_stays_unit_and_follows_a_steady_spin():
     on q̇ = ½ q ⊗ [0, ω] is (r h / 2)⁵ / 120 per step in the quaternion, twice that in yaw: 6e-8 rad in all."""
     vehicle = without_damping(without_restoring(load_vehicle("bluerov2-heavy")))
     r, dt_s, steps = 1.3, 0.02, 10_000
-    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), [0, 0, 0, 0, 0, r]))
+    plant = Plant(vehicle, PlantState.from_eta(DEEP_ETA, [0, 0, 0, 0, 0, r]))
     for _ in range(steps):
         state = plant.step(np.zeros(8), dt_s)
         assert abs(np.linalg.norm(state.quat) - 1.0) < 1e-12
@@ -232,7 +259,7 @@ def test_terminal_sinking_speed():
     net_n = vehicle.weight_n - vehicle.buoyancy_n
     d_lin, d_quad = vehicle.linear_damping[2, 2], vehicle.quadratic_damping[2]
     w_terminal = (-d_lin + np.sqrt(d_lin**2 + 4 * d_quad * net_n)) / (2 * d_quad)
-    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    plant = Plant(vehicle, PlantState.from_eta(DEEP_ETA, np.zeros(6)))
     for _ in range(1500):
         state = plant.step(np.zeros(8), 0.02)
     assert state.nu_body[2] == pytest.approx(w_terminal, rel=1e-6)
@@ -276,7 +303,7 @@ def test_rk4_converges_at_fourth_order():
     bluerov2-heavy under thrust). The quadratic damping is off: |ν|ν is not smooth where a velocity changes
     sign, and there any scheme's order drops."""
     vehicle = dataclasses.replace(load_vehicle("bluerov2-heavy"), quadratic_damping=np.zeros(6))
-    start = PlantState.from_eta([0, 0, 0, 0.3, -0.2, 0.5], [0.8, -0.5, 0.4, 2.0, -1.5, 2.5])
+    start = PlantState.from_eta([0, 0, DEEP_M, 0.3, -0.2, 0.5], [0.8, -0.5, 0.4, 2.0, -1.5, 2.5])
     thrust = np.array([20.0, -10.0, 5.0, 15.0, 30.0, -20.0, 10.0, 25.0])
     no_lag = dataclasses.replace(vehicle.thrusters, time_constant_s=0.0)
     vehicle = dataclasses.replace(vehicle, thrusters=no_lag)
@@ -297,7 +324,7 @@ def test_specific_force_at_rest_in_still_water_and_in_a_current():
     0.5 m/s current from behind it also reads the drag pushing it forward, (X_u·0.5 + X_u|u|·0.25)/M_xx."""
     vehicle = load_vehicle("bluerov2-heavy")
     M = vehicle.mass_matrix
-    plant = Plant(vehicle, PlantState.from_eta(np.zeros(6), np.zeros(6)))
+    plant = Plant(vehicle, PlantState.from_eta(DEEP_ETA, np.zeros(6)))
     plant.step(np.zeros(8), 0.0)
     net_n = vehicle.weight_n - vehicle.buoyancy_n
     expected = [0.0, 0.0, net_n / M[2, 2] - vehicle.gravity_m_s2]
@@ -328,6 +355,7 @@ def test_the_paper_integrators_flow_is_the_reference_exponential(coupling):
     rng = np.random.default_rng(9)
     for _ in range(5):
         eta, nu = rng.normal(size=6) * [5, 5, 5, 0.3, 0.3, 1.0], rng.normal(size=6) * 0.3
+        eta[2] += DEEP_M
         plant = Plant(vehicle, PlantState.from_eta(eta, nu), "paper")
         env = Environment(rng.normal(size=3) * 0.5, coupling)
         command_n = rng.normal(size=8) * 200
@@ -360,6 +388,7 @@ def test_exponential_integrator_matches_a_fine_rk4_over_the_paper_step():
     rng = np.random.default_rng(11)
     for _ in range(3):
         eta, nu = rng.normal(size=6) * [5, 5, 5, 0.2, 0.2, 1.0], rng.normal(size=6) * [1, 1, 1, 0.1, 0.1, 0.1]
+        eta[2] += DEEP_M
         start = PlantState.from_eta(eta, nu)
         command_n = rng.normal(size=8) * 500
         plant = Plant(dataclasses.replace(vehicle, thrusters=dataclasses.replace(

@@ -73,6 +73,8 @@ STRICT = [  # (text in bluerov2-heavy.toml, its replacement, what the refusal sa
     ("depth_white_m = 0.002", 'depth_white_m = "2 mm"', r"'depth_white_m' in \[sensor_noise\] must be a num"),
     ("control_rate_hz = 50.0", 'control_rate_hz = "50 Hz"', r"'control_rate_hz' must be a number, not a str"),
     ("mass_kg = 13.5", "#", r"missing 'mass_kg' in \[rigid_body\]"),
+    ("hull_height_m = 0.254", "hull_height_m = 0.0", r"'hull_height_m' in \[rigid_body\] must be > 0"),
+    ("hull_height_m = 0.254", "#", r"missing 'hull_height_m' in \[rigid_body\]"),
     ("capacity_mah = 18000.0\n", "", r"missing 'capacity_mah' in \[battery\]"),
     (
         "smc_c = 0.25",

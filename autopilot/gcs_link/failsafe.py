@@ -7,7 +7,7 @@ state the action left (disarmed, or the mode) and takes over from there.
 
 Only heartbeats of MAV_TYPE_GCS from system SYSID_MYGCS (default 255: MAVProxy, QGroundControl, the web GCS)
 count, as in ArduSub. Difference: "surface" is GUIDED to SURFACE_DEPTH above where the vehicle is (ArduSub:
-its SURFACE mode, which Tidehold has not).
+its SURFACE mode).
 
 The pilot input failsafe (`failsafe_pilot_input_check`): once MANUAL_CONTROL has been heard, FS_PILOT_TMO_S
 seconds of silence set the sticks neutral (told unless FS_PILOT_INPUT is 0) and, with FS_PILOT_INPUT 2,

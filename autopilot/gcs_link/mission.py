@@ -109,7 +109,8 @@ class MissionProtocol:
         horizontal)."""
         core = self.core
         here = core.x12[POS] if np.all(np.isfinite(core.x12)) else np.zeros(3)
-        plan = compile_plan(items, origin, home_ned_m, here, core.circle_radius_m, self.seq_offset)
+        surface_m = core.limits.surface_depth_m
+        plan = compile_plan(items, origin, home_ned_m, here, core.circle_radius_m, surface_m, self.seq_offset)
         if isinstance(plan, tuple):
             result, index = plan
             return Refusal(result, index, result_name(result), items[index].command)

@@ -10,6 +10,8 @@ the DO and CONDITION commands after it run while it is flown. So compiled, in or
   waypoints a turn.
 * NAV_RETURN_TO_LAUNCH: home at the surface (`Sub::do_RTL`: ArduSub keeps home at the surface).
 * NAV_LAND: the location (lat, lon 0: where the last waypoint was) at the surface (`Sub::do_surface`).
+  "At the surface" is SURFACE_DEPTH, the shallowest the vehicle targets (by default the depth at which the
+  preset's hull reaches the surface).
 * DO_CHANGE_SPEED: p2 [m/s] (> 0; -1 no change) from the NAV item being flown on.
 * CONDITION_YAW: p1 [deg] (p4 1: relative to the last heading, p3 < 0 anticlockwise) while the NAV item
   before it is flown.
@@ -69,17 +71,19 @@ def compile_plan(
     home_ned_m: np.ndarray,
     start_ned_m: np.ndarray,
     circle_radius_m: float,
+    surface_depth_m: float,
     seq_offset: int = 0,
 ) -> Plan | tuple[int, int]:
     """The plan of checked `items`, or (MAV_MISSION_RESULT, index of the item refused).
 
     start_ned_m : where the vehicle is (a first item without lat/lon, a loiter's entry angle);
+    surface_depth_m : the depth "at the surface" means (SURFACE_DEPTH): where RTL and NAV_LAND go;
     seq_offset : the sequence number of items[0] (DO_JUMP's p1 is a sequence number)
     """
     waypoints: list[Waypoint] = []
     item_of: list[int] = []
     first_waypoint: list[int] = []  # per item: index of the first waypoint compiled from it or after it
-    home = np.array([home_ned_m[0], home_ned_m[1], 0.0])
+    home = np.array([home_ned_m[0], home_ned_m[1], surface_depth_m])
     pending_speed = math.nan
 
     def last_pos() -> np.ndarray:
@@ -121,7 +125,7 @@ def compile_plan(
             add(i, Waypoint(home.copy(), math.nan))
         elif cmd == C.MAV_CMD_NAV_LAND:
             pos = item_location(item, origin, last_pos())
-            add(i, Waypoint(np.array([pos[0], pos[1], 0.0]), math.nan))
+            add(i, Waypoint(np.array([pos[0], pos[1], surface_depth_m]), math.nan))
         elif cmd == C.MAV_CMD_DO_CHANGE_SPEED:
             if not (math.isfinite(p2) and (p2 > 0 or p2 == -1)):
                 return C.MAV_MISSION_INVALID_PARAM2, i
@@ -156,7 +160,7 @@ def compile_plan(
                 repeats += 1
         elif cmd == C.MAV_CMD_DO_SET_HOME:
             pos = last_pos() if p1 == 1 else item_location(item, origin, last_pos())
-            home = np.array([pos[0], pos[1], 0.0])
+            home = np.array([pos[0], pos[1], surface_depth_m])
         else:
             return C.MAV_MISSION_UNSUPPORTED, i
         if len(waypoints) > MAX_WAYPOINTS:

@@ -2,11 +2,11 @@
 
 NAV_LOITER_UNLIM holds position (POSHOLD), NAV_LAND surfaces (SURFACE), DO_CHANGE_SPEED sets the speed over
 ground of GUIDED and AUTO (ArduSub's `wp_nav.set_speed_NE`: param2 > 0, speed types ground/air only).
-NAV_RETURN_TO_LAUNCH, which ArduSub has no mode for, flies to home at the surface in GUIDED, as ArduSub's
-mission RTL item does (`Sub::do_RTL`: home is always at the surface). DO_SET_HOME moves home (param1 1: here;
-else the location), at the surface. SET_GPS_GLOBAL_ORIGIN sets the ORIGIN_* parameters and answers
-GPS_GLOBAL_ORIGIN (ArduSub answers it only while its EKF has no origin yet; Tidehold always has one, from the
-parameters).
+NAV_RETURN_TO_LAUNCH, which ArduSub has no mode for, flies to home at the surface (SURFACE_DEPTH) in GUIDED,
+as ArduSub's mission RTL item does (`Sub::do_RTL`: home is always at the surface). DO_SET_HOME moves home
+(param1 1: here; else the location), at the surface. SET_GPS_GLOBAL_ORIGIN sets the ORIGIN_* parameters and
+answers GPS_GLOBAL_ORIGIN (ArduSub answers it only while its EKF has no origin yet; Tidehold always has one,
+from the parameters).
 """
 
 import math
@@ -45,7 +45,8 @@ def return_to_launch(link, peer, p):
     core = link.core
     if core.mode is not Mode.GUIDED and not core.set_mode(Mode.GUIDED).ok:
         return FAILED, []
-    ok = core.set_target(Target(link.home_ned_m.copy(), core.target.yaw_rad)).ok
+    home = np.array([link.home_ned_m[0], link.home_ned_m[1], core.limits.surface_depth_m])
+    ok = core.set_target(Target(home, core.target.yaw_rad)).ok
     return (ACCEPTED if ok else FAILED), []
 
 

@@ -55,6 +55,12 @@ def restoring_from_down(weight_n: float, buoyancy_n: float, r_g_m, r_b_m, down_b
     ]
 
 
+def emerged_fraction(depth_m: float, hull_height_m: float) -> float:
+    """The part of the hull above the surface (0 to 1) with CO at depth_m [m, NED z], the hull a vertical
+    prism of hull_height_m centred on CO whatever the attitude: its buoyancy falls linearly as it emerges."""
+    return min(max(0.5 - depth_m / hull_height_m, 0.0), 1.0)
+
+
 class FloatMatrix:
     """A constant 6×6 matrix for products with 6 floats: its diagonal, plus its off-diagonal non-zeros.
     Fossen's matrices are mostly diagonal, and in float arithmetic only the entries there cost time."""
@@ -116,13 +122,28 @@ class VehicleDynamics:
         # Σ r × f of gravity and buoyancy = (W r_g - B r_b) × down_body.
         arm = vehicle.weight_n * vehicle.r_g_m - vehicle.buoyancy_n * vehicle.r_b_m
         self._restoring_arm = tuple(float(x) for x in arm)
+        self.hull_height_m, self.surface_depth_m = vehicle.hull_height_m, vehicle.surface_depth_m
 
     def nu_dot_constants(self) -> tuple:
         """What `nu_dot` multiplies with, for kernels that write it out (`sim.model.rigid_body`): the
         `FloatMatrix` parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3
-        floats); W - B."""
+        floats); W - B; and for `surface_restoring`: B, r_b (3 floats), the hull's height and its surface
+        depth."""
         matrices = (self._Ms_rb, self._Ms_a, self._D_lin, self._M_inv, self._M_a_linear)
-        return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n)
+        surface = (self._buoyancy_n, self._r_b_m, self.hull_height_m, self.surface_depth_m)
+        return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n, *surface)
+
+    def surface_restoring(self, depth_m: float, down_body) -> list[float] | None:
+        """What g(η) gains where the hull is out of the water, body FRD [N, N·m], with CO at depth_m [m] and
+        the NED down axis in body axes (3 floats): the lost buoyancy L = B `emerged_fraction` no longer
+        lifts, so g(η) = -[(W - B + L) d; (W r_g - (B - L) r_b) × d]. None when the hull is under water."""
+        if depth_m >= self.surface_depth_m:
+            return None
+        lost = self._buoyancy_n * emerged_fraction(depth_m, self.hull_height_m)
+        d1, d2, d3 = down_body
+        y1, y2, y3 = self._r_b_m
+        return [-lost * d1, -lost * d2, -lost * d3,
+                -lost * (y2 * d3 - y3 * d2), -lost * (y3 * d1 - y1 * d3), -lost * (y1 * d2 - y2 * d1)]
 
     def coriolis(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(ν) = C_RB(ν) + C_A(ν_r) [6×6] (`coriolis_from_mass` of each, in float arithmetic); ν_r defaults

@@ -2,8 +2,9 @@
 
 One function for every side: the sim packs it into HIL_SENSOR (`sim.hil`), the tests check the wire against
 it.
-The water has no surface in the model: above the surface (depth < 0) the formula carries on, as ArduSub
-SITL's `AP_Baro::SimpleUnderWaterAtmosphere` does.
+The sensor is at CO. Above the surface (depth < 0, by at most half the hull's height: the plant's hull loses
+its buoyancy as it emerges) the formula carries on, as ArduSub SITL's `AP_Baro::SimpleUnderWaterAtmosphere`
+does.
 """
 
 SEA_LEVEL_PRESSURE_HPA = 1013.25

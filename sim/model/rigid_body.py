@@ -1,7 +1,8 @@
 """The nonlinear integrator's model and steps: ẋ of x = [p_ned (3), q (4), ν (6)], RK4 and exponential RK4.
 
 ṗ = R(q) v (Fossen eq. 2.72), q̇ = ½ q ⊗ [0, ω] (eq. 2.86) and ν̇ of `VehicleDynamics.nu_dot` (eq. 10.1)
-with the current in body axes, written out in plain float arithmetic with the vehicle's constants bound once:
+with the current in body axes (and near the surface g(η) with `VehicleDynamics.surface_restoring`), written
+out in plain float arithmetic with the vehicle's constants bound once:
 a step makes no lists or arrays per stage, only its floats (numpy's per-call cost on 3- and 6-vectors, and
 Python's on small lists, would dominate). The rounding differs from `nu_dot`'s (other groupings of the same
 sums), nothing else.
@@ -12,7 +13,7 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from sim.model.dynamics import VehicleDynamics
+from sim.model.dynamics import VehicleDynamics, emerged_fraction
 from sim.model.kinematics import rotation_from_quat
 
 
@@ -41,17 +42,17 @@ class RigidBody:
         px, py, pz, qw, qx, qy, qz, u, v, w, p, q, r = x
         half, sixth = 0.5 * h, h / 6.0
         for _ in range(substeps):
-            a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = f(qw, qx, qy, qz, u, v, w, p, q, r)
+            a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12, a13 = f(pz, qw, qx, qy, qz, u, v, w, p, q, r)
             b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12, b13 = f(
-                qw + half * a4, qx + half * a5, qy + half * a6, qz + half * a7, u + half * a8,
+                pz + half * a3, qw + half * a4, qx + half * a5, qy + half * a6, qz + half * a7, u + half * a8,
                 v + half * a9, w + half * a10, p + half * a11, q + half * a12, r + half * a13,
             )  # fmt: skip
             c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13 = f(
-                qw + half * b4, qx + half * b5, qy + half * b6, qz + half * b7, u + half * b8,
+                pz + half * b3, qw + half * b4, qx + half * b5, qy + half * b6, qz + half * b7, u + half * b8,
                 v + half * b9, w + half * b10, p + half * b11, q + half * b12, r + half * b13,
             )  # fmt: skip
             d1, d2, d3, d4, d5, d6, d7, d8, d9, d10, d11, d12, d13 = f(
-                qw + h * c4, qx + h * c5, qy + h * c6, qz + h * c7, u + h * c8,
+                pz + h * c3, qw + h * c4, qx + h * c5, qy + h * c6, qz + h * c7, u + h * c8,
                 v + h * c9, w + h * c10, p + h * c11, q + h * c12, r + h * c13,
             )  # fmt: skip
             px += sixth * (a1 + 2.0 * (b1 + c1) + d1)
@@ -79,7 +80,7 @@ class RigidBody:
         f = self.derivative_function(tau, current_ned)
 
         def rest(u, L):
-            return np.array(f(*u[3:].tolist())) - L @ u
+            return np.array(f(*u[2:].tolist())) - L @ u
 
         u = np.array(x, float)
         k0 = np.zeros((7, 6))
@@ -107,8 +108,9 @@ class RigidBody:
         return ops
 
     def derivative_function(self, tau, current_ned):
-        """f(qw, qx, qy, qz, u, v, w, p, q, r) → ẋ (13 floats) under the held wrench tau (6 floats, body FRD
-        [N, N·m]) and current (3 floats, NED [m/s], or None: still water); ẋ does not depend on p_ned."""
+        """f(z, qw, qx, qy, qz, u, v, w, p, q, r) → ẋ (13 floats) under the held wrench tau (6 floats, body
+        FRD [N, N·m]) and current (3 floats, NED [m/s], or None: still water); of p_ned only the depth z
+        [m] counts, and only where the hull meets the surface."""
         return self._bind(tau, current_ned)
 
 
@@ -158,7 +160,7 @@ class _ExponentialOperators:
 def _derivative_binder(constants):
     """bind(tau, current_ned) → the derivative f of `RigidBody.derivative_function`, the vehicle's constants
     (`VehicleDynamics.nu_dot_constants`) unpacked once."""
-    ms_rb, ms_a, d_lin, m_inv, m_a_linear, d_quad, arm, fw = constants
+    ms_rb, ms_a, d_lin, m_inv, m_a_linear, d_quad, arm, fw, buoyancy, r_b, hull_m, surface_m = constants
     (rb1, rb2, rb3, rb4, rb5, rb6), rb_off = ms_rb
     (ad1, ad2, ad3, ad4, ad5, ad6), a_off = ms_a
     (dl1, dl2, dl3, dl4, dl5, dl6), dl_off = d_lin
@@ -166,13 +168,14 @@ def _derivative_binder(constants):
     (ma1, ma2, ma3, _, _, _), ma_off = m_a_linear
     dq1, dq2, dq3, dq4, dq5, dq6 = d_quad
     k1, k2, k3 = arm
+    y1, y2, y3 = r_b
 
     def bind(tau, current_ned):
         t1, t2, t3, t4, t5, t6 = tau
         still = current_ned is None
         cn, ce, cd = (0.0, 0.0, 0.0) if still else current_ned
 
-        def f(qw, qx, qy, qz, u, v, w, p, q, r):
+        def f(pz, qw, qx, qy, qz, u, v, w, p, q, r):
             # R(q) body → NED (Fossen eq. 2.72); its last row is the NED down axis in body axes
             xx, yy, zz = qx * qx, qy * qy, qz * qz
             xy, xz, yz, wx, wy, wz = qx * qy, qx * qz, qy * qz, qw * qx, qw * qy, qw * qz
@@ -251,6 +254,14 @@ def _derivative_binder(constants):
             h4 += k2 * r33 - k3 * r32
             h5 += k3 * r31 - k1 * r33
             h6 += k1 * r32 - k2 * r31
+            if pz < surface_m:  # the hull's top is out: L = B·emerged no longer lifts (surface_restoring)
+                lost = buoyancy * emerged_fraction(pz, hull_m)
+                h1 += lost * r31
+                h2 += lost * r32
+                h3 += lost * r33
+                h4 += lost * (y2 * r33 - y3 * r32)
+                h5 += lost * (y3 * r31 - y1 * r33)
+                h6 += lost * (y1 * r32 - y2 * r31)
             if mi_off:
                 h = h1, h2, h3, h4, h5, h6
                 n1, n2, n3, n4, n5, n6 = _plus_off(

@@ -36,6 +36,8 @@ class Thrusters:
         Normalisation of the actuator command on the HIL link: command = thrust_n / rating_n.
     min_thrust_n, max_thrust_n : (n,) ndarray
         Saturation limits [N] (±inf when unlimited).
+    position_m : (n, 3) ndarray
+        Where each thruster is, body FRD about CO [m]: one above the surface pushes nothing (`sim.plant`).
     time_constant_s : float
         First-order lag of the produced thrust (0: none).
     pwm_us, pwm_thrust_n : (k,) ndarray
@@ -50,6 +52,7 @@ class Thrusters:
     rating_n: np.ndarray
     min_thrust_n: np.ndarray
     max_thrust_n: np.ndarray
+    position_m: np.ndarray
     time_constant_s: float = 0.0
     pwm_us: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     pwm_thrust_n: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
@@ -148,6 +151,9 @@ class VehicleModel:
         What `--sensor-noise preset` adds to the state the autopilot receives (none: exact measurements).
     battery : BatterySpec or None
         The simulated battery the autopilot reports (None: no battery monitor).
+    hull_height_m : float
+        The hull's vertical extent, centred on CO [m]: where it meets the surface it loses buoyancy in
+        proportion to the part above the water (`sim.model.dynamics.emerged_fraction`).
     """
 
     name: str
@@ -159,6 +165,7 @@ class VehicleModel:
     r_b_m: np.ndarray
     gravity_m_s2: float
     buoyancy_n: float
+    hull_height_m: float
     added_mass: np.ndarray
     linear_damping: np.ndarray
     quadratic_damping: np.ndarray
@@ -172,6 +179,11 @@ class VehicleModel:
     @property
     def weight_n(self) -> float:
         return self.mass_kg * self.gravity_m_s2
+
+    @property
+    def surface_depth_m(self) -> float:
+        """The depth of CO with the hull's top at the surface [m]: shallower, the hull emerges."""
+        return 0.5 * self.hull_height_m
 
     @property
     def mass_rb(self) -> np.ndarray:
@@ -242,6 +254,7 @@ def _vehicle(top: Table) -> VehicleModel:
         r_b_m=rb.value("r_b_m", numbers(3)),
         gravity_m_s2=rb.value("gravity_m_s2", _positive),
         buoyancy_n=rb.value("buoyancy_n", number),
+        hull_height_m=rb.value("hull_height_m", _positive),
         added_mass=hydro.value("added_mass", _matrix_6x6),
         linear_damping=hydro.value("linear_damping", _matrix_6x6),
         quadratic_damping=hydro.value("quadratic_damping", numbers(6)),
@@ -332,6 +345,7 @@ def _thrusters(t: Table) -> Thrusters:
         rating_n=rating,
         min_thrust_n=np.full(n, t.value("min_thrust_n", number, -np.inf)),
         max_thrust_n=np.full(n, t.value("max_thrust_n", number, np.inf)),
+        position_m=positions,
         time_constant_s=t.value("time_constant_s", number, 0.0),
         pwm_us=pwm_us,
         pwm_thrust_n=pwm_thrust_n,
