@@ -5,6 +5,7 @@ MISSION_ACK INVALID_PARAM5_X and the stored mission stays; the limit parameters 
 yaw-rate setpoint turns the target for the 3 s a velocity setpoint lasts, clamped to 90°/s, and one streamed
 in the body frame with a forward speed flies the vehicle round (MAVSDK's "fly a circle")."""
 
+import itertools
 import math
 
 import pytest
@@ -123,21 +124,24 @@ def test_a_yaw_rate_turns_the_target_for_three_seconds_within_its_bound(gcs):
 
 
 def test_a_body_velocity_with_a_yaw_rate_flies_round(gcs):
-    """Forward 0.3 m/s and 0.3 rad/s in BODY_NED, streamed once per target report for 15 s of sim time, as
-    MAVSDK's `set_velocity_body` streams it: the vehicle turns more than 2.5 rad and its track with it."""
+    """Forward 0.3 m/s and 0.3 rad/s in BODY_NED, streamed once per attitude report for 15 s of sim time, as
+    MAVSDK's `set_velocity_body` streams it: the vehicle turns more than 2.5 rad, and its track (the chords
+    between points 0.3 m apart) with it."""
     start = gcs.wait("ATTITUDE")
     first = gcs.wait("LOCAL_POSITION_NED")
-    turned, last_yaw, track = 0.0, start.yaw, []
+    turned, last_yaw, track = 0.0, start.yaw, [(first.x, first.y)]
     while True:
         setpoint(gcs, MASK_VELOCITY_YAW_RATE, vx=0.3, yaw_rate=0.3, frame=mavlink.MAV_FRAME_BODY_NED)
         m = gcs.wait("ATTITUDE")
         turned += math.remainder(m.yaw - last_yaw, math.tau)
         last_yaw = m.yaw
         p = gcs.wait("LOCAL_POSITION_NED")
-        track.append((p.vx, p.vy))
+        if math.dist((p.x, p.y), track[-1]) >= 0.3:
+            track.append((p.x, p.y))
         if m.time_boot_ms - start.time_boot_ms > 15_000:
             break
     assert turned > 2.5
-    headings = [math.atan2(vy, vx) for vx, vy in track[len(track) // 3 :] if math.hypot(vx, vy) > 0.1]
-    assert max(headings) - min(headings) > 1.5  # the track turned, not only the hull
+    chords = [math.atan2(b[1] - a[1], b[0] - a[0]) for a, b in itertools.pairwise(track)]
+    track_turned = sum(math.remainder(b - a, math.tau) for a, b in itertools.pairwise(chords))
+    assert track_turned > 1.5, track  # the track turned, not only the hull
     setpoint(gcs, MASK_POSITION_YAW, first.x, first.y, first.z)  # back
