@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from test_gcs_mavsdk import connected, first
 
 from autopilot.gcs_link.geodetic import Origin
+from sim.scenario import HOVER_TARGET
 from sim.wire.names import Mode
 
 SPEEDUP = "10"  # the examples sleep in wall time: ten sim seconds for each, enough to get there
@@ -84,15 +85,15 @@ def test_info_params_telemetry_and_the_refusals(sitl, tmp_path):
 @pytest.mark.slow
 def test_offboard_and_mission(sitl, tmp_path):
     with vehicle_link(sitl.gcs_port) as (link, v):
-        start = position(v)
         with link.inbox(v.sysid, "STATUSTEXT") as texts:
             with Example("offboard_position_ned.py", sitl.api_port, tmp_path) as example:
                 out = example.finish(90)
             refused = {m.text for m in arrived(texts)}
         assert out[-1] == "-- Stopping offboard" and out[-2].startswith("-- Go 0m North, 10m East, 0m Down")
         # all its setpoints are at 0 or 5 m above the water, above SURFACE_DEPTH: refused, the vehicle holds
+        # the target it armed with, the hover scenario's
         assert any(t.startswith("Target refused: above SURFACE_DEPTH") for t in refused)
-        assert math.dist(position(v), start) < 0.5
+        assert math.dist(position(v), HOVER_TARGET[:3]) < 0.5
         assert v.mode is Mode.POSITION_HOLD  # offboard.stop(): PX4's hold
 
         with Example("offboard_velocity_ned.py", sitl.api_port, tmp_path) as example:
