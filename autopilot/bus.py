@@ -40,7 +40,8 @@ class BusPublisher(Component):
         drop = zenoh.CongestionControl.DROP
         self._control = session.declare_publisher(key(sysid, CONTROL_TOPIC), congestion_control=drop)
         self._status = session.declare_publisher(key(sysid, STATUS_TOPIC), congestion_control=drop)
-        self.seq = 0
+        self.seq = 0  # control samples published
+        self.steps = 0  # control steps, published or not (nobody subscribed)
         self._last_frame_s: float | None = None
         self._next_status_s = -math.inf
         self.refused: Callable[[], dict[str, int]] = dict  # refused packets by reason (the GCS link's)
@@ -48,6 +49,9 @@ class BusPublisher(Component):
     def after_control_step(self, now_s: float) -> None:
         period_us = 0.0 if self._last_frame_s is None else (now_s - self._last_frame_s) * 1e6
         self._last_frame_s = now_s
+        self.steps += 1
+        if not self._control.matching_status.matching:  # nobody listens: spare the step its sample
+            return
         loop_us = (time.monotonic() - now_s) * 1e6
         self._control.put(encode(control_sample(self.seq, self.core, loop_us, period_us)))
         self.seq += 1
@@ -70,7 +74,7 @@ class BusPublisher(Component):
             controller=core.controller_name,
             failsafes=[] if core.failsafe is None else [core.failsafe],
             sim_frame_age_s=frame_age_s,
-            frames=self.seq,
+            frames=self.steps,
             thrust_rating_n=core.vehicle.thrusters.rating_n.tolist(),
             control_rate_hz=float(core.vehicle.control_rate_hz),
             params={

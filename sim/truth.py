@@ -37,7 +37,7 @@ class TruthPublisher:
     on `tidehold/<sysid>/sim/truth`, congestion control DROP (the sim never waits for a slow subscriber).
 
     Its session opens in the background (the sim starts before the autopilot's router): steps made before it
-    is open are not published, and `seq` counts the published ones.
+    is open, or while no subscriber matches the key, are not published, and `seq` counts the published ones.
     """
 
     def __init__(self, endpoints: ZenohEndpoints, sysid: int, vehicle: VehicleModel):
@@ -55,8 +55,9 @@ class TruthPublisher:
     def __call__(
         self, plant: Plant, env: Environment, start: PlantState, thrust_command_n, armed: bool
     ) -> None:
-        """Publish the step `plant` just made from `start` under `env`."""
-        if self._publisher is None:
+        """Publish the step `plant` just made from `start` under `env`; nothing while nobody subscribes (the
+        sample costs the lockstep's busiest side tens of µs a step)."""
+        if self._publisher is None or not self._publisher.matching_status.matching:
             return
         s = plant.state
         sample = TruthSample(
