@@ -123,10 +123,23 @@ def test_a_yaw_rate_turns_the_target_for_three_seconds_within_its_bound(gcs):
     assert "not finite" in gcs.wait_text("Setpoint refused")
 
 
-def test_a_body_velocity_with_a_yaw_rate_flies_round(gcs):
+@pytest.fixture(scope="module")
+def paced_gcs():
+    """A ground station on a SITL at a bounded speed-up: a stream sent once per telemetry message (wall time)
+    must come more often than the 3 s of sim time a velocity setpoint lasts."""
+    with Sitl(speedup="8", autopilot_args=("--controller", "lqr")) as sitl:
+        c = armed_in_guided(sitl.gcs_port)
+        try:
+            yield c
+        finally:
+            c.close()
+
+
+def test_a_body_velocity_with_a_yaw_rate_flies_round(paced_gcs):
     """Forward 0.3 m/s and 0.3 rad/s in BODY_NED, streamed once per attitude report for 15 s of sim time, as
     MAVSDK's `set_velocity_body` streams it: the vehicle turns more than 2.5 rad, and its track (the chords
     between points 0.3 m apart) with it."""
+    gcs = paced_gcs
     start = gcs.wait("ATTITUDE")
     first = gcs.wait("LOCAL_POSITION_NED")
     turned, last_yaw, track = 0.0, start.yaw, [(first.x, first.y)]
