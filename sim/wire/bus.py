@@ -155,6 +155,9 @@ def open_session(endpoints: ZenohEndpoints) -> zenoh.Session:
         raise BusError(f"cannot open the Zenoh session: {_reason(error)}") from error
 
 
+CLOSE_WAIT_S = 0.5  # how long `SessionLater.close` lets an open in progress finish
+
+
 class SessionLater:
     """A client session opened in a background thread, for a process that must run before its router is up:
     `session` is None until it is open (what is published before that is not sent).
@@ -193,6 +196,10 @@ class SessionLater:
             self._closed.set()
             if self.session is not None:
                 self.session.close()
+        # An open that completes while the interpreter shuts down runs Python on a dying thread (glibc aborts
+        # the process): let one that is about to complete finish here; one still waiting for its router stays
+        # blocked in native code, harmless at exit.
+        self._thread.join(CLOSE_WAIT_S)
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
