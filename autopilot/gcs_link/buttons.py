@@ -87,11 +87,9 @@ class Buttons:
 
 def run(core, function: int) -> None:
     """One button function on the core (those Tidehold has no part for do nothing)."""
-    if function == ARM_TOGGLE:
-        core.disarm() if core.armed else core.arm()
-    elif function == ARM:
-        core.arm()
-    elif function == DISARM:
+    if function == DISARM or (function == ARM_TOGGLE and core.armed):
         core.disarm()
+    elif function in (ARM_TOGGLE, ARM):
+        core.arm()
     elif function in MODES:
         core.set_mode(MODES[function])
