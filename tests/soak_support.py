@@ -9,7 +9,6 @@ from pathlib import Path
 
 from sitl_support import (
     autopilot_args,
-    csv_rows,
     free_tcp_port,
     free_udp_port,
     read_csv,
@@ -49,6 +48,30 @@ def rss_kb(pid: int) -> int:
     return 0
 
 
+class RowCounter:
+    """The data rows of a CSV file a process is writing, counted from the bytes added since the last look
+    (reading the whole file at each sample would cost O(rows²) over a 4.3 M-row run)."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._file = None
+        self._newlines = 0
+
+    def rows(self) -> int:
+        if self._file is None:
+            try:
+                self._file = self.path.open("rb")
+            except FileNotFoundError:
+                return 0
+        while chunk := self._file.read(1 << 20):
+            self._newlines += chunk.count(b"\n")
+        return max(self._newlines - 1, 0)
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+
+
 def soak(log: Path, sim_s: float, timeout_s: float) -> SoakResult:
     """Run `sim_s` of sim time; the samples and the hover. Writes plant.csv and steps.csv into `log`."""
     sim_port, zenoh_port = free_udp_port(), free_tcp_port()
@@ -60,13 +83,15 @@ def soak(log: Path, sim_s: float, timeout_s: float) -> SoakResult:
     steps = round(sim_s * 50)
     result = SoakResult(steps)
     deadline = time.monotonic() + timeout_s
+    plant_rows = RowCounter(log / "plant.csv")
     try:
         while sim.poll() is None and time.monotonic() < deadline:
             result.samples.append(
-                (time.monotonic(), csv_rows(log / "plant.csv"), rss_kb(autopilot.pid), rss_kb(sim.pid))
+                (time.monotonic(), plant_rows.rows(), rss_kb(autopilot.pid), rss_kb(sim.pid))
             )
             time.sleep(SAMPLE_S)
     finally:
+        plant_rows.close()
         sim_err, autopilot_err = stop_all(sim, autopilot)
     assert sim.returncode == 0, f"{sim_err}\n{autopilot_err}"
     header, truth = read_csv(log / "plant.csv")

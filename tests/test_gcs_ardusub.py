@@ -7,16 +7,18 @@ take a few wall seconds at the SITL's speed-up. Adaptations are noted where they
 
 import math
 import threading
+from pathlib import Path
 
 import pytest
-from gcs_support import Client, Launched, Sitl, armed, ground_station, mavlink, stop
+from gcs_support import Client, Launched, Sitl, armed, ground_station, mavlink, stop, upload_list
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
+from gcs import wpl
 from sim.model.kinematics import quat_from_euler
 from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
 
-GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
+GUIDED, POSHOLD, ALT_HOLD, MANUAL, AUTO = 4, 16, 2, 19, 3
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
 # A bounded speed-up: the sticks' timeout runs on the wall clock and the tests sample the telemetry, so at
 # --speedup max their sim time per wall second (and so the outcome) would depend on the machine's load.
@@ -475,6 +477,50 @@ def test_mission_items_flown_with_current_and_reached(gcs):
     # the first MISSION_CURRENT (1, sent as AUTO starts) may come before the recording does
     assert currents[-5:] == [1, 3, 1, 3, 5] or currents == [3, 1, 3, 5]
     assert gcs.wait("LOCAL_POSITION_NED").z < 1.0  # surfaced
+
+
+SUB_MISSION = Path(__file__).parent / "ardusub" / "sub_mission.txt"  # ArduPilot's file, unchanged
+ARDUSUB_HOME = Origin(33.810313, -118.393867, 0.0)  # ardusub.py's SITL home, where the mission is laid out
+# Item 4 is one turn of 50 m radius plus the 100 m to it: 420 m, beyond 400 s at bluerov2-heavy's ~0.9 m/s
+# (ArduSub SITL's vectored frame is faster); twice the autotest's 400 s for it.
+LOITER_TURN_TIMEOUT_S = 800
+
+
+def test_dive_mission_flies_ardusubs_sub_mission():
+    """ardusub.py DiveMission: ArduSub's own sub_mission.txt (three waypoints 50 m deep, one loiter turn of
+    50 m radius at 25 m, NAV_LAND: surface at a location), armed, AUTO, `wait_waypoint(1, 5, max_dist=5)`:
+    MISSION_CURRENT steps on through the items, each within 400 sim s of the one before, in AUTO throughout,
+    until item 5 is current with NAV_CONTROLLER_OUTPUT's wp_dist under 5 m. Adapted: the vehicle is put at
+    ArduSub's SITL home by moving the origin (SET_GPS_GLOBAL_ORIGIN) and setting home there; the loiter
+    turn gets 800 s (LOITER_TURN_TIMEOUT_S); Tidehold's default limits stay on (the mission keeps within
+    300 m of home). Its own SITL at full speed: nothing here runs on the wall clock."""
+    with Sitl() as sitl, ground_station(sitl.gcs_port) as c:
+        p = c.wait("LOCAL_POSITION_NED")
+        lat, lon, _ = ARDUSUB_HOME.to_geodetic((-p.x, -p.y, 0.0))  # the origin that puts the vehicle there
+        c.mav.set_gps_global_origin_send(c.sysid, round(lat * 1e7), round(lon * 1e7), 0)
+        c.wait("GPS_GLOBAL_ORIGIN", lambda m: m.latitude == round(lat * 1e7), timeout_s=5)
+        assert c.command(mavlink.MAV_CMD_DO_SET_HOME, 1).result == mavlink.MAV_RESULT_ACCEPTED
+        items = wpl.read(SUB_MISSION)
+        messages = [item.message((c.sysid, 1), seq, seq == 0) for seq, item in enumerate(items)]
+        assert upload_list(c, messages, mavlink.MAV_MISSION_TYPE_MISSION).type == mavlink.MAV_MISSION_ACCEPTED
+        arm(c)
+        set_mode(c, AUTO)
+        current, started_ms, timeline = 0, c.wait("SYSTEM_TIME").time_boot_ms, []
+        while True:
+            m = c.recv(5)
+            assert m is not None, "telemetry stopped"
+            kind = m.get_type()
+            if kind == "HEARTBEAT":
+                assert m.custom_mode == AUTO, f"left AUTO: {m.custom_mode}, {timeline}"
+            elif kind == "SYSTEM_TIME":
+                timeout_s = LOITER_TURN_TIMEOUT_S if current == 4 else 400
+                assert m.time_boot_ms - started_ms < timeout_s * 1000, f"item {current + 1}: {timeline}"
+            elif kind == "MISSION_CURRENT" and m.seq > current:
+                current, started_ms = m.seq, c.wait("SYSTEM_TIME").time_boot_ms
+                timeline.append((current, started_ms))
+            elif kind == "NAV_CONTROLLER_OUTPUT" and current == 5 and m.wp_dist < 5:
+                break
+        assert [seq for seq, _ in timeline] == [1, 2, 3, 4, 5]
 
 
 def test_set_position_target_global_int_moves_the_vehicle(gcs):
