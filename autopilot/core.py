@@ -48,6 +48,10 @@ MAX_YAW_RATE_RAD_S = math.radians(90.0)  # yaw-rate setpoints beyond are clamped
 ATTITUDE_TIMEOUT_S = {Mode.GUIDED: 1.0, Mode.DEPTH_HOLD: 5.0}
 GUIDED_LEAN_MAX_RAD = math.radians(45.0)  # GUIDED scales roll and pitch to this tilt: ArduSub's ANGLE_MAX
 DEPTH_HOLDING = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD)  # ArduSub's modes that run `ModeAlthold::control_depth`
+# The modes that fly to a depth: refused while it is unknown, left for MANUAL when it is lost, as ArduSub's
+# altitude-requiring modes (`Sub::set_mode`, `Sub::failsafe_sensors_check`; SURFACE is left too, and can be
+# entered again: it then pushes up at SFC_NOBARO_THST, ArduSub's `nobaro_mode`)
+NEEDS_DEPTH = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO, Mode.CIRCLE)
 EVENTS_KEPT = 100  # events and reached seqs nobody drained are dropped, oldest first
 
 
@@ -133,6 +137,10 @@ class AutopilotCore:
     blend_s : crossfade time of a controller or settings switch [s of sim time]; 0 switches at once
     default_acceptance_radius_m : a waypoint's acceptance radius when it gives 0 [m] (param WP_RADIUS)
     depth_rate_m_s : DEPTH_HOLD's target depth rate at full pilot z [m/s]
+
+    A state frame whose depth (z) alone is NaN, MAVLink's unknown, is a failed depth sensor, not a non-finite
+    state: the last known depth stands in for it in `x12` (held, never flown to), `depth_known` is False, and
+    the depth modes are refused or left as ArduSub does; SURFACE then pushes up with a fixed thrust.
     """
 
     def __init__(
@@ -160,6 +168,8 @@ class AutopilotCore:
         self.speed_m_s = math.inf  # GUIDED and AUTO's speed over ground (WP_SPD, DO_CHANGE_SPEED)
         self.pilot_speed_m_s = 1.0  # POSITION_HOLD: the held position's speed at full stick (PILOT_SPEED)
         self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
+        # SURFACE without depth: this % of the full upward thrust (SFC_NOBARO_THST; ArduSub's default, 10 %)
+        self.surface_nobaro_thrust_pct = 10.0
 
         self.armed = False
         self.mode = Mode.POSITION_HOLD
@@ -169,6 +179,8 @@ class AutopilotCore:
         self.x12 = np.full(12, np.nan)
         self.sensors: SensorReading | None = None  # the simulated sensors' fresh reading (`set_sensors`)
         self._finite = False  # whether x12 is all finite (control_step, which alone sets x12, keeps it)
+        self.depth_known = True  # False while the state frames' depth is unknown (its sensor failed)
+        self._nobaro = False  # SURFACE entered without a depth: a fixed thrust up (ArduSub's `nobaro_mode`)
         self.last_step: ControlStep | None = None
         self.thrust_n = np.zeros(vehicle.thrusters.count)
         self.mission: list[Waypoint] = []
@@ -196,21 +208,41 @@ class AutopilotCore:
         """One control step on the state frame x12 (12,) at sim time time_usec; returns thrust_n (n,) [N].
 
         Zero thrust, and the controller's memory not advanced, when disarmed, in failsafe or on a non-finite
-        state. Whatever is sent, the controller hears it (`applied`): every frame, so it knows the steps it
-        did not make.
+        state (a NaN depth alone is an unknown depth: the last known one stands in). Whatever is sent, the
+        controller hears it (`applied`): every frame, so it knows the steps it did not make.
         """
         dt_s = max(time_usec - self.time_usec, 0) * 1e-6 if self._frames else 0.0
         was_finite = self._finite
-        self.time_usec, self.x12 = int(time_usec), np.array(x12, float).reshape(12)
+        frame = np.array(x12, float).reshape(12)
+        # in floats: np.isfinite and its reduction cost several times more on 12 values
+        values = frame.tolist()
+        finite = all(map(math.isfinite, values))
+        if not finite and math.isnan(values[DOWN]) and was_finite:
+            values[DOWN] = float(self.x12[DOWN])  # the last known depth, held
+            if all(map(math.isfinite, values)):  # the depth alone unknown: its sensor failed
+                frame[DOWN], finite = values[DOWN], True
+                self._depth_lost()
+        elif finite and not self.depth_known:
+            self.depth_known = True  # back: as ArduSub, the modes it left are not entered again
+        self.time_usec, self.x12 = int(time_usec), frame
         self._frames += 1
         self.last_step = None
-        # in floats: np.isfinite and its reduction cost several times more on 12 values
-        self._finite = finite = all(map(math.isfinite, self.x12.tolist()))
+        self._finite = finite
         if self.armed and was_finite and not finite:
             self._event(CRITICAL, "State not finite: thrusters stopped")
         self.thrust_n = self._thrust(dt_s, finite)
         self._control.applied(self.thrust_n)
         return self.thrust_n
+
+    def _depth_lost(self) -> None:
+        """The depth sensor failed (ArduSub's `failsafe_sensors_check`): said once, and a mode that flies to a
+        depth, or SURFACE, is left for MANUAL."""
+        if not self.depth_known:
+            return
+        self.depth_known = False
+        self._event(CRITICAL, "Depth sensor error!")
+        if self.mode in NEEDS_DEPTH or self.mode is Mode.SURFACE:
+            self.set_mode(Mode.MANUAL)
 
     def _thrust(self, dt_s: float, finite: bool) -> np.ndarray:
         """This frame's thrust: zero when disarmed, in failsafe, on a non-finite state or controller fault."""
@@ -315,7 +347,8 @@ class AutopilotCore:
     # ---- requests ---------------------------------------------------------------------------------------
 
     def arm(self) -> Result:
-        """Arm after the pre-arm checks: state frames received, sim link alive, state finite."""
+        """Arm after the pre-arm checks: state frames received, sim link alive, state finite, depth known
+        (ArduPilot's barometer pre-arm check)."""
         if self.armed:
             return OK
         if not self._frames:
@@ -324,6 +357,8 @@ class AutopilotCore:
             return self._refuse(f"Arm: {self.failsafe}")
         if not np.all(np.isfinite(self.x12)):
             return self._refuse("Arm: state not finite")
+        if not self.depth_known:
+            return self._refuse("Arm: depth sensor not healthy")
         self.armed = True
         self._control.reset()
         self._enter(self.mode)
@@ -350,6 +385,9 @@ class AutopilotCore:
             return self._refuse("AUTO: no mission loaded")
         if mode is self.mode:
             return OK
+        if mode in NEEDS_DEPTH and not self.depth_known:  # ArduSub's `control_check_barometer` says why
+            self._event(WARNING, "Depth sensor error.")
+            return self._refuse(f"Mode change failed: {mode.value} need depth")
         if self.mode is Mode.MANUAL:
             self._control.reset()  # it did not run in MANUAL: its memory is stale
         self.mode = mode
@@ -493,6 +531,9 @@ class AutopilotCore:
         """Set up the holds of `mode` from the current state."""
         self._carrot = None
         self._velocity = self._attitude = None
+        self._nobaro = mode is Mode.SURFACE and not self.depth_known
+        if self._nobaro:
+            self._event(WARNING, "Depth sensor error.")  # ArduSub's SURFACE asks `control_check_barometer`
         if mode is Mode.AUTO:
             self._start_waypoint(self.mission_current)
         else:
@@ -517,6 +558,8 @@ class AutopilotCore:
             return None
         if self.mode is Mode.AUTO:
             self._advance_mission()
+        if self.mode is Mode.SURFACE and self._nobaro:
+            return self._nobaro_setpoint()
         if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
             above = np.array([self.x12[NORTH], self.x12[EAST], self.limits.surface_depth_m])
             self.target = Target(above, self.target.yaw_rad)
@@ -554,6 +597,15 @@ class AutopilotCore:
             depth, free = self.x12[DOWN], FREE_XYZ
         self.target = Target(np.array([self.x12[NORTH], self.x12[EAST], depth]), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
+
+    def _nobaro_setpoint(self) -> Setpoint:
+        """SURFACE without depth, ArduSub's nobaro SURFACE: ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST ·
+        0.005 as the pilot's throttle (MANUAL's and STABILIZE's scale: 1 full up, 0.5 none), attitude level
+        at the held heading, the position and the depth free (their error zero: no depth to fly to)."""
+        wrench = np.zeros(6)
+        wrench[2] = -self.surface_nobaro_thrust_pct / 100.0 * self._pilot_scale[2]  # body z down: up is -
+        self.target = Target(self.x12[POS].copy(), self.target.yaw_rad)
+        return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XYZ, wrench)
 
     def _tilted(self, setpoint: Setpoint | None) -> Setpoint | None:
         """The mode's setpoint with the attitude target's roll and pitch while one lasts, else as it is."""

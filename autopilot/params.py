@@ -302,6 +302,14 @@ def definitions(
             for group, hz in STREAM_RATE_DEFAULTS_HZ.items()
         ),
         *button_params(),
+        ParamDef(  # after the buttons: the parameters before keep their index
+            "SFC_NOBARO_THST",
+            10.0,
+            -100.0,
+            100.0,
+            units="%",
+            description="SURFACE without depth: thrust up, of the full (ArduSub's; < 0 down)",
+        ),
     ]
 
 
@@ -471,6 +479,8 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.circle_radius_m = params.value("CIRCLE_RADIUS")
     if "CIRCLE_RATE" in names:
         core.circle_rate_rad_s = math.radians(params.value("CIRCLE_RATE"))
+    if "SFC_NOBARO_THST" in names:
+        core.surface_nobaro_thrust_pct = params.value("SFC_NOBARO_THST")
     return ""
 
 

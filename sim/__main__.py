@@ -74,6 +74,17 @@ def positive(text: str) -> float:
     return value
 
 
+def depth_failure_usec(text: str | None) -> int | None:
+    """`--depth-sensor-fails-at` as sim time [µs] (None: never); ValueError naming the flag when it is not a
+    finite number > 0 of seconds."""
+    if text is None:
+        return None
+    try:
+        return round(positive(text) * 1e6)
+    except (ValueError, argparse.ArgumentTypeError):
+        raise ValueError(f"--depth-sensor-fails-at {text!r}: not a finite number > 0 [s]") from None
+
+
 def speedup(text: str) -> float | None:
     """`--speedup`: a positive factor, or "max" (None: no pacing)."""
     if text == "max":
@@ -218,6 +229,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "[sensor_noise] (default off)",
     )
     p.add_argument(
+        "--depth-sensor-fails-at",
+        default=None,
+        metavar="SECONDS",
+        help="the depth sensor fails at this sim time: no pressure in HIL_SENSOR, ODOMETRY z NaN "
+        "(default: never)",
+    )
+    p.add_argument(
         "--log", type=Path, default=None, help="directory for plant.csv, the ground truth per step"
     )
     add_zenoh_arguments(p)
@@ -231,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
 def run(args: argparse.Namespace) -> int:
     try:
         scenario, integrator = choose_scenario(args.vehicle, args.scenario, args.seed)
+        fails_usec = depth_failure_usec(args.depth_sensor_fails_at)
     except ValueError as error:
         print(f"tidehold-sim: {error}", file=sys.stderr)
         return 2
@@ -265,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
         args.resend_ms / 1000,
         PollBudget(enabled=not args.no_poll),
     )
-    encoder = StateFrameEncoder(instance_sysid(args.instance), scenario.vehicle.gravity_m_s2)
+    encoder = StateFrameEncoder(instance_sysid(args.instance), scenario.vehicle.gravity_m_s2, fails_usec)
     plant = Plant(scenario.vehicle, scenario.initial, integrator)
     steps = None if args.duration is None else round(args.duration / scenario.dt_s)
     observers = [truth]

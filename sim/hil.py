@@ -2,11 +2,11 @@
 
 Each step the sim sends a state frame of two datagrams, `ODOMETRY` (the state: world NED position, attitude
 quaternion body FRD → NED, body FRD velocities; ground truth, or as measured with sensor noise) and then
-`HIL_SENSOR` (accelerometer, gyro, pressure of the same state), both
-stamped with the sim time `time_usec`, to the address the autopilot last sent from. It then waits for the
-`HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes
-within the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are
-dropped and counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer
+`HIL_SENSOR` (accelerometer, gyro, pressure of the same state; no pressure, and z NaN in ODOMETRY, once
+the depth sensor failure of `--depth-sensor-fails-at` has happened), both stamped with the sim time
+`time_usec`, to the address the autopilot last sent from. It then waits for the `HIL_ACTUATOR_CONTROLS`
+stamped with the same time (lockstep), resending the state frame when none comes within the resend timeout,
+so a lost datagram never deadlocks either side. Answers for another time are dropped and counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer
 once the old one has gone silent, and gets the state frame at once. See docs/sitl.md.
 """
 
@@ -31,9 +31,11 @@ from sim.wire.fastpath import (
     ODOMETRY,
     ODOMETRY_POSE,
     ODOMETRY_TIME,
+    SENSOR_FIELDS_UPDATED,
     SENSOR_IMU,
     SENSOR_PRESSURE,
     SENSOR_PRESSURE_ALT,
+    SENSOR_TEMPERATURE,
     SENSOR_TIME,
 )
 from sim.wire.lockstep_wait import PollBudget
@@ -50,14 +52,26 @@ SENSOR_FIELDS = (
     | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
     | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
 )
+# What a failed depth sensor no longer updates (the temperature is the pressure sensor's)
+DEPTH_SENSOR_FIELDS = (
+    mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
+    | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
+    | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
+)
 SIM_COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the sim is not a MAVLink autopilot; any fixed id serves
 PEER_TIMEOUT_S = 0.5  # an autopilot says hello every 0.1 s when it has nothing to answer: this one is gone
 
 
 class StateFrameEncoder:
-    """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, into preallocated wire values."""
+    """Packs a step's state frame, ODOMETRY and HIL_SENSOR datagrams, into preallocated wire values.
 
-    def __init__(self, system_id: int, gravity_m_s2: float):
+    From sim time depth_sensor_fails_usec on (None: never) the depth sensor has failed: HIL_SENSOR carries no
+    pressure (fields_updated without its bits, the values 0) and ODOMETRY's z is NaN, MAVLink's unknown (the
+    vehicle's navigation has no depth without it; its body velocities, a DVL's, stay known).
+    """
+
+    def __init__(self, system_id: int, gravity_m_s2: float, depth_sensor_fails_usec: int | None = None):
+        self.depth_sensor_fails_usec = depth_sensor_fails_usec
         self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=SIM_COMPONENT_ID)
         self.gravity_m_s2 = gravity_m_s2
         unknown_covariance = [math.nan] + [0.0] * 20  # "NaN in the first element: unknown"
@@ -84,7 +98,12 @@ class StateFrameEncoder:
         o = self._odometry
         o[ODOMETRY_TIME] = time_usec
         o[ODOMETRY_POSE] = [*state.pos_ned_m.tolist(), *state.quat.tolist(), *state.nu_body.tolist()]
+        if self._depth_failed(time_usec):
+            o[ODOMETRY_POSE.start + 2] = math.nan  # z
         return ODOMETRY.pack(self._mav, o)
+
+    def _depth_failed(self, time_usec: int) -> bool:
+        return self.depth_sensor_fails_usec is not None and time_usec >= self.depth_sensor_fails_usec
 
     def sensor(self, time_usec: int, state: PlantState, specific_force_body: np.ndarray) -> bytes:
         """The HIL_SENSOR datagram: accelerometer = specific_force_body (3,) [m/s²], gyro = body rates
@@ -95,6 +114,9 @@ class StateFrameEncoder:
         s[SENSOR_TIME] = time_usec
         s[SENSOR_IMU] = [*specific_force_body.tolist(), *state.nu_body[3:].tolist()]
         s[SENSOR_PRESSURE], s[SENSOR_PRESSURE_ALT] = pressure_hpa(depth_m, self.gravity_m_s2), -depth_m
+        if self._depth_failed(time_usec):
+            s[SENSOR_PRESSURE] = s[SENSOR_PRESSURE_ALT] = s[SENSOR_TEMPERATURE] = 0.0
+            s[SENSOR_FIELDS_UPDATED] = SENSOR_FIELDS & ~DEPTH_SENSOR_FIELDS
         return HIL_SENSOR.pack(self._mav, s)
 
 

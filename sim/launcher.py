@@ -18,7 +18,7 @@ from pathlib import Path
 
 from autopilot.gcs_link.options import REBOOT_EXIT_CODE, add_vehicle_arguments, vehicle_argv
 from gcs.web.guard import TOKEN_ENV, new_token
-from sim.__main__ import SENSOR_NOISE_CHOICES, choose_scenario, positive, speedup
+from sim.__main__ import SENSOR_NOISE_CHOICES, choose_scenario, depth_failure_usec, positive, speedup
 from sim.impair import ImpairedRelay, Impairment
 from sim.wire.ports import (
     API,
@@ -56,6 +56,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help=f"multiple of real time or 'max' (default {PAPER_SPEEDUP:g} for paper-auv, else 1)",
     )
     p.add_argument("--duration", type=positive, default=None, help="sim seconds to run, then exit 0")
+    p.add_argument(
+        "--depth-sensor-fails-at",
+        default=None,
+        metavar="SECONDS",
+        help="the sim's depth sensor fails at this sim time (see tidehold-sim --help)",
+    )
     p.add_argument(
         "--sensor-noise",
         choices=SENSOR_NOISE_CHOICES,
@@ -145,6 +151,8 @@ def child_commands(args: argparse.Namespace, relay_port: int | None = None) -> d
         sim += ["--scenario", args.scenario]
     if args.duration is not None:
         sim += ["--duration", repr(args.duration)]
+    if depth_failure_usec(args.depth_sensor_fails_at) is not None:
+        sim += ["--depth-sensor-fails-at", args.depth_sensor_fails_at]
     n, e, d, _, _, yaw = scenario.target_pose
     autopilot = [
         *python,

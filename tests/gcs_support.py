@@ -24,6 +24,8 @@ from pymavlink import mavutil
 
 from autopilot.gcs_link.geodetic import Origin
 from gcs.client import VehicleLink, VehicleState
+from sim.wire.bus import ZenohEndpoints, decoder_for, key, open_session
+from sim.wire.schemas import TRUTH_TOPIC, TruthSample
 
 ROOT = Path(__file__).resolve().parents[1]
 mavlink = mavutil.mavlink
@@ -48,6 +50,7 @@ class Sitl:
         speedup: str = "max",
         autopilot_args: tuple = (),
         scenario: str = "hover",
+        sim_args: tuple = (),
     ):
         self.vehicle = vehicle
         self.gcs_port, self.api_port = free_udp_port(), free_udp_port()
@@ -67,6 +70,7 @@ class Sitl:
             speedup,
             "--zenoh-connect",
             self.zenoh,
+            *sim_args,
         ]
         self.autopilot_args = list(autopilot_args)
         self.sim = self.autopilot = None
@@ -125,6 +129,31 @@ class Sitl:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+class TrueState:
+    """The sim's truth topic (`sim.truth`) heard by a Zenoh peer on a SITL's bus (`Sitl.zenoh`): the latest
+    TruthSample, what the plant does whatever the vehicle knows."""
+
+    def __init__(self, zenoh_endpoint: str, sysid: int = 1):
+        self.latest: TruthSample | None = None
+        self._decode = decoder_for(TruthSample).decode
+        self._session = open_session(ZenohEndpoints("peer", (), (zenoh_endpoint,)))
+        self._session.declare_subscriber(key(sysid, TRUTH_TOPIC), self._on_sample)
+
+    def _on_sample(self, sample) -> None:
+        self.latest = self._decode(sample.payload.to_bytes())
+
+    def depth_m(self) -> float:
+        """The plant's depth (CO's z, NED) [m] at the latest sample; AssertionError before the first."""
+        assert self.latest is not None, "no truth sample heard"
+        return self.latest.pos_ned_m[2]
+
+    def __enter__(self) -> "TrueState":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self._session.close()
 
 
 class Launched:

@@ -59,6 +59,8 @@ CASES = [
     (("sim", "--instance", "7000"), f"--port {HIL.of(7000)} (moved by --instance 7000)"),
     (("sim", "--log", "{d}/a-file"), "not a directory"),
     (("sim", "--vehicle", "{d}/incomplete.toml"), "missing"),
+    (("sim", "--depth-sensor-fails-at", "-5"), "--depth-sensor-fails-at '-5': not a finite number > 0 [s]"),
+    (("sim.launcher", "--depth-sensor-fails-at", "nan"), "--depth-sensor-fails-at 'nan': not a finite"),
     (("sim.launcher", "--sysid", "300"), "system ids are 1..255"),
     (("sim.launcher", "--instance", "7000"), "--instance 7000"),
     (("sim.launcher", "--web-port", "65536"), "ports are 1..65535"),

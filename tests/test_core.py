@@ -10,6 +10,7 @@ from autopilot.control import ControlSettings, make_controller, tracking_error
 from autopilot.control.allocation import Allocator, pilot_wrench_scale
 from autopilot.core import CRITICAL, INFO, NOTICE, WARNING, AutopilotCore, Target, Waypoint
 from autopilot.modes import FREE_XY, Setpoint, heading_frame
+from autopilot.params import apply_params, params_for_core
 from sim.model.vehicle import load_vehicle
 from sim.plant import Plant, PlantState
 from sim.scenario import paper_scenario
@@ -553,3 +554,78 @@ def test_a_switch_while_disarmed_takes_effect_at_once():
     smc = make_controller("smc", BLUEROV, core.settings)
     hold = Setpoint(np.zeros(3), 0.0, np.zeros(12, bool), np.zeros(6))
     np.testing.assert_array_equal(core.last_step.tau, smc.step(*heading_frame(x12, hold)).tau)
+
+
+# ---- a failed depth sensor: the depth alone unknown (ArduSub's failsafe_sensors_check, nobaro SURFACE) ---
+
+
+def without_depth(x12: np.ndarray) -> np.ndarray:
+    """The state frame of a failed depth sensor: z NaN, MAVLink's unknown."""
+    frame = np.array(x12, float)
+    frame[2] = math.nan
+    return frame
+
+
+def test_a_nan_depth_alone_is_an_unknown_depth_not_a_controller_fault():
+    """STABILIZE 10 m deep: a frame whose z alone is NaN keeps the controller flying on the last known depth
+    (no fault, no "State not finite"), says "Depth sensor error!" once; any other NaN is still the fault path;
+    a depth again ends it."""
+    core, plant = armed_core(mode=Mode.STABILIZE, pose=DEEP)
+    for k in (1, 2, 3):
+        thrust = core.control_step(k * 20_000, without_depth(plant.state.x12))
+        assert np.all(np.isfinite(thrust)) and core.last_step is not None
+        assert np.all(np.isfinite(core.last_step.tau))
+    assert core.failsafe is None and not core.depth_known and core.x12[2] == 10.0
+    assert [e for e in core.events if e[0] == CRITICAL] == [(CRITICAL, "Depth sensor error!")]
+    bad = without_depth(plant.state.x12)
+    bad[0] = math.nan
+    assert not core.control_step(4 * 20_000, bad).any() and core.last_step is None
+    assert core.events[-1] == (CRITICAL, "State not finite: thrusters stopped")
+    core.control_step(5 * 20_000, plant.state.x12)
+    assert core.depth_known and core.mode is Mode.STABILIZE
+
+
+@pytest.mark.parametrize("mode", [Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.GUIDED, Mode.SURFACE])
+def test_losing_the_depth_leaves_a_depth_mode_for_manual(mode):
+    core, plant = armed_core(mode=mode, pose=DEEP)
+    core.control_step(20_000, without_depth(plant.state.x12))
+    assert core.mode is Mode.MANUAL and core.armed
+    assert list(core.events)[-2:] == [(CRITICAL, "Depth sensor error!"), (INFO, "Mode MANUAL")]
+
+
+def test_without_depth_the_depth_modes_and_arming_are_refused_as_ardusub_says():
+    """ArduSub's `control_check_barometer` text, then the refusal (its "need alt estimate": the depth here);
+    nothing changes. Disarmed, arming is refused too (ArduPilot's barometer pre-arm check)."""
+    core, plant = armed_core(mode=Mode.STABILIZE, pose=DEEP)
+    core.control_step(20_000, without_depth(plant.state.x12))
+    for mode in (Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.GUIDED, Mode.AUTO, Mode.CIRCLE):
+        if mode is Mode.AUTO:
+            assert core.set_mission([Waypoint(np.array([0.0, 0.0, 10.0]), 0.0)]).ok
+        assert_refused(core, core.set_mode, mode)
+        assert core.events[-2] == (WARNING, "Depth sensor error.")
+        assert core.events[-1][1] == f"Mode change failed: {mode.value} need depth"
+    assert core.set_mode(Mode.MANUAL).ok and core.disarm().ok
+    assert_refused(core, core.arm)
+    assert core.events[-1][1] == "Arm: depth sensor not healthy"
+
+
+def test_surface_without_depth_pushes_up_at_sfc_nobaro_thst_as_stabilize_at_that_throttle():
+    """Nobaro SURFACE is STABILIZE with ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST · 0.005 (10 %: the
+    up stick at 0.1) and no pilot: thrust for thrust the same, the depth error zero; SFC_NOBARO_THST
+    sets it (−100…100, default 10)."""
+    surfacing, plant = armed_core(mode=Mode.STABILIZE, pose=DEEP)
+    stabilize, _ = armed_core(mode=Mode.STABILIZE, pose=DEEP)
+    assert stabilize.set_manual_input(0.0, 0.0, -0.1, 0.0).ok
+    for core in (surfacing, stabilize):
+        core.control_step(20_000, without_depth(plant.state.x12))
+    assert surfacing.set_mode(Mode.SURFACE).ok
+    assert list(surfacing.events)[-2:] == [(WARNING, "Depth sensor error."), (INFO, "Mode SURFACE")]
+    frame = without_depth(plant.state.x12)
+    thrust_n = surfacing.control_step(40_000, frame)
+    np.testing.assert_array_equal(thrust_n, stabilize.control_step(40_000, frame))
+    params, _ = params_for_core(surfacing)
+    definition = next(d for d in params.defs if d.name == "SFC_NOBARO_THST")
+    assert (definition.default, definition.min, definition.max) == (10.0, -100.0, 100.0)
+    assert params.set("SFC_NOBARO_THST", 25.0) == ""
+    assert apply_params(params, surfacing, ["SFC_NOBARO_THST"]) == ""
+    assert surfacing.surface_nobaro_thrust_pct == 25.0

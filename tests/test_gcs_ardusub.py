@@ -9,14 +9,14 @@ import math
 import threading
 
 import pytest
-from gcs_support import Client, Launched, Sitl, armed, ground_station, mavlink, stop
+from gcs_support import Client, Launched, Sitl, TrueState, armed, ground_station, mavlink, stop
 from pymavlink.dialects.v20 import ardupilotmega
 
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import quat_from_euler
 from sim.wire.position_target import MASK_POSITION_YAW, MASK_VELOCITY
 
-GUIDED, POSHOLD, ALT_HOLD, MANUAL = 4, 16, 2, 19
+GUIDED, POSHOLD, ALT_HOLD, MANUAL, STABILIZE = 4, 16, 2, 19, 0
 ORIGIN = Origin(47.0, 8.0, 0.0)  # the ORIGIN_* defaults
 # A bounded speed-up: the sticks' timeout runs on the wall clock and the tests sample the telemetry, so at
 # --speedup max their sim time per wall second (and so the outcome) would depend on the machine's load.
@@ -929,6 +929,45 @@ def test_gcs_failsafe_surfaces_and_clears():
             wait_sim(c, vehicle_mode(SURFACE), 60, heartbeats=False)
             text = wait_sim(c, statustext("GCS Failsafe Cleared"), 60, heartbeats=True).text
             assert text == "GCS Failsafe Cleared"
+            assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+        finally:
+            c.close()
+
+
+DEPTH_SENSOR_FAILS_AT_S = 90.0  # sim time: after the dive to 9.5 m (about 20 sim s from the arm)
+
+
+def test_surface_sensorless_rises_on_fixed_thrust():
+    """ArduSub_Tests/SurfaceSensorless: armed in STABILIZE, MAV_GCS_SYSID the autotest's own system, throttle
+    1100 until the altitude is −10…−9 m (60 s), 1500; FS_GCS_ENABLE 4; the depth sensor fails; heartbeats
+    stopped: SURFACE; the altitude −1…0 m within 60 s; heartbeats again: "GCS Failsafe Cleared" within 60 s;
+    disarm. The vehicle knows no depth in SURFACE and pushes up at SFC_NOBARO_THST (10 %, ArduSub's nobaro
+    SURFACE). Adapted: the depth sensor fails at a sim time given to the sim (--depth-sensor-fails-at; the
+    autotest's SIM_BARO_DISABLE is a parameter set when it wants), so the test waits for its "Depth sensor
+    error!" with heartbeats, as the autotest's are until then; the surfacing is read from the sim's truth, the
+    GCS having no depth from the vehicle any more (the autotest reads the vehicle's altitude); as
+    GCSFailsafe's port, the parameters are set before the arm and the first heartbeat, the autotest's reboot
+    is this test's own SITL, which starts 11 m deep: a climb to −3…−2 m stands in for the reboot's surface;
+    FS_GCS_TIMEOUT runs on the wall clock."""
+    fails_at = ("--depth-sensor-fails-at", repr(DEPTH_SENSOR_FAILS_AT_S))
+    with Sitl(speedup=SPEEDUP, sim_args=fails_at) as s, TrueState(s.zenoh) as truth:
+        c = Client(s.gcs_port)
+        try:
+            c.wait("LOCAL_POSITION_NED", timeout_s=30)
+            assert c.set_param("SYSID_MYGCS", c.conn.mav.srcSystem).param_value == 255
+            assert c.set_param("FS_GCS_ENABLE", 4).param_value == 4
+            set_mode(c, STABILIZE)
+            arm(c)
+            wait_altitude(c, -3, -2, 1900, timeout_sim_s=60)  # the autotest's reboot to the surface
+            wait_altitude(c, -10, -9, 1100, timeout_sim_s=60)
+            assert not [t for t in c.statustexts if "Depth sensor" in t], "the depth failed during the dive"
+            wait_sim(c, statustext("Depth sensor error!"), DEPTH_SENSOR_FAILS_AT_S, heartbeats=True)
+            assert truth.depth_m() > 5.0  # still deep: STABILIZE at neutral throttle holds about its depth
+            wait_sim(c, vehicle_mode(SURFACE), 60, heartbeats=False)
+            wait_sim(c, lambda m: 0.0 <= truth.depth_m() <= 1.0, 60, heartbeats=False)
+            text = wait_sim(c, statustext("GCS Failsafe Cleared"), 60, heartbeats=True).text
+            assert text == "GCS Failsafe Cleared"
+            assert 0.0 <= truth.depth_m() <= 1.0  # it stays at the surface
             assert c.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
         finally:
             c.close()

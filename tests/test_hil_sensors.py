@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import AutopilotCore
@@ -156,3 +157,42 @@ def test_a_non_finite_measurement_makes_its_sensor_unhealthy_and_is_not_sent(lin
     builder = streams.scaled_pressure if field == "pressure" else streams.raw_imu
     assert builder(ctx) is None
     assert health.sensors(core)[0] & unhealthy  # still present
+
+
+def test_a_failed_depth_sensor_sends_no_pressure_and_no_depth_from_its_time_on():
+    """--depth-sensor-fails-at: from the given sim time HIL_SENSOR's fields_updated lacks the pressure bits
+    (values 0) and ODOMETRY's z is NaN, MAVLink's unknown; the rest of the frame is unchanged. The autopilot
+    then reads no pressure (the depth sensor unhealthy, no SCALED_PRESSURE, the IMU still good) and holds the
+    last known depth, which its telemetry carries, the EKF's vertical position flag cleared."""
+    core = AutopilotCore(VEHICLE, "lqr")
+    hil = HilLink(core, SIM, lambda now_s: None)
+    encoder = StateFrameEncoder(1, VEHICLE.gravity_m_s2, depth_sensor_fails_usec=2 * DT_USEC)
+    try:
+        ctx = SimpleNamespace(core=core)
+        for k in (0, 1):
+            sensor = mavlink.MAVLink(None).parse_char(step(hil, encoder, k, 0.02 * k))
+            assert sensor.fields_updated & mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
+            assert health_bits(core) & MEASURED == MEASURED and core.depth_known
+        deeper = PlantState.from_eta(np.array([1.0, 2.0, 12.0, 0, 0, 0]), np.array([0, 0, 0.5, 0, 0, 0]))
+        odometry = mavlink.MAVLink(None).parse_char(encoder.odometry(2 * DT_USEC, deeper))
+        assert math.isnan(odometry.z) and (odometry.x, odometry.y, odometry.vz) == (1.0, 2.0, 0.5)
+        sensor = mavlink.MAVLink(None).parse_char(step(hil, encoder, 2, 0.04, deeper))
+        pressure_bits = (
+            mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE
+            | mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT
+            | mavlink.HIL_SENSOR_UPDATED_TEMPERATURE
+        )
+        assert sensor.fields_updated & pressure_bits == 0 and sensor.abs_pressure == 0.0
+        assert sensor.fields_updated & mavlink.HIL_SENSOR_UPDATED_XACC
+        r = core.sensors
+        assert math.isnan(r.abs_pressure_hpa) and math.isnan(r.pressure_alt_m) and math.isnan(r.temperature_c)
+        bits = health_bits(core)
+        assert not bits & mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        assert bits & mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL and bits & mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        assert not bits & mavlink.MAV_SYS_STATUS_PREARM_CHECK  # arming refused without a depth
+        assert streams.scaled_pressure(ctx) is None and streams.raw_imu(ctx) is not None
+        assert not core.depth_known and core.x12[2] == 10.0  # the last known depth, held
+        assert streams.local_position_ned(ctx).z == 10.0
+        assert not streams.ekf_status_report(ctx).flags & ardupilotmega.EKF_POS_VERT_ABS
+    finally:
+        hil.close()

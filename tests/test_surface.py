@@ -6,6 +6,7 @@ In process: sim.plant.Plant (both integrators) and autopilot.core.AutopilotCore,
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -146,3 +147,32 @@ def test_near_the_surface_the_depth_holds_upward_thrust_is_limited(mode):
     assert heave_n(near, 0.1) == pytest.approx(-0.28 * full_up_n, rel=1e-6)
     deep = BLUEROV.surface_depth_m + 1.5
     assert heave_n(deep, 0.1) == heave_n(deep, 1.0)
+
+
+@pytest.mark.parametrize("controller", ["lqr", "coc"])
+def test_surface_without_depth_rises_to_the_surface_and_stays(controller):
+    """The depth sensor fails 9.5 m deep in STABILIZE (every frame's z NaN from then on), SURFACE: ArduSub's
+    nobaro SURFACE, 10 % of the full upward thrust (SFC_NOBARO_THST), knowing no depth. The plant's hull
+    reaches the surface (CO above SURFACE_DEPTH: its top out of the water) within the autotest's 60 s and
+    stays there, its last 30 s part out of the water and never all of it, level, no thrust nor state ever
+    NaN. (SMC's heave damping holds the vehicle against so small a throttle, in STABILIZE too: it takes
+    longer.)"""
+    core, plant = armed(BLUEROV, Mode.STABILIZE, depth_m=9.5, controller=controller)
+    states = []
+    for k in range(round(100.0 / DT_S)):
+        state = plant.state
+        frame = state.x12.copy()
+        frame[2] = np.nan
+        if k == round(1.0 / DT_S):
+            assert core.set_mode(Mode.SURFACE).ok
+        thrust_n = core.control_step(round(state.t_s * 1e6), frame)
+        assert np.all(np.isfinite(thrust_n)) and np.all(np.isfinite(core.x12))
+        states.append(plant.step(thrust_n, DT_S).x12)
+    z = np.array(states)[:, 2]
+    reached_s = np.argmax(z < BLUEROV.surface_depth_m) * DT_S - 1.0
+    assert 0 < reached_s < 60.0
+    last = z[-round(30 / DT_S):]  # the hull in and out of the water, never out of it
+    assert -BLUEROV.surface_depth_m < last.min() and last.max() < BLUEROV.surface_depth_m
+    # level within 6°: coc rolls that much as its verticals break the surface, LQR within 0.1°
+    assert np.abs(np.array(states)[-round(30 / DT_S):, 3:5]).max() < math.radians(6.0)
+    assert core.mode is Mode.SURFACE and core.failsafe is None and core.x12[2] == 9.5

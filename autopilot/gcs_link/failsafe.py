@@ -2,7 +2,8 @@
 
 The ground-station failsafe (`failsafe_gcs_check`): once a ground station has been heard, FS_GCS_TIMEOUT
 seconds without a GCS heartbeat while armed runs FS_GCS_ENABLE's action once (0 disabled, 1 warn only, 2
-disarm, 3 depth hold: ALT_HOLD, 4 surface: SURFACE, as ArduSub's), and says so; a heartbeat ends it ("GCS
+disarm, 3 depth hold: ALT_HOLD, or disarm when it is refused (no depth), 4 surface: SURFACE, as ArduSub's),
+and says so; a heartbeat ends it ("GCS
 Failsafe Cleared", what ArduSub's autotest waits for), and the returning ground station sees the state the
 action left (disarmed, or the mode) and takes over from there.
 
@@ -56,8 +57,8 @@ class GcsFailsafe:
         self.active = True
         if action == DISARM:
             core.disarm()
-        elif action == DEPTH_HOLD:
-            core.set_mode(Mode.DEPTH_HOLD)
+        elif action == DEPTH_HOLD and not core.set_mode(Mode.DEPTH_HOLD).ok:
+            core.disarm()  # as ArduSub when ALT_HOLD is refused (GCS_FAILSAFE_HOLDFAILED): no depth
         elif action == SURFACE:
             core.set_mode(Mode.SURFACE)
         return f"GCS failsafe: no heartbeat for {timeout_s:g} s, {ACTIONS.get(action, 'warn only')}"

@@ -8,7 +8,8 @@ three axes finite; for the depth sensor a finite non-zero pressure and a tempera
 (ArduPilot's `AP_Baro_Backend::update_healthy_flag`).
 The state frames stand in for the rest (a position fix as ArduSub SITL's simulated GPS gives one under water,
 the AHRS): healthy while they arrive finite (not before the first one, not on a non-finite frame, not while a
-failsafe other than a controller fault holds). The pre-arm bit is the core's arming check
+failsafe other than a controller fault holds; a depth alone unknown leaves them healthy, the core holding the
+last known one, and the depth sensor's bit tells of it). The pre-arm bit is the core's arming check
 (`AutopilotCore.arm`), which MAVSDK's `health.is_armable` reads; GPS present and healthy is what its
 `is_global_position_ok` / `is_local_position_ok` read. The battery is always present, and enabled and healthy
 only when the vehicle preset has one (`[battery]`), as ArduPilot's `GCS::update_sensor_status_flags` sets it
@@ -101,4 +102,6 @@ def sensors(core) -> tuple[int, int, int]:
         health &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
     if core.failsafe == CONTROLLER_FAULT:
         health &= ~(CONTROL_LOOPS | S.MAV_SYS_STATUS_PREARM_CHECK)
+    if not core.depth_known:  # arming refused, as ArduPilot's barometer pre-arm check
+        health &= ~S.MAV_SYS_STATUS_PREARM_CHECK
     return PRESENT, enabled, health

@@ -413,6 +413,8 @@ def ekf_status_report(ctx):
     rangefinder) from good state; uninitialised otherwise. Variances are ArduPilot's test ratios (0: perfect).
     """
     flags = EKF_GOOD if health.state_ok(ctx.core) else ardupilotmega.EKF_UNINITIALIZED
+    if not ctx.core.depth_known:  # the depth the telemetry carries is the last known one
+        flags &= ~ardupilotmega.EKF_POS_VERT_ABS
     return ardupilotmega.MAVLink_ekf_status_report_message(flags, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 

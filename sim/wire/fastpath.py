@@ -105,6 +105,7 @@ ODOMETRY_TIME, ODOMETRY_POSE = ODOMETRY.index("time_usec"), ODOMETRY.span("x", "
 SENSOR_TIME, SENSOR_IMU = HIL_SENSOR.index("time_usec"), HIL_SENSOR.span("xacc", "zgyro")
 SENSOR_PRESSURE, SENSOR_PRESSURE_ALT = HIL_SENSOR.index("abs_pressure"), HIL_SENSOR.index("pressure_alt")
 SENSOR_TEMPERATURE = HIL_SENSOR.index("temperature")
+SENSOR_FIELDS_UPDATED = HIL_SENSOR.index("fields_updated")
 ACTUATOR_TIME, ACTUATOR_MODE = HIL_ACTUATOR_CONTROLS.index("time_usec"), HIL_ACTUATOR_CONTROLS.index("mode")
 ACTUATOR_CONTROLS = HIL_ACTUATOR_CONTROLS.index("controls")
 ODOMETRY_FRAMES = ODOMETRY.index("frame_id"), ODOMETRY.index("child_frame_id")

@@ -2,12 +2,17 @@
 
 The sim sends one HIL_SENSOR per step, after the step's ODOMETRY (`sim.hil.StateFrameEncoder`); the
 autopilot's HIL link keeps the latest (`autopilot.hil`) for the telemetry of the sensors and their health.
-Body FRD, SI but for the pressure, which MAVLink carries in hPa.
+Body FRD, SI but for the pressure, which MAVLink carries in hPa. A value HIL_SENSOR's fields_updated does not
+flag (a failed depth sensor's pressure, pressure altitude and temperature) is read as NaN: no measurement.
 """
 
+import math
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from sim.wire.fastpath import (
+    SENSOR_FIELDS_UPDATED,
     SENSOR_IMU,
     SENSOR_PRESSURE,
     SENSOR_PRESSURE_ALT,
@@ -32,11 +37,16 @@ class SensorReading:
     def of_wire(values) -> "SensorReading":
         """The reading of HIL_SENSOR's flat wire values (`sim.wire.fastpath.HIL_SENSOR`)."""
         imu = values[SENSOR_IMU]
+        fields = values[SENSOR_FIELDS_UPDATED]
+
+        def flagged(index: int, bit: int) -> float:
+            return values[index] if fields & bit else math.nan
+
         return SensorReading(
             values[SENSOR_TIME],
             tuple(imu[:3]),
             tuple(imu[3:]),
-            values[SENSOR_PRESSURE],
-            values[SENSOR_TEMPERATURE],
-            values[SENSOR_PRESSURE_ALT],
+            flagged(SENSOR_PRESSURE, mavlink.HIL_SENSOR_UPDATED_ABS_PRESSURE),
+            flagged(SENSOR_TEMPERATURE, mavlink.HIL_SENSOR_UPDATED_TEMPERATURE),
+            flagged(SENSOR_PRESSURE_ALT, mavlink.HIL_SENSOR_UPDATED_PRESSURE_ALT),
         )
