@@ -2,11 +2,12 @@
 
 Each step the sim sends a state frame of two datagrams, `ODOMETRY` (the state: world NED position, attitude
 quaternion body FRD → NED, body FRD velocities; ground truth, or as measured with sensor noise) and then
-`HIL_SENSOR` (accelerometer, gyro, pressure of the same state; no pressure, and z NaN in ODOMETRY, once
-the depth sensor failure of `--depth-sensor-fails-at` has happened), both stamped with the sim time
-`time_usec`, to the address the autopilot last sent from. It then waits for the `HIL_ACTUATOR_CONTROLS`
-stamped with the same time (lockstep), resending the state frame when none comes within the resend timeout,
-so a lost datagram never deadlocks either side. Answers for another time are dropped and counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer
+`HIL_SENSOR` (accelerometer, gyro, pressure of the same state), both stamped with the sim time `time_usec`,
+to the address the autopilot last sent from; once the depth sensor failure of `--depth-sensor-fails-at` has
+happened, HIL_SENSOR carries no pressure and ODOMETRY's z is NaN. It then waits for the
+`HIL_ACTUATOR_CONTROLS` stamped with the same time (lockstep), resending the state frame when none comes
+within the resend timeout, so a lost datagram never deadlocks either side. Answers for another time are
+dropped and counted. A `HEARTBEAT` from a new address (a restarted autopilot saying hello) makes it the peer
 once the old one has gone silent, and gets the state frame at once. See docs/sitl.md.
 """
 
