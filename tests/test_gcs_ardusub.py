@@ -955,6 +955,14 @@ def statustext(fragment: str):
     return lambda m: m.get_type() == "STATUSTEXT" and fragment in m.text
 
 
+def surface_when_this_gcs_is_lost(c: Client) -> None:
+    """The autotest's GCS failsafe set-up, once the state flows: this client's system is SYSID_MYGCS
+    (ArduSub's MAV_GCS_SYSID), FS_GCS_ENABLE 4 (SURFACE)."""
+    c.wait("LOCAL_POSITION_NED", timeout_s=30)
+    assert c.set_param("SYSID_MYGCS", c.conn.mav.srcSystem).param_value == 255
+    assert c.set_param("FS_GCS_ENABLE", 4).param_value == 4
+
+
 def test_gcs_failsafe_surfaces_and_clears():
     """ardusub.py GCSFailsafe: armed, MAV_GCS_SYSID (ArduSub's new name of SYSID_MYGCS, Tidehold's name) the
     autotest's own system, FS_GCS_ENABLE 4, heartbeats stopped: SURFACE within 60 s; heartbeats again: "GCS
@@ -966,9 +974,7 @@ def test_gcs_failsafe_surfaces_and_clears():
     with Sitl(speedup=SPEEDUP) as s:
         c = Client(s.gcs_port)
         try:
-            c.wait("LOCAL_POSITION_NED", timeout_s=30)
-            assert c.set_param("SYSID_MYGCS", c.conn.mav.srcSystem).param_value == 255
-            assert c.set_param("FS_GCS_ENABLE", 4).param_value == 4
+            surface_when_this_gcs_is_lost(c)
             set_mode(c, MANUAL)
             gcs_heartbeat(c)
             arm(c)
@@ -999,9 +1005,7 @@ def test_surface_sensorless_rises_on_fixed_thrust():
     with Sitl(speedup=SPEEDUP, sim_args=fails_at) as s, TrueState(s.zenoh) as truth:
         c = Client(s.gcs_port)
         try:
-            c.wait("LOCAL_POSITION_NED", timeout_s=30)
-            assert c.set_param("SYSID_MYGCS", c.conn.mav.srcSystem).param_value == 255
-            assert c.set_param("FS_GCS_ENABLE", 4).param_value == 4
+            surface_when_this_gcs_is_lost(c)
             set_mode(c, STABILIZE)
             arm(c)
             wait_altitude(c, -3, -2, 1900, timeout_sim_s=60)  # the autotest's reboot to the surface
