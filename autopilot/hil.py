@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.app import Component
 from autopilot.core import AutopilotCore
-from sim.model.kinematics import euler_from_quat
+from sim.model.kinematics import euler_floats_from_quat
 from sim.wire.datagram import pack, parse_datagram
 from sim.wire.fastpath import (
     ACTUATOR_CONTROLS,
@@ -60,8 +60,7 @@ def x12_from_odometry(values) -> np.ndarray:
     frames = values[ODOMETRY_FRAMES[0]], values[ODOMETRY_FRAMES[1]]
     if frames != (mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD) or not norm > 0:
         return np.full(12, np.nan)
-    euler = euler_from_quat((qw / norm, qx / norm, qy / norm, qz / norm))
-    return np.array([x, y, z, *euler.tolist(), *nu])
+    return np.array([x, y, z, *euler_floats_from_quat(qw / norm, qx / norm, qy / norm, qz / norm), *nu])
 
 
 class ControlTiming:

@@ -256,18 +256,16 @@ class Plant:
 
     def specific_force_body(self) -> np.ndarray:
         """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last
-        step's wrench and current."""
-        s, dyn, current = self.state, self._dynamics, self._current_ned_m_s
-        quat = s.quat.tolist()
-        d1, d2, d3 = down = down_axis_from_quat(*quat)
-        # Rᵀ c as `acceleration` takes it (numpy's 3×3 product rounds unlike a float sum)
-        current_body = (0.0, 0.0, 0.0) if current is None else (rotation_from_quat(quat).T @ current).tolist()
+        step's wrench and current; ν̇ of the nonlinear integrator's float model (`sim.model.rigid_body`)."""
+        s, current = self.state, self._current_ned_m_s
+        if self._body.dynamics is not self._dynamics:
+            self._body = RigidBody(self._dynamics)
         tau = (self.tau_thrust + self.tau_env).tolist()
-        surface = dyn.surface_restoring(float(s.pos_ned_m[2]), down)
-        if surface is not None:
-            tau = [t - g for t, g in zip(tau, surface, strict=True)]
-        u, v, w, p, q, r = nu = s.nu_body.tolist()
-        a1, a2, a3, _, _, _ = dyn.nu_dot(nu, down, current_body, tau)
+        f = self._body.derivative_function(tau, None if current is None else current.tolist())
+        qw, qx, qy, qz = s.quat.tolist()
+        u, v, w, p, q, r = s.nu_body.tolist()
+        *_, a1, a2, a3, _, _, _ = f(float(s.pos_ned_m[2]), qw, qx, qy, qz, u, v, w, p, q, r)
+        d1, d2, d3 = down_axis_from_quat(qw, qx, qy, qz)
         g = self.vehicle.gravity_m_s2
         # ν̇₁ + ω × v - g Rᵀ [0, 0, 1]
         return np.array(
