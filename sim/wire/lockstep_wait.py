@@ -21,11 +21,16 @@ measures it as it runs:
   cannot show that cost (a side that polls uses up its scheduler credit, so its blocking waits then wake
   late and make polling look better than it is). Blocking wins from there; polling is tried again on the
   schedule above, and its mean starts afresh from the first poll nobody preempted.
+* No poll while the machine's run queue is longer than its cores (`runnable_tasks`, the kernel's count of
+  tasks that are running or want to, read every CROWD_CHECK_EVERY waits; the two sides of the lockstep count
+  in it): a poll then holds a core another task is waiting for, and beside one busy process on two cores
+  polls that the means still favoured cost the lockstep half its rate against blocking alone.
 * Only in a fast lockstep (waits starting less than FAST_STEPS_S apart): paced runs always block.
 
 Timing only: what a side computes never depends on how it waited (docs/sitl.md, "Cost of a step").
 """
 
+import os
 import resource
 
 FAST_STEPS_S = 0.005
@@ -36,6 +41,7 @@ EXPLORE_EVERY = 16
 MAX_POLL_GAP = 1024
 MIN_GAIN_S = 10e-6  # polling wins only by this much: less is noise, and a polling core is taken from others
 SMOOTHING = 0.1  # weight of the newest wait in the running means
+CROWD_CHECK_EVERY = 8  # waits between two looks at the run queue (a look costs about a µs)
 
 
 def _mean(mean_s: float | None, sample_s: float) -> float:
@@ -47,16 +53,48 @@ def thread_preemptions() -> int:
     return resource.getrusage(getattr(resource, "RUSAGE_THREAD", resource.RUSAGE_SELF)).ru_nivcsw
 
 
+def _open_loadavg() -> int | None:
+    try:
+        return os.open("/proc/loadavg", os.O_RDONLY)
+    except OSError:  # not Linux: the run queue is not known, and never counts as crowded
+        return None
+
+
+_LOADAVG = _open_loadavg()
+
+
+def runnable_tasks() -> int:
+    """How many tasks on this machine run or are waiting to run now (Linux's /proc/loadavg, its fourth
+    field's first number; 0 where it cannot be read)."""
+    if _LOADAVG is None:
+        return 0
+    try:
+        return int(os.pread(_LOADAVG, 128, 0).split()[3].split(b"/")[0])
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def machine_cores() -> int:
+    """The cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 class PollBudget:
     """One side's waits: `start` one (until when to poll), `end` it when the awaited datagram is in.
 
     enabled False: never poll (the blocking-only lockstep, `--no-poll`). preemptions: the count of the
-    waiting thread's preemptions (`thread_preemptions`; tests give their own).
+    waiting thread's preemptions (`thread_preemptions`), runnable: the machine's runnable tasks
+    (`runnable_tasks`), cores: how many the run queue may hold before it is crowded (`machine_cores`);
+    tests give their own.
     """
 
-    def __init__(self, enabled: bool = True, preemptions=thread_preemptions):
+    def __init__(
+        self, enabled: bool = True, preemptions=thread_preemptions, runnable=runnable_tasks, cores=None
+    ):
         self.enabled = enabled
         self._preemptions = preemptions
+        self._runnable, self._cores = runnable, machine_cores() if cores is None else cores
+        self._crowded = False  # the run queue at the last look was longer than the cores
         # waits that polled, those whose datagram came while polling, and those that lost the core
         self.polls = self.catches = self.preempted = 0
         self._preemptions_at = 0  # the count when the current poll started
@@ -76,6 +114,10 @@ class PollBudget:
         if not (self.enabled and fast):
             return now_s
         self._waits += 1
+        if self._waits % CROWD_CHECK_EVERY == 1:
+            self._crowded = self._runnable() > self._cores
+        if self._crowded:
+            return now_s  # not measured: a crowded machine's blocking waits say nothing of an idle one's
         polling, blocking = self._wait_s[True], self._wait_s[False]
         if polling is None or blocking is None:  # try both first
             poll = self._waits % 2 == 1
