@@ -3,8 +3,8 @@
 A component owns non-blocking sockets and reacts to their datagrams, to a wall-clock timer and to each control
 step (docs/internals.md, "The autopilot process loop"). The HIL link drives the control steps and calls
 `App.after_control_step` after each; the GCS link and the bus publisher read the core there. No asyncio: a
-lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep the loop polls for
-the next state after each step while a core is free (`sim.wire.lockstep_wait`), as the sim does for answers.
+lockstep step is a few hundred µs and every µs of loop overhead counts. In a fast lockstep the loop polls
+for the next state after each step while polling pays (`sim.wire.lockstep_wait`), as the sim does for answers.
 """
 
 import logging
@@ -49,7 +49,7 @@ class App:
     """The loop: dispatches datagrams to the component owning the socket, and runs the timers.
 
     A component that raises is logged and the loop carries on: one part's bug must not take the autopilot
-    down. poll: how long to poll for the next state after a control step (default: while a core is free).
+    down. poll: how long to poll for the next state after a control step (default: while it pays).
     """
 
     def __init__(self, components: list[Component] = (), poll: PollBudget | None = None):

@@ -11,7 +11,7 @@ are the real `tidehold-sim` and `tidehold-autopilot` processes (LQR, for which t
 GUIDED; idle also with the default controller, coc, whose step costs several LQR steps), timed by the sim from
 its first answered step, idle beside the same work done in one process without sockets (the sim's and the
 autopilot's work in sequence: the two processes beat it by overlapping them). They can beat the ping-pong
-because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while a core is free
+because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while polling pays
 (`sim.wire.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside one and two
 busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with polling off
 (`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy at 50 Hz, idle

@@ -151,8 +151,7 @@ class SimLink:
     host, port : where to listen (port 0: any free port, see `address`)
     thruster_count : how many of HIL_ACTUATOR_CONTROLS.controls are thruster commands
     resend_timeout_s : wall time after which an unanswered state frame is sent again [s]
-    poll : how long to poll for an answer before blocking (`sim.wire.lockstep_wait`; default: while a core is
-        free)
+    poll : how long to poll for an answer before blocking (`sim.wire.lockstep_wait`; default: while it pays)
     """
 
     def __init__(
