@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from gcs_support import ROOT, Client, Launched, Sitl, free_udp_port
+from gcs_support import ROOT, Client, Launched, Sitl, free_udp_port, ground_station
 
 
 @pytest.fixture(scope="module")
@@ -132,7 +132,9 @@ def test_udpout_to_the_autopilots_own_port_is_answered():
     """`--connect udpout:` to the autopilot's --gcs-listen-port: the CLI writes first (a TIMESYNC request, no
     heartbeat that would start a GCS failsafe when it exits), so the autopilot learns where to answer."""
     listen = free_udp_port()
-    with Sitl(autopilot_args=("--gcs-listen-port", str(listen))):
+    with Sitl(autopilot_args=("--gcs-listen-port", str(listen))) as sitl:
+        with ground_station(sitl.gcs_port):  # the state flows: the vehicle has a position to tell
+            pass
         r = subprocess.run(
             [sys.executable, "-m", "gcs", "--connect", f"udpout:127.0.0.1:{listen}", "status"],
             cwd=ROOT,
