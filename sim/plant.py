@@ -134,7 +134,7 @@ class Plant:
         self.state = state.copy()
         self.thrusters = ThrusterBank(vehicle.thrusters)
         self._dynamics = VehicleDynamics(vehicle)
-        self._body = RigidBody(self._dynamics)  # the float model of _dynamics, for the nonlinear integrator
+        self._body = RigidBody(self._dynamics)  # _dynamics in floats: RK4 and the accelerometer
         self.tau_thrust = np.zeros(6)  # body wrench of the thrusters during the last step [N, N·m]
         self.tau_env = np.zeros(6)  # environment wrench held over the last step (paper drag) [N, N·m]
         self._current_ned_m_s = None  # water velocity acting through ν_r during the last step (None: still)
@@ -207,19 +207,24 @@ class Plant:
         down = np.array(down_axis_from_quat(*self.state.quat.tolist()))
         return (self.state.pos_ned_m[2] + self.vehicle.thrusters.position_m @ down >= 0.0).astype(float)
 
+    def _float_model(self, dyn: VehicleDynamics) -> RigidBody:
+        """The float model of `dyn` (made again when a mass change gave new dynamics)."""
+        if self._body.dynamics is not dyn:
+            self._body = RigidBody(dyn)
+        return self._body
+
     def _step_rk4(self, dyn: VehicleDynamics, tau, current, dt_s: float) -> PlantState:
         s = self.state
         nu = s.nu_body.tolist()
         x = [*s.pos_ned_m.tolist(), *s.quat.tolist(), *nu]
         current = None if current is None else current.tolist()
-        if self._body.dynamics is not dyn:
-            self._body = RigidBody(dyn)
+        body = self._float_model(dyn)
         if dt_s * dyn.linear_stiffness_1_s > RK4_MAX_H_LAMBDA:
             substeps_s = exponential_substeps(dt_s, dyn.linear_stiffness_1_s)
-            x = self._body.exponential_rk4(x, tau.tolist(), current, substeps_s)
+            x = body.exponential_rk4(x, tau.tolist(), current, substeps_s)
         else:
             substeps = max(1, math.ceil(dt_s * dyn.stiffness_1_s(nu) / RK4_MAX_H_LAMBDA))
-            x = self._body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
+            x = body.rk4(x, tau.tolist(), current, dt_s / substeps, substeps)
         x = np.array(x)  # one array, three views: a third of the cost of three arrays
         return PlantState(s.t_s + dt_s, x[:3], x[3:7], x[7:])
 
@@ -258,10 +263,9 @@ class Plant:
         """What an accelerometer at CO reads now: a - g in body FRD [m/s²] (a = ν̇₁ + ω × v), under the last
         step's wrench and current; ν̇ of the nonlinear integrator's float model (`sim.model.rigid_body`)."""
         s, current = self.state, self._current_ned_m_s
-        if self._body.dynamics is not self._dynamics:
-            self._body = RigidBody(self._dynamics)
         tau = (self.tau_thrust + self.tau_env).tolist()
-        f = self._body.derivative_function(tau, None if current is None else current.tolist())
+        current = None if current is None else current.tolist()
+        f = self._float_model(self._dynamics).derivative_function(tau, current)
         qw, qx, qy, qz = s.quat.tolist()
         u, v, w, p, q, r = s.nu_body.tolist()
         *_, a1, a2, a3, _, _, _ = f(float(s.pos_ned_m[2]), qw, qx, qy, qz, u, v, w, p, q, r)
