@@ -1131,7 +1131,8 @@ def test_dive_manual_flies_its_legs_upright():
     gets 43 m from where the leg began (ArduSub SITL's submarine has no added mass, so none of that). The
     heading counts as reached when VFR_HUD (asked for at 50 Hz: its default 4 Hz of wall clock is 0.5 Hz of
     sim time here) passes through it between two samples. ArduSub SITL starts at the surface, where throttle
-    1600 holds it; this plant has no surface, so from 11 m the vehicle climbs through it. Its closing check of
+    1600 holds it; here the vehicle starts 11 m deep and that throttle brings it up to the surface, where the
+    lateral leg's 68 m take it ~95 s (test_surface has the leg in process). Its closing check of
     SCALED_PRESSURE3 (a TSYS01 temperature sensor at 40 °C) does not apply: there is no such sensor. Own
     SITL: the joystick's 3 s pilot timeout would leak into the module's tests."""
     with Sitl(speedup=SPEEDUP) as s:

@@ -81,13 +81,31 @@ def armed(vehicle, mode: Mode, depth_m: float = 3.0, controller: str = "lqr"):
     return core, plant
 
 
-def fly(core: AutopilotCore, plant: Plant, seconds: float) -> np.ndarray:
-    """Close the loop for `seconds`; CO's depth after each step [m]."""
+def fly(core: AutopilotCore, plant: Plant, seconds: float, watch=None) -> np.ndarray:
+    """Close the loop for `seconds`; CO's depth after each step [m]. `watch`, if given, sees each x12."""
     z = []
     for _ in range(round(seconds / DT_S)):
         state = plant.state
-        z.append(plant.step(core.control_step(round(state.t_s * 1e6), state.x12), DT_S).pos_ned_m[2])
+        x12 = plant.step(core.control_step(round(state.t_s * 1e6), state.x12), DT_S).x12
+        if watch:
+            watch(x12)
+        z.append(x12[2])
     return np.array(z)
+
+
+def test_strafing_at_the_surface_keeps_the_hull_upright():
+    """ArduSub's DiveManual lateral leg in MANUAL: full left stick with the throttle at 1600 µs (z stick
+    -0.25, up), from the surface. The hull stays upright (under 10° of roll) and at the surface, and covers
+    the leg's 68 m within its 100 s. The emerged part's buoyancy is lost on CO's vertical, so B's righting
+    moment stays whole: losing it with the buoyancy rolled the hull 35° and pushed it under (in the SITL, with
+    some yaw, it spun at the surface instead)."""
+    core, plant = armed(BLUEROV, Mode.MANUAL, depth_m=0.052)
+    assert core.set_manual_input(0.0, -1.0, -0.25, 0.0).ok
+    rolls_deg = []
+    z = fly(core, plant, 100.0, lambda x12: rolls_deg.append(math.degrees(x12[3])))
+    assert max(map(abs, rolls_deg)) < 10
+    assert np.abs(z - 0.052).max() < 0.03  # it bobs a few cm, no more
+    assert math.hypot(*plant.state.pos_ned_m[:2]) > 68
 
 
 @pytest.mark.parametrize("controller", ["lqr", "smc"])

@@ -127,23 +127,22 @@ class VehicleDynamics:
     def nu_dot_constants(self) -> tuple:
         """What `nu_dot` multiplies with, for kernels that write it out (`sim.model.rigid_body`): the
         `FloatMatrix` parts of M_s,RB, M_s,A, D_L, M⁻¹ and M_A on [v̇_c; 0]; d_q (6 floats); W r_g - B r_b (3
-        floats); W - B; and for `surface_restoring`: B, r_b (3 floats), the hull's height and its surface
-        depth."""
+        floats); W - B; and for `surface_restoring`: B, the hull's height and its surface depth."""
         matrices = (self._Ms_rb, self._Ms_a, self._D_lin, self._M_inv, self._M_a_linear)
-        surface = (self._buoyancy_n, self._r_b_m, self.hull_height_m, self.surface_depth_m)
+        surface = (self._buoyancy_n, self.hull_height_m, self.surface_depth_m)
         return (*(m.parts for m in matrices), self._d_quad, self._restoring_arm, self._net_weight_n, *surface)
 
     def surface_restoring(self, depth_m: float, down_body) -> list[float] | None:
         """What g(η) gains where the hull is out of the water, body FRD [N, N·m], with CO at depth_m [m] and
         the NED down axis in body axes (3 floats): the lost buoyancy L = B `emerged_fraction` no longer
-        lifts, so g(η) = -[(W - B + L) d; (W r_g - (B - L) r_b) × d]. None when the hull is under water."""
+        lifts, so g(η) = -[(W - B + L) d; (W r_g - B r_b) × d]. L is lost on CO's vertical, where the emerged
+        part of the vertical prism has its centroid, so it takes nothing from B's righting moment (as a real
+        ROV's float block, at the water line, keeps it upright). None when the hull is under water."""
         if depth_m >= self.surface_depth_m:
             return None
         lost = self._buoyancy_n * emerged_fraction(depth_m, self.hull_height_m)
         d1, d2, d3 = down_body
-        y1, y2, y3 = self._r_b_m
-        return [-lost * d1, -lost * d2, -lost * d3,
-                -lost * (y2 * d3 - y3 * d2), -lost * (y3 * d1 - y1 * d3), -lost * (y1 * d2 - y2 * d1)]
+        return [-lost * d1, -lost * d2, -lost * d3, 0.0, 0.0, 0.0]
 
     def coriolis(self, nu: np.ndarray, nu_r: np.ndarray | None = None) -> np.ndarray:
         """C(ν) = C_RB(ν) + C_A(ν_r) [6×6] (`coriolis_from_mass` of each, in float arithmetic); ν_r defaults

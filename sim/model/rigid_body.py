@@ -160,7 +160,7 @@ class _ExponentialOperators:
 def _derivative_binder(constants):
     """bind(tau, current_ned) → the derivative f of `RigidBody.derivative_function`, the vehicle's constants
     (`VehicleDynamics.nu_dot_constants`) unpacked once."""
-    ms_rb, ms_a, d_lin, m_inv, m_a_linear, d_quad, arm, fw, buoyancy, r_b, hull_m, surface_m = constants
+    ms_rb, ms_a, d_lin, m_inv, m_a_linear, d_quad, arm, fw, buoyancy, hull_m, surface_m = constants
     (rb1, rb2, rb3, rb4, rb5, rb6), rb_off = ms_rb
     (ad1, ad2, ad3, ad4, ad5, ad6), a_off = ms_a
     (dl1, dl2, dl3, dl4, dl5, dl6), dl_off = d_lin
@@ -168,7 +168,6 @@ def _derivative_binder(constants):
     (ma1, ma2, ma3, _, _, _), ma_off = m_a_linear
     dq1, dq2, dq3, dq4, dq5, dq6 = d_quad
     k1, k2, k3 = arm
-    y1, y2, y3 = r_b
 
     def bind(tau, current_ned):
         t1, t2, t3, t4, t5, t6 = tau
@@ -254,14 +253,11 @@ def _derivative_binder(constants):
             h4 += k2 * r33 - k3 * r32
             h5 += k3 * r31 - k1 * r33
             h6 += k1 * r32 - k2 * r31
-            if pz < surface_m:  # the hull's top is out: L = B·emerged no longer lifts (surface_restoring)
+            if pz < surface_m:  # the hull's top is out: L = B·emerged no longer lifts, on CO's vertical
                 lost = buoyancy * emerged_fraction(pz, hull_m)
                 h1 += lost * r31
                 h2 += lost * r32
                 h3 += lost * r33
-                h4 += lost * (y2 * r33 - y3 * r32)
-                h5 += lost * (y3 * r31 - y1 * r33)
-                h6 += lost * (y1 * r32 - y2 * r31)
             if mi_off:
                 h = h1, h2, h3, h4, h5, h6
                 n1, n2, n3, n4, n5, n6 = _plus_off(
