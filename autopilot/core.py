@@ -454,7 +454,8 @@ class AutopilotCore:
     def set_manual_input(self, x: float, y: float, z: float, r: float) -> Result:
         """The pilot's sticks, each in -1..1 (0 neutral): x forward, y right, z down, r yaw right (body FRD).
 
-        They act in MANUAL, STABILIZE and DEPTH_HOLD. Refused, and the previous input kept, when not in range.
+        They act in MANUAL, STABILIZE, DEPTH_HOLD, POSITION_HOLD and SURFACE (all but z). Refused, and the
+        previous input kept, when not in range.
         """
         sticks = _vector([_number(v) for v in (x, y, z, r)], 4)
         if sticks is None or np.any(np.abs(sticks) > 1.0):
@@ -560,10 +561,11 @@ class AutopilotCore:
             self._advance_mission()
         if self.mode is Mode.SURFACE and self._nobaro:
             return self._nobaro_setpoint()
-        if self.mode is Mode.SURFACE:  # depth and attitude held, the position left free
+        if self.mode is Mode.SURFACE:  # the surface's depth and the attitude held, the position the pilot's
             above = np.array([self.x12[NORTH], self.x12[EAST], self.limits.surface_depth_m])
-            self.target = Target(above, self.target.yaw_rad)
-            return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XY, ZEROS_6)
+            yaw, yawing, wrench = self._surface_sticks()
+            self.target = Target(above, yaw)
+            return Setpoint(self.target.pos_ned_m, yaw, FREE_XY | FREE_YAW if yawing else FREE_XY, wrench)
         if self.mode is Mode.POSITION_HOLD and self.manual_input.any():  # the sticks move the held pose
             speeds = self.pilot_speed_m_s, self.depth_rate_m_s
             moved = steered(self.target, self.manual_input, *speeds, dt_s)
@@ -602,10 +604,23 @@ class AutopilotCore:
         """SURFACE without depth, ArduSub's nobaro SURFACE: ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST ·
         0.005 as the pilot's throttle (MANUAL's and STABILIZE's scale: 1 full up, 0.5 none), attitude level
         at the held heading, the position and the depth free (their error zero: no depth to fly to)."""
-        wrench = np.zeros(6)
+        yaw, yawing, wrench = self._surface_sticks()
+        wrench = wrench.copy()
         wrench[2] = -self.surface_nobaro_thrust_pct / 100.0 * self._pilot_scale[2]  # body z down: up is -
-        self.target = Target(self.x12[POS].copy(), self.target.yaw_rad)
-        return Setpoint(self.target.pos_ned_m, self.target.yaw_rad, FREE_XYZ, wrench)
+        self.target = Target(self.x12[POS].copy(), yaw)
+        return Setpoint(self.target.pos_ned_m, yaw, FREE_XYZ | FREE_YAW if yawing else FREE_XYZ, wrench)
+
+    def _surface_sticks(self) -> tuple[float, bool, np.ndarray]:
+        """SURFACE's pilot, as ArduSub's (`ModeSurface::run`: "pilot has control for repositioning"): the
+        heading to hold, whether the pilot yaws (the heading then follows the state) and the wrench of the
+        forward, lateral and yaw sticks (ZEROS_6 while they rest)."""
+        yawing = self.manual_input[3] != 0.0 and self._attitude is None  # an attitude target has the heading
+        yaw = float(self.x12[YAW]) if yawing else self.target.yaw_rad
+        if not (self.manual_input[0] or self.manual_input[1] or yawing):
+            return yaw, yawing, ZEROS_6
+        wrench = self._pilot_wrench()
+        wrench[2] = 0.0  # the depth is the mode's
+        return yaw, yawing, wrench
 
     def _tilted(self, setpoint: Setpoint | None) -> Setpoint | None:
         """The mode's setpoint with the attitude target's roll and pitch while one lasts, else as it is."""

@@ -443,7 +443,7 @@ def test_set_mission_current_restarts_from_that_waypoint():
 
 
 def test_the_sticks_act_in_the_pilot_modes_only():
-    pilot_modes = [Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD]
+    pilot_modes = [Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.SURFACE]
     assert [m for m in Mode if m.pilot] == pilot_modes
 
 

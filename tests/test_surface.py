@@ -121,6 +121,26 @@ def test_surface_mode_holds_at_the_presets_surface_without_leaving_the_water(con
     assert np.ptp(z[-500:]) < 1e-6  # the last 10 s
 
 
+def test_surface_mode_takes_the_pilots_surge_sway_and_yaw():
+    """As ArduSub's SURFACE ("pilot has control for repositioning"): from 3 m with the forward stick at half
+    (and the throttle stick full down, which the mode's depth overrules) the vehicle climbs to the surface as
+    without it, moving forward at 0.6 m/s; the yaw stick turns it, and the heading is held where the pilot
+    lets go."""
+    core, plant = armed(BLUEROV, Mode.SURFACE)
+    assert core.set_manual_input(0.5, 0.0, 1.0, 0.0).ok
+    z = fly(core, plant, 30.0)
+    assert core.target.pos_ned_m[2] == BLUEROV.surface_depth_m
+    assert z[-1] == pytest.approx(BLUEROV.surface_depth_m, abs=0.03)
+    assert plant.state.pos_ned_m[0] > 15.0 and abs(plant.state.pos_ned_m[1]) < 0.1
+    assert core.set_manual_input(0.0, 0.0, 0.0, 0.2).ok
+    fly(core, plant, 10.0)
+    turned = plant.state.x12[5]
+    assert turned > math.radians(40)  # right
+    assert core.set_manual_input(0.0, 0.0, 0.0, 0.0).ok
+    fly(core, plant, 10.0)
+    assert abs(plant.state.x12[5] - turned) < math.radians(10)
+
+
 def test_the_surface_depth_is_the_presets():
     """SURFACE_DEPTH defaults to the preset's surface; a target above it is refused, one at it is taken."""
     for vehicle, cm in ((BLUEROV, -12.7), (PAPER_AUV, -50.0)):

@@ -15,9 +15,10 @@ class Mode(enum.Enum):
     GUIDED = "GUIDED"  # the GCS's target
     AUTO = "AUTO"  # the mission's waypoints
     CIRCLE = "CIRCLE"  # round a centre ahead, facing it (ArduSub's CIRCLE)
-    SURFACE = "SURFACE"  # up to the surface, attitude held, no position control (ArduSub's SURFACE)
+    SURFACE = "SURFACE"  # up to the surface, attitude held, the pilot's surge, sway and yaw (ArduSub's)
 
     @property
     def pilot(self) -> bool:
-        """Whether the pilot's sticks act in this mode (in POSITION_HOLD they move the held pose)."""
-        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD)
+        """Whether the pilot's sticks act in this mode (in POSITION_HOLD they move the held pose, in SURFACE
+        all but the throttle act)."""
+        return self in (Mode.MANUAL, Mode.STABILIZE, Mode.DEPTH_HOLD, Mode.POSITION_HOLD, Mode.SURFACE)
