@@ -587,9 +587,7 @@ class AutopilotCore:
                 self._hold_target = self.target
                 self._hold = Setpoint(self.target.pos_ned_m, self.target.yaw_rad, HOLD_ALL, ZEROS_6)
             return self._hold
-        # Attitude held; the heading follows the state while the pilot yaws, and is held where they let go.
-        yawing = self.manual_input[3] != 0.0 and self._attitude is None  # an attitude target has the heading
-        yaw = float(self.x12[YAW]) if yawing else self.target.yaw_rad
+        yaw, yawing = self._pilot_heading()  # attitude held
         wrench = self._pilot_wrench()
         if self.mode is Mode.DEPTH_HOLD:  # its z stick is a depth rate, not a force
             sink_m_s = self.manual_input[2] * self.depth_rate_m_s
@@ -610,12 +608,16 @@ class AutopilotCore:
         self.target = Target(self.x12[POS].copy(), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, FREE_XYZ | FREE_YAW if yawing else FREE_XYZ, wrench)
 
+    def _pilot_heading(self) -> tuple[float, bool]:
+        """The heading to hold under the pilot's sticks, and whether they yaw: the heading then follows the
+        state, and is held where the pilot lets go (an attitude target keeps its own)."""
+        yawing = self.manual_input[3] != 0.0 and self._attitude is None
+        return (float(self.x12[YAW]) if yawing else self.target.yaw_rad), yawing
+
     def _surface_sticks(self) -> tuple[float, bool, np.ndarray]:
-        """SURFACE's pilot, as ArduSub's (`ModeSurface::run`: "pilot has control for repositioning"): the
-        heading to hold, whether the pilot yaws (the heading then follows the state) and the wrench of the
-        forward, lateral and yaw sticks (ZEROS_6 while they rest)."""
-        yawing = self.manual_input[3] != 0.0 and self._attitude is None  # an attitude target has the heading
-        yaw = float(self.x12[YAW]) if yawing else self.target.yaw_rad
+        """SURFACE's pilot, as ArduSub's (`ModeSurface::run`: "pilot has control for repositioning"):
+        `_pilot_heading` and the wrench of the forward, lateral and yaw sticks (ZEROS_6 while they rest)."""
+        yaw, yawing = self._pilot_heading()
         if not (self.manual_input[0] or self.manual_input[1] or yawing):
             return yaw, yawing, ZEROS_6
         wrench = self._pilot_wrench()
