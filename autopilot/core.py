@@ -601,7 +601,8 @@ class AutopilotCore:
     def _nobaro_setpoint(self) -> Setpoint:
         """SURFACE without depth, ArduSub's nobaro SURFACE: ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST ·
         0.005 as the pilot's throttle (MANUAL's and STABILIZE's scale: 1 full up, 0.5 none), attitude level
-        at the held heading, the position and the depth free (their error zero: no depth to fly to)."""
+        at the held heading, the position and the depth free (their error zero: no depth to fly to); the
+        pilot's surge, sway and yaw as in SURFACE with a depth (`_surface_sticks`)."""
         yaw, yawing, wrench = self._surface_sticks()
         wrench = wrench.copy()
         wrench[2] = -self.surface_nobaro_thrust_pct / 100.0 * self._pilot_scale[2]  # body z down: up is -
