@@ -81,16 +81,13 @@ def armed(vehicle, mode: Mode, depth_m: float = 3.0, controller: str = "lqr"):
     return core, plant
 
 
-def fly(core: AutopilotCore, plant: Plant, seconds: float, watch=None) -> np.ndarray:
-    """Close the loop for `seconds`; CO's depth after each step [m]. `watch`, if given, sees each x12."""
-    z = []
+def fly(core: AutopilotCore, plant: Plant, seconds: float) -> np.ndarray:
+    """Close the loop for `seconds`; the x12 after each step (n×12)."""
+    states = []
     for _ in range(round(seconds / DT_S)):
         state = plant.state
-        x12 = plant.step(core.control_step(round(state.t_s * 1e6), state.x12), DT_S).x12
-        if watch:
-            watch(x12)
-        z.append(x12[2])
-    return np.array(z)
+        states.append(plant.step(core.control_step(round(state.t_s * 1e6), state.x12), DT_S).x12)
+    return np.array(states)
 
 
 def test_strafing_at_the_surface_keeps_the_hull_upright():
@@ -101,9 +98,9 @@ def test_strafing_at_the_surface_keeps_the_hull_upright():
     some yaw, it spun at the surface instead)."""
     core, plant = armed(BLUEROV, Mode.MANUAL, depth_m=0.052)
     assert core.set_manual_input(0.0, -1.0, -0.25, 0.0).ok
-    rolls_deg = []
-    z = fly(core, plant, 100.0, lambda x12: rolls_deg.append(math.degrees(x12[3])))
-    assert max(map(abs, rolls_deg)) < 10
+    states = fly(core, plant, 100.0)
+    z = states[:, 2]
+    assert np.degrees(np.abs(states[:, 3])).max() < 10
     assert np.abs(z - 0.052).max() < 0.03  # it bobs a few cm, no more
     assert math.hypot(*plant.state.pos_ned_m[:2]) > 68
 
@@ -114,7 +111,7 @@ def test_surface_mode_holds_at_the_presets_surface_without_leaving_the_water(con
     the vehicle climbs to it and stays, the hull under water all the while (LQR 1 cm below: its offset against
     the 0.98 N of excess weight), with no bobbing."""
     core, plant = armed(BLUEROV, Mode.SURFACE, controller=controller)
-    z = fly(core, plant, 40.0)
+    z = fly(core, plant, 40.0)[:, 2]
     assert core.target.pos_ned_m[2] == BLUEROV.surface_depth_m == 0.127
     assert z.min() >= BLUEROV.surface_depth_m - 1e-9
     assert z[-1] == pytest.approx(BLUEROV.surface_depth_m, abs=0.015)
@@ -128,7 +125,7 @@ def test_surface_mode_takes_the_pilots_surge_sway_and_yaw():
     lets go."""
     core, plant = armed(BLUEROV, Mode.SURFACE)
     assert core.set_manual_input(0.5, 0.0, 1.0, 0.0).ok
-    z = fly(core, plant, 30.0)
+    z = fly(core, plant, 30.0)[:, 2]
     assert core.target.pos_ned_m[2] == BLUEROV.surface_depth_m
     assert z[-1] == pytest.approx(BLUEROV.surface_depth_m, abs=0.03)
     assert plant.state.pos_ned_m[0] > 15.0 and abs(plant.state.pos_ned_m[1]) < 0.1
@@ -159,7 +156,7 @@ def test_position_holds_stick_stops_at_the_surface_depth():
     as DEPTH_HOLD's does (it went on above the water, and the vehicle sat half out of it)."""
     core, plant = armed(BLUEROV, Mode.POSITION_HOLD)
     assert core.set_manual_input(0.0, 0.0, -1.0, 0.0).ok
-    z = fly(core, plant, 15.0)
+    z = fly(core, plant, 15.0)[:, 2]
     assert core.target.pos_ned_m[2] == BLUEROV.surface_depth_m
     assert z.min() >= BLUEROV.surface_depth_m - 1e-9
 
