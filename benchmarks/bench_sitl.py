@@ -14,11 +14,12 @@ autopilot's work in sequence: the two processes beat it by overlapping them). Th
 because the per-step messages take `sim.wire.fastpath`'s direct path and both sides poll while polling pays
 (`sim.wire.lockstep_wait`, docs/sitl.md, "Cost of a step"). Each row is measured idle and beside one and two
 busy processes (`python -c 'while 1: pass'`, started and stopped here), and beside two also with polling off
-(`--no-poll` on both sides: the blocking-only lockstep). The real-time runs pace bluerov2-heavy at 50 Hz, idle
-and beside one busy process; the autopilot reports its control-period jitter (|period − mean period|) and its
-CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong idle, ≥ 0.6× beside one busy
-process, ≥ 0.4× and not below the blocking-only loop beside two; real-time jitter p99 < 2 ms and autopilot CPU
-share ≤ 10 % beside one busy process.
+(`--no-poll` on both sides: the blocking-only lockstep). Each closed-loop row says how many polls its runs
+made, both sides together (none: it was the blocking-only loop). The real-time runs pace bluerov2-heavy at
+50 Hz, idle and beside one busy process; the autopilot reports its control-period jitter (|period − mean
+period|) and its CPU share; medians of the runs. Targets: closed loop ≥ 1.0× the ping-pong idle, ≥ 0.6×
+beside one busy process, ≥ 0.4× and not below the blocking-only loop beside two; real-time jitter p99 < 2 ms
+and autopilot CPU share ≤ 10 % beside one busy process.
 """
 
 import os
@@ -227,17 +228,45 @@ def run_sitl(
     return sim_err, autopilot_err
 
 
-def closed_loop(vehicle: str, duration_s: float, poll: bool = True, controller: str = CONTROLLER) -> float:
-    """Lockstep steps per second of the two processes, as the sim counts them from its first answer."""
-    return number(r"\((\d+) steps/s\)", run_sitl(vehicle, duration_s, "max", poll, controller)[0])
+def closed_loop(
+    vehicle: str, duration_s: float, poll: bool = True, controller: str = CONTROLLER
+) -> tuple[float, int]:
+    """Lockstep steps per second of the two processes, as the sim counts them from its first answer, and the
+    polls both sides made (their exit lines)."""
+    sim_err, autopilot_err = run_sitl(vehicle, duration_s, "max", poll, controller)
+    made = r"of (\d+) polls caught"
+    polls = int(number(made, sim_err) + number(made, autopilot_err))
+    return number(r"\((\d+) steps/s\)", sim_err), polls
 
 
-def paired(measure, repeats: int, floors: list[float]) -> tuple[float, float]:
-    """Median rate of `measure()` and median of its ratios to a ping-pong run just before each, whose rates
-    are added to `floors`. Pairs see the same load: on this shared machine it changes minute by minute."""
-    pairs = [(ping_pong(PING_PONG_TRIPS), measure()) for _ in range(repeats)]
-    floors += [floor for floor, _ in pairs]
-    return statistics.median(r for _, r in pairs), statistics.median(r / floor for floor, r in pairs)
+def counting_polls(
+    vehicle: str, duration_s: float, poll: bool, polls: list[int], controller: str = CONTROLLER
+):
+    """A measurement of `closed_loop` for `paired` that adds each run's polls to `polls`."""
+
+    def measure() -> float:
+        rate, made = closed_loop(vehicle, duration_s, poll, controller)
+        polls.append(made)
+        return rate
+
+    return measure
+
+
+def paired(measures: list, repeats: int, floors: list[float]) -> list[tuple[float, float]]:
+    """For each of `measures`: the median rate of `measure()` and the median of its ratios to a ping-pong run
+    just before each, whose rates are added to `floors`. Pairs see the same load: on this shared machine it
+    changes minute by minute. Several measures take turns, in alternating order, so that a drift of the load
+    over the runs reaches them alike."""
+    pairs = [[] for _ in measures]
+    for i in range(repeats):
+        turns = list(enumerate(measures))
+        for k, measure in turns if i % 2 == 0 else reversed(turns):
+            pairs[k].append((ping_pong(PING_PONG_TRIPS), measure()))
+    floors += [floor for runs in pairs for floor, _ in runs]
+    return [
+        (statistics.median(r for _, r in runs), statistics.median(r / floor for floor, r in runs))
+        for runs in pairs
+    ]
 
 
 def number(pattern: str, text: str) -> float:
@@ -252,34 +281,37 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
     condition = "idle" if busy == 0 else f"{busy} busy"
     rows, floors = [], []
     for vehicle, duration_s in CLOSED_LOOPS:
-        rate, ratio = paired(functools.partial(closed_loop, vehicle, duration_s), repeats, floors)
+        polls = []
+        measures = [counting_polls(vehicle, duration_s, True, polls)]
+        if busy == 2:  # the blocking-only loop in turns with it, under the same load
+            measures.append(counting_polls(vehicle, duration_s, False, []))
+        (rate, ratio), *blocking = paired(measures, repeats, floors)
         target = TARGET_RATIO[busy]
         ok = ratio >= target
         verdict = f"≥ {target:g}"
-        if busy == 2:
-            blocking_rate, blocking_ratio = paired(
-                functools.partial(closed_loop, vehicle, duration_s, False), repeats, floors
-            )
+        if blocking:
+            ((blocking_rate, blocking_ratio),) = blocking
             ok = ok and ratio >= blocking_ratio
             verdict += f" and ≥ blocking-only ({blocking_ratio:.2f})"
         rows.append(
-            f"| {condition} | closed loop {vehicle}, {CONTROLLER} | {rate:,.0f} | {ratio:.2f} | "
-            f"{verdict}: {'met' if ok else 'missed'} |"
+            f"| {condition} | closed loop {vehicle}, {CONTROLLER} (polls a run, both sides: "
+            f"{statistics.median(polls):,.0f}) | {rate:,.0f} | {ratio:.2f} | {verdict}: "
+            f"{'met' if ok else 'missed'} |"
         )
-        if busy == 2:
+        if blocking:
             rows.append(
                 f"| {condition} | closed loop {vehicle}, blocking only (--no-poll) | {blocking_rate:,.0f} | "
                 f"{blocking_ratio:.2f} | for comparison |"
             )
         if busy == 0:
             steps = round(duration_s * choose_scenario(vehicle, None, 0)[0].vehicle.control_rate_hz)
-            rate, ratio = paired(functools.partial(one_process, vehicle, steps), repeats, floors)
+            ((rate, ratio),) = paired([functools.partial(one_process, vehicle, steps)], repeats, floors)
             rows.append(
                 f"| {condition} | same work in one process, no link ({vehicle}, {CONTROLLER}) | "
                 f"{rate:,.0f} | {ratio:.2f} | for comparison |"
             )
-            default = functools.partial(closed_loop, vehicle, duration_s, controller=DEFAULT_CONTROLLER)
-            rate, ratio = paired(default, repeats, floors)
+            default = counting_polls(vehicle, duration_s, True, [], DEFAULT_CONTROLLER)
+            ((rate, ratio),) = paired([default], repeats, floors)
             rows.append(
                 f"| {condition} | closed loop {vehicle}, {DEFAULT_CONTROLLER} (the default) | {rate:,.0f} | "
                 f"{ratio:.2f} | for comparison |"
