@@ -229,27 +229,19 @@ def run_sitl(
 
 
 def closed_loop(
-    vehicle: str, duration_s: float, poll: bool = True, controller: str = CONTROLLER
-) -> tuple[float, int]:
-    """Lockstep steps per second of the two processes, as the sim counts them from its first answer, and the
-    polls both sides made (their exit lines)."""
+    vehicle: str,
+    duration_s: float,
+    poll: bool = True,
+    controller: str = CONTROLLER,
+    polls: list[int] | None = None,
+) -> float:
+    """Lockstep steps per second of the two processes, as the sim counts them from its first answer; the
+    polls both sides made (their exit lines) are appended to `polls`."""
     sim_err, autopilot_err = run_sitl(vehicle, duration_s, "max", poll, controller)
-    made = r"of (\d+) polls caught"
-    polls = int(number(made, sim_err) + number(made, autopilot_err))
-    return number(r"\((\d+) steps/s\)", sim_err), polls
-
-
-def counting_polls(
-    vehicle: str, duration_s: float, poll: bool, polls: list[int], controller: str = CONTROLLER
-):
-    """A measurement of `closed_loop` for `paired` that adds each run's polls to `polls`."""
-
-    def measure() -> float:
-        rate, made = closed_loop(vehicle, duration_s, poll, controller)
-        polls.append(made)
-        return rate
-
-    return measure
+    if polls is not None:
+        made = r"of (\d+) polls caught"
+        polls.append(int(number(made, sim_err) + number(made, autopilot_err)))
+    return number(r"\((\d+) steps/s\)", sim_err)
 
 
 def paired(measures: list, repeats: int, floors: list[float]) -> list[tuple[float, float]]:
@@ -282,9 +274,9 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
     rows, floors = [], []
     for vehicle, duration_s in CLOSED_LOOPS:
         polls = []
-        measures = [counting_polls(vehicle, duration_s, True, polls)]
+        measures = [functools.partial(closed_loop, vehicle, duration_s, polls=polls)]
         if busy == 2:  # the blocking-only loop in turns with it, under the same load
-            measures.append(counting_polls(vehicle, duration_s, False, []))
+            measures.append(functools.partial(closed_loop, vehicle, duration_s, False))
         (rate, ratio), *blocking = paired(measures, repeats, floors)
         target = TARGET_RATIO[busy]
         ok = ratio >= target
@@ -310,7 +302,7 @@ def throughput_rows(busy: int, repeats: int) -> list[str]:
                 f"| {condition} | same work in one process, no link ({vehicle}, {CONTROLLER}) | "
                 f"{rate:,.0f} | {ratio:.2f} | for comparison |"
             )
-            default = counting_polls(vehicle, duration_s, True, [], DEFAULT_CONTROLLER)
+            default = functools.partial(closed_loop, vehicle, duration_s, controller=DEFAULT_CONTROLLER)
             ((rate, ratio),) = paired([default], repeats, floors)
             rows.append(
                 f"| {condition} | closed loop {vehicle}, {DEFAULT_CONTROLLER} (the default) | {rate:,.0f} | "
