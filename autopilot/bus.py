@@ -15,7 +15,7 @@ import zenoh
 
 from autopilot.app import Component
 from autopilot.telemetry import control_sample
-from sim.wire.bus import BusError, encode, endpoints_from_args, exposure_warning, key, open_session
+from sim.wire.bus import BusError, Listened, encode, endpoints_from_args, exposure_warning, key, open_session
 from sim.wire.schemas import CONTROL_TOPIC, STATUS_TOPIC, StatusSample
 
 __all__ = ["STATUS_PERIOD_S", "BusPublisher", "open_bus"]
@@ -40,6 +40,7 @@ class BusPublisher(Component):
         drop = zenoh.CongestionControl.DROP
         self._control = session.declare_publisher(key(sysid, CONTROL_TOPIC), congestion_control=drop)
         self._status = session.declare_publisher(key(sysid, STATUS_TOPIC), congestion_control=drop)
+        self._listened = Listened(self._control)
         self.seq = 0  # control samples published
         self.steps = 0  # control steps, published or not (nobody subscribed)
         self._last_frame_s: float | None = None
@@ -50,7 +51,7 @@ class BusPublisher(Component):
         period_us = 0.0 if self._last_frame_s is None else (now_s - self._last_frame_s) * 1e6
         self._last_frame_s = now_s
         self.steps += 1
-        if not self._control.matching_status.matching:  # nobody listens: spare the step its sample
+        if not self._listened.now:  # nobody listens: spare the step its sample
             return
         loop_us = (time.monotonic() - now_s) * 1e6
         self._control.put(encode(control_sample(self.seq, self.core, loop_us, period_us)))
@@ -89,6 +90,7 @@ class BusPublisher(Component):
         )
 
     def close(self) -> None:
+        self._listened.undeclare()
         self._control.undeclare()
         self._status.undeclare()
         self.session.close()

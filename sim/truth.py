@@ -15,7 +15,7 @@ import zenoh
 from sim.model.dynamics import VehicleDynamics
 from sim.model.kinematics import rotation_from_quat
 from sim.model.vehicle import VehicleModel
-from sim.wire.bus import SessionLater, ZenohEndpoints, encode, key
+from sim.wire.bus import Listened, SessionLater, ZenohEndpoints, encode, key
 from sim.wire.schemas import TRUTH_TOPIC, TruthSample
 
 if TYPE_CHECKING:  # for annotations only: the ground tools import the schema without the plant (scipy)
@@ -44,6 +44,7 @@ class TruthPublisher:
         self._key = key(sysid, TRUTH_TOPIC)
         self._dyn = VehicleDynamics(vehicle)
         self._publisher: zenoh.Publisher | None = None
+        self._listened: Listened | None = None
         self._seq = 0
         self._session = SessionLater(endpoints, self._declare)
 
@@ -51,13 +52,14 @@ class TruthPublisher:
         self._publisher = session.declare_publisher(
             self._key, congestion_control=zenoh.CongestionControl.DROP
         )
+        self._listened = Listened(self._publisher)
 
     def __call__(
         self, plant: Plant, env: Environment, start: PlantState, thrust_command_n, armed: bool
     ) -> None:
         """Publish the step `plant` just made from `start` under `env`; nothing while nobody subscribes (the
         sample costs the lockstep's busiest side tens of µs a step)."""
-        if self._publisher is None or not self._publisher.matching_status.matching:
+        if self._listened is None or not self._listened.now:
             return
         s = plant.state
         sample = TruthSample(

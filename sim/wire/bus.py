@@ -29,6 +29,7 @@ from sim.wire.ports import ZENOH, is_loopback
 __all__ = [
     "KEY_ROOT",
     "BusError",
+    "Listened",
     "SessionLater",
     "ZenohEndpoints",
     "add_zenoh_arguments",
@@ -156,6 +157,22 @@ def open_session(endpoints: ZenohEndpoints) -> zenoh.Session:
 
 
 CLOSE_WAIT_S = 0.5  # how long `SessionLater.close` lets an open in progress finish
+
+
+class Listened:
+    """Whether anybody subscribes to `publisher`'s key, in `now`: kept by Zenoh's matching listener on its
+    own thread, which is told at once when somebody already does. A publisher that asked `matching_status`
+    every lockstep step paid 8-11 µs a step for it there (0.9 µs in a tight loop); this is an attribute."""
+
+    def __init__(self, publisher: zenoh.Publisher):
+        self.now = False
+        self._listener = publisher.declare_matching_listener(self._heard)
+
+    def _heard(self, status: zenoh.MatchingStatus) -> None:
+        self.now = status.matching
+
+    def undeclare(self) -> None:
+        self._listener.undeclare()
 
 
 class SessionLater:
