@@ -152,6 +152,9 @@ def vehicle_in_ring(rgb: np.ndarray) -> float | None:
 
 
 def heartbeat(client: Client, condition) -> mavlink.MAVLink_heartbeat_message:
+    """The first autopilot heartbeat from now on meeting `condition`. The backlog goes first: the client
+    reads nothing while the browser works, and its oldest heartbeats can date from before the arm on start."""
+    client.drain()
     return client.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and condition(m), TIMEOUT_S)
 
 
