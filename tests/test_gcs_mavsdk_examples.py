@@ -8,6 +8,8 @@ import asyncio
 import itertools
 import math
 import re
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import pytest
 from gcs_support import Launched, Sitl, vehicle_link
@@ -27,13 +29,16 @@ MISSION_DEEP = ("\n            25,\n", "\n            -25,\n")  # its relative_a
 CONNECT_S = 30.0  # mavsdk_server's start and discovery, on a loaded machine
 
 
+def px4_sitl(directory: Path) -> Launched:
+    """A px4-identity SITL whose geodetic origin is PX4 SITL's home (its parameter file, in `directory`)."""
+    params = directory / "params.parm"
+    params.write_text(f"ORIGIN_LAT {PX4_HOME[0]}\nORIGIN_LON {PX4_HOME[1]}\n")
+    return Launched(speedup=SPEEDUP, launcher_args=("--identity", "px4", "--param-file", str(params)))
+
+
 @pytest.fixture
 def sitl(tmp_path):
-    """A px4-identity SITL whose geodetic origin is PX4 SITL's home (its parameter file)."""
-    params = tmp_path / "params.parm"
-    params.write_text(f"ORIGIN_LAT {PX4_HOME[0]}\nORIGIN_LON {PX4_HOME[1]}\n")
-    args = ("--identity", "px4", "--param-file", str(params))
-    with Launched(speedup=SPEEDUP, launcher_args=args) as launched:
+    with px4_sitl(tmp_path) as launched:
         yield launched
 
 
@@ -82,49 +87,72 @@ def test_info_params_telemetry_and_the_refusals(sitl, tmp_path):
         assert link.mission_download(v.sysid) == ([], 0)  # refused whole
 
 
+def flies_offboard_position_ned(sitl, link, v, directory) -> None:
+    with link.inbox(v.sysid, "STATUSTEXT") as texts:
+        with Example("offboard_position_ned.py", sitl.api_port, directory) as example:
+            out = example.finish(90)
+        refused = {m.text for m in arrived(texts)}
+    assert out[-1] == "-- Stopping offboard" and out[-2].startswith("-- Go 0m North, 10m East, 0m Down")
+    # all its setpoints are at 0 or 5 m above the water, above SURFACE_DEPTH: refused, the vehicle holds the
+    # target it armed with, the hover scenario's
+    assert any(t.startswith("Target refused: above SURFACE_DEPTH") for t in refused)
+    assert math.dist(position(v), HOVER_TARGET[:3]) < 0.5
+    assert v.mode is Mode.POSITION_HOLD  # offboard.stop(): PX4's hold
+
+
+def flies_offboard_velocity_ned(sitl, link, v, directory) -> None:
+    with Example("offboard_velocity_ned.py", sitl.api_port, directory) as example:
+        out = example.finish(60)
+    assert out[-2:] == ["-- Go down 1 m/s, turn to face North", "-- Stopping offboard"]
+    assert position(v)[2] > HOVER_TARGET[2] + 5.0  # 40 sim seconds down, at up to WPNAV_SPEED
+    assert v.mode is Mode.POSITION_HOLD
+
+
+def flies_offboard_velocity_body(sitl, link, v, directory) -> None:
+    start = position(v)
+    with link.inbox(v.sysid, "ATTITUDE") as attitudes:
+        with Example("offboard_velocity_body.py", sitl.api_port, directory) as example:
+            out = example.finish(100)
+        yaws = [m.yaw for m in arrived(attitudes)]
+    assert out[-2:] == ["-- Wait for a bit", "-- Stopping offboard"]
+    # its yaw rates turn it (60°/s both ways, then two "circles" at 30°/s, 150 sim seconds each at
+    # WPNAV_SPEED: radius ~2 m), so it comes round again and does not fly off
+    turned = sum(abs(math.remainder(b - a, math.tau)) for a, b in itertools.pairwise(yaws))
+    assert turned > 4 * math.tau
+    assert math.dist(position(v)[:2], start[:2]) < 10.0
+    assert v.mode is Mode.POSITION_HOLD
+
+
+def flies_mission_deep(sitl, link, v, directory) -> None:
+    with link.inbox(v.sysid, "MISSION_ITEM_REACHED") as reached:
+        with Example("mission.py", sitl.api_port, directory, (MISSION_DEEP,)) as example:
+            out = example.finish(120)  # it ends once in_air is False: surfaced at home
+        seqs = [m.seq for m in arrived(reached)]
+    progress = [line for line in out if line.startswith("Mission progress:")]
+    assert progress[0] == "Mission progress: 0/3" and progress[-1] == "Mission progress: 3/3"
+    assert seqs == sorted(set(seqs)) and len(seqs) >= 4  # its three waypoints and the RTL
+    assert math.dist(position(v), (0.0, 0.0, 0.0)) < 1.0  # home, at the surface
+    ext = link.wait(v.sysid, "EXTENDED_SYS_STATE", 5)
+    assert ext.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and v.armed
+
+
+def on_own_sitl(flight, directory: Path) -> None:
+    """`flight(sitl, link, v, directory)` against a SITL of its own, once the vehicle's position is heard."""
+    directory.mkdir()
+    with px4_sitl(directory) as sitl, vehicle_link(sitl.gcs_port) as (link, v):
+        assert link.wait(v.sysid, "LOCAL_POSITION_NED", CONNECT_S) is not None
+        flight(sitl, link, v, directory)
+
+
 @pytest.mark.slow
-def test_offboard_and_mission(sitl, tmp_path):
-    with vehicle_link(sitl.gcs_port) as (link, v):
-        with link.inbox(v.sysid, "STATUSTEXT") as texts:
-            with Example("offboard_position_ned.py", sitl.api_port, tmp_path) as example:
-                out = example.finish(90)
-            refused = {m.text for m in arrived(texts)}
-        assert out[-1] == "-- Stopping offboard" and out[-2].startswith("-- Go 0m North, 10m East, 0m Down")
-        # all its setpoints are at 0 or 5 m above the water, above SURFACE_DEPTH: refused, the vehicle holds
-        # the target it armed with, the hover scenario's
-        assert any(t.startswith("Target refused: above SURFACE_DEPTH") for t in refused)
-        assert math.dist(position(v), HOVER_TARGET[:3]) < 0.5
-        assert v.mode is Mode.POSITION_HOLD  # offboard.stop(): PX4's hold
-
-        with Example("offboard_velocity_ned.py", sitl.api_port, tmp_path) as example:
-            out = example.finish(60)
-        assert out[-2:] == ["-- Go down 1 m/s, turn to face North", "-- Stopping offboard"]
-        assert position(v)[2] > 5.0  # 40 sim seconds down, at up to WPNAV_SPEED
-        assert v.mode is Mode.POSITION_HOLD
-
-        start = position(v)
-        with link.inbox(v.sysid, "ATTITUDE") as attitudes:
-            with Example("offboard_velocity_body.py", sitl.api_port, tmp_path) as example:
-                out = example.finish(100)
-            yaws = [m.yaw for m in arrived(attitudes)]
-        assert out[-2:] == ["-- Wait for a bit", "-- Stopping offboard"]
-        # its yaw rates turn it (60°/s both ways, then two "circles" at 30°/s, 150 sim seconds each at
-        # WPNAV_SPEED: radius ~2 m), so it comes round again and does not fly off
-        turned = sum(abs(math.remainder(b - a, math.tau)) for a, b in itertools.pairwise(yaws))
-        assert turned > 4 * math.tau
-        assert math.dist(position(v)[:2], start[:2]) < 10.0
-        assert v.mode is Mode.POSITION_HOLD
-
-        with link.inbox(v.sysid, "MISSION_ITEM_REACHED") as reached:
-            with Example("mission.py", sitl.api_port, tmp_path, (MISSION_DEEP,)) as example:
-                out = example.finish(120)  # it ends once in_air is False: surfaced at home
-            seqs = [m.seq for m in arrived(reached)]
-        progress = [line for line in out if line.startswith("Mission progress:")]
-        assert progress[0] == "Mission progress: 0/3" and progress[-1] == "Mission progress: 3/3"
-        assert seqs == sorted(set(seqs)) and len(seqs) >= 4  # its three waypoints and the RTL
-        assert math.dist(position(v), (0.0, 0.0, 0.0)) < 1.0  # home, at the surface
-        ext = link.wait(v.sysid, "EXTENDED_SYS_STATE", 5)
-        assert ext.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND and v.armed
+def test_offboard_and_mission(tmp_path):
+    """The examples that fly, at once, each on its own SITL: between them they sleep 126 s of wall time."""
+    flights = (flies_offboard_position_ned, flies_offboard_velocity_ned, flies_offboard_velocity_body,
+               flies_mission_deep)  # fmt: skip
+    with ThreadPoolExecutor(len(flights)) as pool:
+        flown = [pool.submit(on_own_sitl, flight, tmp_path / flight.__name__) for flight in flights]
+    for done in flown:
+        done.result()  # its assertion, if it failed
 
 
 def test_actions_goto_hold_land_and_return():
