@@ -1,8 +1,10 @@
 """The link failsafes on the wire (a real SITL): a ground station whose heartbeat stops makes the armed
 vehicle take FS_GCS_ENABLE's action after FS_GCS_TIMEOUT and say so, and sees the state when it comes back
-and takes over; pilot input that stops with FS_PILOT_INPUT = 2 disarms."""
+and takes over (SYSID_MYGCS's MANUAL_CONTROL counts as its heartbeat); pilot input that stops with
+FS_PILOT_INPUT = 2 disarms."""
 
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -68,6 +70,31 @@ def test_pilot_input_loss_disarms_when_asked(gcs):
     gcs.wait_text("Lost manual control", 5)
     gcs.wait("HEARTBEAT", lambda m: vehicle(m) and not armed(m), 5)
     set_param(gcs, "FS_PILOT_INPUT", 1)
+
+
+def sticks_for(c: Client, sysid: int, seconds: float) -> None:
+    """Neutral sticks from system `sysid` at 10 Hz for `seconds`, reading what arrives meanwhile."""
+    c.mav.srcSystem, deadline = sysid, time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        c.mav.manual_control_send(c.sysid, 0, 0, 500, 0, 0)
+        c.recv(0.1)
+    c.mav.srcSystem = 255
+
+
+def test_sysid_mygcs_manual_control_counts_as_its_heartbeat():
+    """As ArduPilot's GCS_MAVLINK::handle_manual_control (`sysid_mygcs_seen`): SYSID_MYGCS's MANUAL_CONTROL
+    alone makes a ground station heard and keeps its failsafe quiet, and its silence runs FS_GCS_ENABLE's
+    action; another system's sticks start no count. Its own SITL: no heartbeat heard before."""
+    with Sitl(autopilot_args=("--controller", "lqr")) as sitl, ground_station(sitl.gcs_port) as gcs:
+        set_param(gcs, "FS_GCS_TIMEOUT", 1.0)
+        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
+        assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
+        sticks_for(gcs, 254, 2.0)  # a stranger's, then 2 s of silence: nothing counts
+        gcs.wait("HEARTBEAT", lambda m: vehicle(m) and armed(m), 5)
+        sticks_for(gcs, 255, 3.0)  # three timeouts long: SYSID_MYGCS heard, quiet
+        assert not [t for t in gcs.statustexts if "GCS failsafe" in t]
+        assert "disarm" in gcs.wait_text("GCS failsafe: no heartbeat for 1 s", 10)  # then silence
+        gcs.wait("HEARTBEAT", lambda m: vehicle(m) and not armed(m), 5)
 
 
 CONTROL_LOOPS = (

@@ -20,8 +20,13 @@ GUIDED, POSHOLD, ALT_HOLD, AUTO, MANUAL = 4, 16, 2, 3, 19
 
 
 @pytest.fixture(scope="module")
-def sitl():
-    with Sitl(autopilot_args=("--controller", "coc-paper")) as s:
+def sitl(tmp_path_factory):
+    """One SITL for the module. Its GCS failsafe is off: these scripts send no heartbeat, but SYSID_MYGCS's
+    sticks count as one (as ArduSub's), and their silence would disarm the vehicle in the tests after them
+    (tests/test_failsafes.py tests the failsafe)."""
+    params = tmp_path_factory.mktemp("params") / "params.parm"
+    params.write_text("FS_GCS_ENABLE 0\n")
+    with Sitl(autopilot_args=("--controller", "coc-paper", "--param-file", str(params))) as s:
         yield s
 
 

@@ -8,8 +8,9 @@ Failsafe Cleared", what ArduSub's autotest waits for), and the returning ground 
 action left (disarmed, or the mode) and takes over from there.
 
 Only heartbeats of MAV_TYPE_GCS from system SYSID_MYGCS (default 255: MAVProxy, QGroundControl, the web GCS)
-count, as in ArduSub. Difference: the loss is told once, with the action (ArduSub: "MYGCS: 255, heartbeat
-lost" every 30 s while it lasts, and the action's own texts).
+count, as in ArduSub, and under the ArduSub identity its MANUAL_CONTROL too (`sim.wire.identity`).
+Difference: the loss is told once, with the action (ArduSub: "MYGCS: 255, heartbeat lost" every 30 s while
+it lasts, and the action's own texts).
 
 The pilot input failsafe (`failsafe_pilot_input_check`): once MANUAL_CONTROL has been heard, FS_PILOT_TMO_S
 seconds of silence set the sticks neutral (whatever FS_PILOT_INPUT says: a difference, ArduSub's check does
@@ -23,7 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sim.wire.names import Mode
 
-__all__ = ["ACTIONS", "MESSAGE_HANDLERS", "GcsFailsafe", "PilotFailsafe"]
+__all__ = ["ACTIONS", "MESSAGE_HANDLERS", "GcsFailsafe", "PilotFailsafe", "gcs_heard"]
 
 DISABLED, WARN, DISARM, DEPTH_HOLD, SURFACE = range(5)  # FS_GCS_ENABLE; FS_PILOT_INPUT's 0, 1, 2 alike
 ACTIONS = {DISABLED: "off", WARN: "warn only", DISARM: "disarm", DEPTH_HOLD: "depth hold", SURFACE: "surface"}
@@ -90,12 +91,17 @@ class PilotFailsafe:
         return "Lost manual control"
 
 
+def gcs_heard(link, now_s: float) -> None:
+    """The ground station SYSID_MYGCS heard: its silence ends, and a failsafe it ends is told."""
+    back = link.gcs_failsafe.heard(now_s)
+    if back:
+        link.statustext(mavlink.MAV_SEVERITY_NOTICE, back)
+
+
 def on_heartbeat(link, peer, msg, now_s: float) -> None:
     """A HEARTBEAT of the ground station SYSID_MYGCS ends the GCS failsafe's silence."""
     if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() == link.params.value("SYSID_MYGCS"):
-        back = link.gcs_failsafe.heard(now_s)
-        if back:
-            link.statustext(mavlink.MAV_SEVERITY_NOTICE, back)
+        gcs_heard(link, now_s)
 
 
 MESSAGE_HANDLERS = {"HEARTBEAT": on_heartbeat}

@@ -18,6 +18,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.core import Target
+from autopilot.gcs_link import failsafe
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import euler_from_quat
 from sim.model.x12 import POS, YAW
@@ -241,13 +242,15 @@ def on_manual_control(link, peer, msg, now_s: float) -> None:
     """MANUAL_CONTROL: its buttons in any mode (ArduSub identity, `buttons`), then in the pilot's modes the
     sticks, and the pilot input failsafe hears the joystick. Under the ArduSub identity only from the ground
     station SYSID_MYGCS: another system's sticks and buttons are ignored, told once a second, and do not keep
-    the pilot input failsafe quiet."""
+    the pilot input failsafe quiet; SYSID_MYGCS's count as its heartbeat for the GCS failsafe."""
     if msg.target != link.sysid:
         return
     my_gcs = int(link.params.value("SYSID_MYGCS"))
     if link.identity.pilot_from_my_gcs and msg.get_srcSystem() != my_gcs:
         link.refuse(f"Pilot input from {msg.get_srcSystem()} ignored: SYSID_MYGCS {my_gcs}", now_s)
         return
+    if link.identity.manual_control_is_heartbeat and msg.get_srcSystem() == my_gcs:
+        failsafe.gcs_heard(link, now_s)
     if link.identity.joystick_buttons:
         link.buttons.update(link.core, msg.buttons | msg.buttons2 << 16, link.params.value)
     if not link.core.mode.pilot:

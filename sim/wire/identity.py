@@ -41,6 +41,8 @@ class Identity:
     home_item : mission item 0 is the home position (ArduPilot), not a waypoint
     return_mode : the custom_mode word that asks to return home (PX4's AUTO.RTL: MAVSDK's return_to_launch)
     pilot_from_my_gcs : MANUAL_CONTROL only from system SYSID_MYGCS (ArduSub); PX4 takes any system's
+    manual_control_is_heartbeat : SYSID_MYGCS's MANUAL_CONTROL keeps the GCS failsafe's count as its heartbeat
+        does (ArduPilot's `GCS_MAVLINK::handle_manual_control`: `sysid_mygcs_seen`); PX4 counts heartbeats
     surfaced_is_landed : EXTENDED_SYS_STATE tells a sub holding at the surface ON_GROUND and one surfacing
         LANDING, as PX4's land detector tells a landed / landing vehicle (MAVSDK's in_air ends there);
         otherwise IN_AIR whenever armed (ArduSub)
@@ -55,6 +57,7 @@ class Identity:
     home_item: bool
     return_mode: int | None = None
     pilot_from_my_gcs: bool = False
+    manual_control_is_heartbeat: bool = False
     surfaced_is_landed: bool = False
     joystick_buttons: bool = False
 
@@ -140,6 +143,7 @@ ARDUSUB = Identity(
     bytewise_ints=False,
     home_item=True,
     pilot_from_my_gcs=True,  # GCS_MAVLINK_Sub::handle_message: "Only accept control from our gcs"
+    manual_control_is_heartbeat=True,  # "a manual control message is considered to be a 'heartbeat'"
     joystick_buttons=True,  # ArduSub/joystick.cpp
 )
 
