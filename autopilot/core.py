@@ -412,12 +412,17 @@ class AutopilotCore:
         return OK
 
     def set_target_velocity(
-        self, vel_ned_m_s: np.ndarray, yaw_rad: float, yaw_rate_rad_s: float = 0.0
+        self,
+        vel_ned_m_s: np.ndarray,
+        yaw_rad: float,
+        yaw_rate_rad_s: float = 0.0,
+        duration_s: float = GUIDED_VELOCITY_TIMEOUT_S,
     ) -> Result:
         """Move the GUIDED target at vel_ned_m_s (3,) [m/s, world NED], clamped to the limits' speed, and turn
         its heading from yaw_rad at yaw_rate_rad_s [rad/s, clockwise from above positive], clamped to
-        MAX_YAW_RATE_RAD_S, for GUIDED_VELOCITY_TIMEOUT_S of sim time from now (a new one starts it again).
-        The target stops at the limits; zero holds it. A mode change or a new target ends it."""
+        MAX_YAW_RATE_RAD_S, for duration_s of sim time from now (a new one starts it again): a velocity
+        setpoint's GUIDED_VELOCITY_TIMEOUT_S, an attitude target's climb its ATTITUDE_TIMEOUT_S. The target
+        stops at the limits; zero holds it. A mode change or a new target ends it."""
         if self.mode is not Mode.GUIDED:
             return self._refuse("Velocity refused: not in GUIDED")
         vel = _vector(vel_ned_m_s, 3)
@@ -425,7 +430,7 @@ class AutopilotCore:
         if vel is None or yaw is None or yaw_rate is None or not math.isfinite(yaw + yaw_rate):
             return self._refuse("Velocity refused: not finite")
         self.target = Target(self.target.pos_ned_m, yaw)
-        until_usec = self.time_usec + round(GUIDED_VELOCITY_TIMEOUT_S * 1e6)
+        until_usec = self.time_usec + round(duration_s * 1e6)
         yaw_rate = min(max(yaw_rate, -MAX_YAW_RATE_RAD_S), MAX_YAW_RATE_RAD_S)
         moving = vel.any() or yaw_rate != 0.0
         self._velocity = (self.limits.clamp_velocity(vel), yaw_rate, until_usec) if moving else None

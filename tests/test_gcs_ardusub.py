@@ -732,6 +732,24 @@ def test_set_attitude_target_in_guided_heading_climb_and_roll(gcs):
     assert abs(math.degrees(level.yaw) - 45) < 5
 
 
+def test_an_attitude_targets_climb_lasts_one_sim_second(gcs):
+    """ArduSub's guided_set_angle climb rate ends with its angle target (GUIDED_ATTITUDE_TIMEOUT_MS, 1 s): one
+    SET_ATTITUDE_TARGET at thrust 0 (full down) moves the depth target PILOT_DEPTH_RATE down for 1 s of sim
+    time, then the target holds."""
+    set_mode(gcs, GUIDED)
+    arm(gcs)
+    dive_below(gcs, 5.0)
+    assert gcs.set_param("PILOT_DEPTH_RATE", 0.4).param_value == pytest.approx(0.4)
+    try:
+        before = gcs.wait("POSITION_TARGET_LOCAL_NED")
+        send_attitude(gcs, 0, math.degrees(gcs.wait("ATTITUDE").yaw), thrust=0.0)
+        later_ms = before.time_boot_ms + 4000
+        after = gcs.wait("POSITION_TARGET_LOCAL_NED", lambda m: m.time_boot_ms > later_ms, timeout_s=30)
+        assert after.z - before.z == pytest.approx(0.4, abs=0.02)  # 1 s at 0.4 m/s, not 3 s
+    finally:
+        assert gcs.set_param("PILOT_DEPTH_RATE", 0.5).param_value == 0.5
+
+
 def test_upside_down(gcs):
     """ardusub.py UpsideDown: in ALT_HOLD, SET_ATTITUDE_TARGET with the body rates and the thrust ignored,
     streamed at every ATTITUDE: roll 45°, 90°, 120°, 180°, each back to 0°, each |roll| within 5° for 2 s

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Target
+from autopilot.core import ATTITUDE_TIMEOUT_S, Target
 from autopilot.gcs_link import failsafe
 from autopilot.gcs_link.geodetic import Origin
 from sim.model.kinematics import euler_from_quat
@@ -234,7 +234,7 @@ def on_attitude_target(link, peer, msg, now_s: float) -> None:
     roll, pitch, yaw, climb = decoded
     if climb is not None:
         up_m_s = climb * link.params.value("PILOT_DEPTH_RATE")
-        link.core.set_target_velocity(np.array([0.0, 0.0, -up_m_s]), yaw)
+        link.core.set_target_velocity(np.array([0.0, 0.0, -up_m_s]), yaw, duration_s=ATTITUDE_TIMEOUT_S[mode])
     link.core.set_attitude_target(roll, pitch, yaw)
 
 
