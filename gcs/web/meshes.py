@@ -82,7 +82,7 @@ def _paper_auv(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     diameter = math.sqrt(_displaced_volume_m3(vehicle) / (0.7 * math.pi / 4 * length))
     parts = [_coloured(_torpedo(length, diameter), HULL_RGB)]
     size = 0.25 * diameter
-    for p, d in zip(_positions(vehicle), _directions(vehicle), strict=True):
+    for p, d in zip(vehicle.thrusters.position_m, _directions(vehicle), strict=True):
         radial = math.hypot(p[1], p[2])
         if radial > diameter / 2:  # on a pod: a strut out to it from the hull's surface
             root = p * np.array([1.0, diameter / 2 / radial, diameter / 2 / radial])
@@ -104,13 +104,13 @@ def _bluerov2(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     parts.append(_coloured(foam, HULL_RGB))
     tube = trimesh.creation.cylinder(radius=0.05, height=0.8 * length, sections=32)  # electronics enclosure
     parts.append(_coloured(_along(tube, [1.0, 0.0, 0.0], [0.0, 0.0, 0.03]), TUBE_RGB))
-    for p, d in zip(_positions(vehicle), _directions(vehicle), strict=True):
+    for p, d in zip(vehicle.thrusters.position_m, _directions(vehicle), strict=True):
         parts.append(_thruster(p, d, T200_DIAMETER_M, T200_LENGTH_M))
     return parts
 
 
 def _box_around_thrusters(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
-    p = _positions(vehicle)
+    p = vehicle.thrusters.position_m
     extent = np.maximum(p.max(axis=0) - p.min(axis=0), 0.1)
     body = trimesh.creation.box(0.8 * extent)
     body.apply_translation((p.max(axis=0) + p.min(axis=0)) / 2)
@@ -118,14 +118,6 @@ def _box_around_thrusters(vehicle: VehicleModel) -> list[trimesh.Trimesh]:
     return [_coloured(body, HULL_RGB)] + [
         _thruster(q, d, size, size) for q, d in zip(p, _directions(vehicle), strict=True)
     ]
-
-
-def _positions(vehicle: VehicleModel) -> np.ndarray:
-    """Thruster positions in body FRD [m] (n, 3), recovered from the allocation's columns [d; r × d]."""
-    B = vehicle.thrusters.allocation
-    d, m = B[:3].T, B[3:].T
-    # r × d = m determines r up to its offset along d, which the allocation does not record: take r ⊥ d.
-    return np.cross(d, m) / np.maximum(np.sum(d * d, axis=1, keepdims=True), 1e-12)
 
 
 def _directions(vehicle: VehicleModel) -> np.ndarray:
@@ -147,4 +139,4 @@ def vehicle_length_m(vehicle: VehicleModel) -> float:
 
 def thruster_geometry(vehicle: VehicleModel) -> tuple[np.ndarray, np.ndarray]:
     """Where the thrusters sit in body FRD [m] (n, 3) and where they push, (n, 3) unit vectors."""
-    return _positions(vehicle), _directions(vehicle)
+    return vehicle.thrusters.position_m, _directions(vehicle)
