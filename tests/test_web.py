@@ -103,7 +103,15 @@ def web(sitl):
 
 
 def wait_for_text(page, text: str) -> None:
-    page.wait_for_function("t => document.body.innerText.includes(t)", arg=text, timeout=TIMEOUT_MS)
+    try:
+        page.wait_for_function("t => document.body.innerText.includes(t)", arg=text, timeout=TIMEOUT_MS)
+    except playwright.TimeoutError:
+        raise AssertionError(f"{text!r} not on the page within {TIMEOUT_S} s; {shown(page)}") from None
+
+
+def shown(page) -> str:
+    """What the page shows (the vehicle's state line and its messages among it): a failure's clues."""
+    return "the page shows:\n" + page.evaluate("document.body.innerText")[-2000:]
 
 
 def choose(page, label: str, option: str) -> None:
@@ -243,7 +251,10 @@ def test_go_moves_the_vehicle_where_the_page_draws_it(web, sitl):
         p = sitl.client.wait("LOCAL_POSITION_NED", timeout_s=TIMEOUT_S)
         return np.linalg.norm([p.x - target[0], p.y - target[1], p.z - target[2]]) < 0.05
 
-    wait_until(there, TIMEOUT_S, "LOCAL_POSITION_NED at the target")
+    try:
+        wait_until(there, TIMEOUT_S, "LOCAL_POSITION_NED at the target")
+    except AssertionError as e:
+        raise AssertionError(f"{e}; {shown(page)}") from None
 
     def together():  # the vehicle is drawn where it is: in the middle of the ring drawn at the target
         where = vehicle_in_ring(scene_pixels(page))
