@@ -29,11 +29,12 @@ MISSION_DEEP = ("\n            25,\n", "\n            -25,\n")  # its relative_a
 CONNECT_S = 30.0  # mavsdk_server's start and discovery, on a loaded machine
 
 
-def px4_sitl(directory: Path) -> Launched:
+def px4_sitl(directory: Path, *launcher_args: str) -> Launched:
     """A px4-identity SITL whose geodetic origin is PX4 SITL's home (its parameter file, in `directory`)."""
     params = directory / "params.parm"
     params.write_text(f"ORIGIN_LAT {PX4_HOME[0]}\nORIGIN_LON {PX4_HOME[1]}\n")
-    return Launched(speedup=SPEEDUP, launcher_args=("--identity", "px4", "--param-file", str(params)))
+    args = ("--identity", "px4", "--param-file", str(params), *launcher_args)
+    return Launched(speedup=SPEEDUP, launcher_args=args)
 
 
 @pytest.fixture
@@ -104,7 +105,7 @@ def flies_offboard_velocity_ned(sitl, link, v, directory) -> None:
     with Example("offboard_velocity_ned.py", sitl.api_port, directory) as example:
         out = example.finish(60)
     assert out[-2:] == ["-- Go down 1 m/s, turn to face North", "-- Stopping offboard"]
-    assert position(v)[2] > HOVER_TARGET[2] + 5.0  # 40 sim seconds down, at up to WPNAV_SPEED
+    assert position(v)[2] > 5.0  # up to the surface first, then 40 sim seconds down at up to WPNAV_SPEED
     assert v.mode is Mode.POSITION_HOLD
 
 
@@ -137,9 +138,11 @@ def flies_mission_deep(sitl, link, v, directory) -> None:
 
 
 def on_own_sitl(flight, directory: Path) -> None:
-    """`flight(sitl, link, v, directory)` against a SITL of its own, once the vehicle's position is heard."""
+    """`flight(sitl, link, v, directory)` against a SITL of its own, once the vehicle's position is heard. Its
+    controller is LQR: four SITLs with coc at once fell behind ten times real time on two cores
+    (offboard_velocity_ned's descent reached 11-15 m, against 21 m with one SITL or with LQR)."""
     directory.mkdir()
-    with px4_sitl(directory) as sitl, vehicle_link(sitl.gcs_port) as (link, v):
+    with px4_sitl(directory, "--controller", "lqr") as sitl, vehicle_link(sitl.gcs_port) as (link, v):
         assert link.wait(v.sysid, "LOCAL_POSITION_NED", CONNECT_S) is not None
         flight(sitl, link, v, directory)
 
