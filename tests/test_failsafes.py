@@ -89,7 +89,8 @@ def test_sysid_mygcs_manual_control_counts_as_its_heartbeat():
         set_param(gcs, "FS_GCS_TIMEOUT", 1.0)
         assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, MANUAL).result == 0
         assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-        sticks_for(gcs, 254, 2.0)  # a stranger's, then 2 s of silence: nothing counts
+        sticks_for(gcs, 254, 2.0)  # a stranger's, then twice the timeout of silence: no ground station heard
+        assert gcs.absent("STATUSTEXT", lambda m: "GCS failsafe" in m.text, 2.0)
         gcs.wait("HEARTBEAT", lambda m: vehicle(m) and armed(m), 5)
         sticks_for(gcs, 255, 3.0)  # three timeouts long: SYSID_MYGCS heard, quiet
         assert not [t for t in gcs.statustexts if "GCS failsafe" in t]
