@@ -354,7 +354,7 @@ def armed(heartbeat) -> bool:
 
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-MODULES = "mode,param,wp,arm,cmdlong,link,misc,rally,fence,log,signing"
+MODULES = "mode,param,ftp,wp,arm,cmdlong,link,misc,rally,fence,log,signing"  # ftp: param fetch tries MAVFTP first
 
 
 class MavProxy:

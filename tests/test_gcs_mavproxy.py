@@ -31,11 +31,12 @@ def api(sitl):
 
 
 def test_connects_with_ardusub_mode_names_and_fetches_parameters_fast(mavproxy):
+    mavproxy.send("ftp set debug 1")  # so that MAVProxy says how its MAVFTP parameter download ended
     mavproxy.expect(r"Detected vehicle 1:1", 30)
-    detected = time.monotonic()
     mavproxy.expect(r"Mode POSHOLD", 5)
-    mavproxy.expect(r"Received (\d+) parameters", 10)
-    assert time.monotonic() - detected < 3.0  # MAVFTP is NAKed: no 11 s wait for the fallback
+    # A NAK, not ~11 s of unanswered retries, ends the MAVFTP attempt: the protocol's download follows at once
+    mavproxy.expect(r"ftp open failed", 10)
+    assert mavproxy.expect(r"Received (\d+) parameters( \(ftp\))?", 10).group(2) is None
     mavproxy.send("param show SMC*")
     assert float(mavproxy.expect(r"SMC_RHO\s+([-\d.e]+)").group(1)) > 0
 
