@@ -354,7 +354,8 @@ def armed(heartbeat) -> bool:
 
 
 MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-MODULES = "mode,param,ftp,wp,arm,cmdlong,link,misc,rally,fence,log,signing"  # ftp: param fetch tries MAVFTP first
+# MAVProxy's defaults that the tests use; with ftp, its parameter download tries MAVFTP first as a user's does
+MODULES = "mode,param,ftp,wp,arm,cmdlong,link,misc,rally,fence,log,signing"
 
 
 class MavProxy:
