@@ -47,6 +47,9 @@ MAX_YAW_RATE_RAD_S = math.radians(90.0)  # yaw-rate setpoints beyond are clamped
 # ArduSub's: GUIDED_ATTITUDE_TIMEOUT_MS (then level) and ALT_HOLD's 5 s (then the pilot's attitude, level)
 ATTITUDE_TIMEOUT_S = {Mode.GUIDED: 1.0, Mode.DEPTH_HOLD: 5.0}
 GUIDED_LEAN_MAX_RAD = math.radians(45.0)  # GUIDED scales roll and pitch to this tilt: ArduSub's ANGLE_MAX
+# SURFACE counts as done this close below SURFACE_DEPTH: ArduSub's surface detector's 5 cm buffer. ArduSub's
+# target climbs on past the surface; Tidehold's is SURFACE_DEPTH, which the vehicle nears from below
+SURFACED_WITHIN_M = 0.05
 DEPTH_HOLDING = (Mode.DEPTH_HOLD, Mode.POSITION_HOLD)  # ArduSub's modes that run `ModeAlthold::control_depth`
 # The modes that fly to a depth: refused while it is unknown, left for MANUAL when it is lost, as ArduSub's
 # altitude-requiring modes (`Sub::set_mode`, `Sub::failsafe_sensors_check`; SURFACE is left too, and can be
@@ -170,6 +173,7 @@ class AutopilotCore:
         self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
         # SURFACE without depth: this % of the full upward thrust (SFC_NOBARO_THST; ArduSub's default, 10 %)
         self.surface_nobaro_thrust_pct = 10.0
+        self.surface_done_mode: Mode | None = None  # SURFACE hands over to it at the surface (the identity's)
 
         self.armed = False
         self.mode = Mode.POSITION_HOLD
@@ -566,6 +570,8 @@ class AutopilotCore:
             self._advance_mission()
         if self.mode is Mode.SURFACE and self._nobaro:
             return self._nobaro_setpoint()
+        if self._surfaced():
+            self.set_mode(self.surface_done_mode)  # holding the depth reached, as ArduSub's SURFACE_COMPLETE
         if self.mode is Mode.SURFACE:  # the surface's depth and the attitude held, the position the pilot's
             above = np.array([self.x12[NORTH], self.x12[EAST], self.limits.surface_depth_m])
             yaw, yawing, wrench = self._surface_sticks()
@@ -602,6 +608,14 @@ class AutopilotCore:
             depth, free = self.x12[DOWN], FREE_XYZ
         self.target = Target(np.array([self.x12[NORTH], self.x12[EAST], depth]), yaw)
         return Setpoint(self.target.pos_ned_m, yaw, free | FREE_YAW if yawing else free, wrench)
+
+    def _surfaced(self) -> bool:
+        """SURFACE (with a depth) has reached the surface and hands over to `surface_done_mode`."""
+        return (
+            self.mode is Mode.SURFACE
+            and self.surface_done_mode is not None
+            and self.x12[DOWN] < self.limits.surface_depth_m + SURFACED_WITHIN_M
+        )
 
     def _nobaro_setpoint(self) -> Setpoint:
         """SURFACE without depth, ArduSub's nobaro SURFACE: ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST ·

@@ -326,12 +326,16 @@ def test_double_circle_and_circle_flies_round(gcs):
     assert min(radii) > 9 and max(radii) < 11
 
 
-def test_surface_mode_surfaces(gcs):
+def test_surface_mode_surfaces_then_holds_its_depth_in_alt_hold(gcs):
+    """SURFACE climbs; at the surface it hands over to ALT_HOLD, holding the depth there (ArduSub's
+    `ModeSurface::run`, ModeReason SURFACE_COMPLETE)."""
     set_mode(gcs, POSHOLD)
     arm(gcs)
     set_mode(gcs, SURFACE)
     wait_position_z = gcs.wait("LOCAL_POSITION_NED", lambda m: m.z < 0.5, timeout_s=60)
     assert wait_position_z.z > -0.5
+    gcs.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == ALT_HOLD, timeout_s=10)
+    assert abs(gcs.wait("LOCAL_POSITION_NED").z) < 0.5
 
 
 def test_return_to_launch_and_set_home(gcs):

@@ -121,6 +121,7 @@ class GcsLink(Component):
     def __init__(self, core, params: Params, config: LinkConfig, now_s: float):
         self.core, self.params, self.config = core, params, config
         self.identity = IDENTITIES[config.identity]
+        core.surface_done_mode = self.identity.surface_done_mode  # a mode change the identity makes
         self.sysid = config.sysid
         self.battery = None if core.vehicle.battery is None else Battery(core.vehicle.battery)
         self.mission = MissionProtocol(core, self.identity.home_item)

@@ -47,6 +47,8 @@ class Identity:
         LANDING, as PX4's land detector tells a landed / landing vehicle (MAVSDK's in_air ends there);
         otherwise IN_AIR whenever armed (ArduSub)
     joystick_buttons : MANUAL_CONTROL's buttons run their BTNn_FUNCTION (ArduSub); PX4 has no such mapping
+    surface_done_mode : the mode SURFACE hands over to at the surface (ArduSub's ALT_HOLD, ModeReason
+        SURFACE_COMPLETE); None: SURFACE holds there (PX4's AUTO.LAND never changes mode on landing)
     """
 
     name: str
@@ -60,6 +62,7 @@ class Identity:
     manual_control_is_heartbeat: bool = False
     surfaced_is_landed: bool = False
     joystick_buttons: bool = False
+    surface_done_mode: Mode | None = None
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode][0]
@@ -145,6 +148,7 @@ ARDUSUB = Identity(
     pilot_from_my_gcs=True,  # GCS_MAVLINK_Sub::handle_message: "Only accept control from our gcs"
     manual_control_is_heartbeat=True,  # "a manual control message is considered to be a 'heartbeat'"
     joystick_buttons=True,  # ArduSub/joystick.cpp
+    surface_done_mode=Mode.DEPTH_HOLD,  # ModeSurface::run: "Already at surface, hold depth at surface"
 )
 
 PX4_MAIN_MANUAL, PX4_MAIN_ALTCTL, PX4_MAIN_POSCTL, PX4_MAIN_AUTO = 1, 2, 3, 4
