@@ -173,6 +173,7 @@ class AutopilotCore:
         self.circle_radius_m, self.circle_rate_rad_s = 10.0, math.radians(3.0)  # CIRCLE_RADIUS, CIRCLE_RATE
         # SURFACE without depth: this % of the full upward thrust (SFC_NOBARO_THST; ArduSub's default, 10 %)
         self.surface_nobaro_thrust_pct = 10.0
+        self.skip_depth_check = False  # arm without a healthy depth sensor (ARMING_SKIPCHK's Barometer bit)
         self.surface_done_mode: Mode | None = None  # SURFACE hands over to it at the surface (the identity's)
 
         self.armed = False
@@ -352,7 +353,7 @@ class AutopilotCore:
 
     def arm(self) -> Result:
         """Arm after the pre-arm checks: state frames received, sim link alive, state finite, depth known
-        (ArduPilot's barometer pre-arm check)."""
+        (`depth_prearm_ok`, the one check ARMING_SKIPCHK can skip; the others are mandatory)."""
         if self.armed:
             return OK
         if not self._frames:
@@ -361,13 +362,18 @@ class AutopilotCore:
             return self._refuse(f"Arm: {self.failsafe}")
         if not np.all(np.isfinite(self.x12)):
             return self._refuse("Arm: state not finite")
-        if not self.depth_known:
+        if not self.depth_prearm_ok:
             return self._refuse("Arm: depth sensor not healthy")
         self.armed = True
         self._control.reset()
         self._enter(self.mode)
         self._event(INFO, "Armed")
         return OK
+
+    @property
+    def depth_prearm_ok(self) -> bool:
+        """ArduPilot's barometer pre-arm check passes: a depth known, or the check skipped."""
+        return self.depth_known or self.skip_depth_check
 
     def disarm(self) -> Result:
         """Disarm (always allowed): zero thrust at once."""

@@ -30,6 +30,7 @@ __all__ = [
 
 NAME_MAX_CHARS = 16
 Q_NAMES = ("X", "Y", "Z", "ROLL", "PITCH", "YAW", "U", "V", "W", "P", "Q", "R")  # order of x12
+SKIP_BAROMETER_CHECK = 1 << 1  # ARMING_SKIPCHK's Barometer bit: the only one of its checks Tidehold has
 GCS_ACTIONS = "0 none, 1 warn, 2 disarm, 3 depth hold, 4 surface"  # ArduSub's (gcs_link/failsafe.py)
 # ArduSub's SR0_<group> stream rates [Hz] and Tidehold's defaults, the default rate of each group's fastest
 # message (gcs_link/streams.py STREAM_GROUPS: which messages each group carries); ArduSub's range.
@@ -310,6 +311,14 @@ def definitions(
             units="%",
             description="SURFACE without depth: thrust up, of the full (ArduSub's; < 0 down)",
         ),
+        ParamDef(
+            "ARMING_SKIPCHK",
+            0,
+            0,
+            2**20 - 1,
+            True,
+            description="pre-arm checks to skip (ArduPilot's bits; bit 1 Barometer: the depth sensor's)",
+        ),
     ]
 
 
@@ -481,6 +490,8 @@ def apply_params(params: Params, core, names: list[str] | None = None) -> str:
         core.circle_rate_rad_s = math.radians(params.value("CIRCLE_RATE"))
     if "SFC_NOBARO_THST" in names:
         core.surface_nobaro_thrust_pct = params.value("SFC_NOBARO_THST")
+    if "ARMING_SKIPCHK" in names:
+        core.skip_depth_check = bool(int(params.value("ARMING_SKIPCHK")) & SKIP_BAROMETER_CHECK)
     return ""
 
 

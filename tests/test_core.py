@@ -609,6 +609,20 @@ def test_without_depth_the_depth_modes_and_arming_are_refused_as_ardusub_says():
     assert core.events[-1][1] == "Arm: depth sensor not healthy"
 
 
+def test_arming_skipchk_barometer_bit_alone_skips_the_depth_check():
+    """ARMING_SKIPCHK (ArduPilot's bits, default 0: none skipped): bit 1, Barometer, arms without a depth in
+    MANUAL; the other bits name checks Tidehold does not have, and change nothing."""
+    core, plant = armed_core(mode=Mode.MANUAL, pose=DEEP)
+    core.control_step(20_000, without_depth(plant.state.x12))
+    assert core.disarm().ok
+    params, _ = params_for_core(core)
+    for skipped, arms in ((0b1111_1111_1111_1111_1101, False), (0b10, True)):
+        assert params.set("ARMING_SKIPCHK", skipped) == ""
+        assert apply_params(params, core, ["ARMING_SKIPCHK"]) == ""
+        assert core.arm().ok is arms and core.armed is arms
+    assert "ARMING_SKIPCHK" in params.set("ARMING_SKIPCHK", -1)  # ArduPilot's "all": refused, as out of range
+
+
 def test_surface_without_depth_pushes_up_at_sfc_nobaro_thst_as_stabilize_at_that_throttle():
     """Nobaro SURFACE is STABILIZE with ArduSub's fixed throttle 0.5 + SFC_NOBARO_THST · 0.005 (10 %: the
     up stick at 0.1) and no pilot: thrust for thrust the same, the depth error zero; SFC_NOBARO_THST

@@ -53,7 +53,10 @@ def test_mode_guided_and_arm_throttle(mavproxy, api):
     mavproxy.expect(r"GUIDED>|Mode GUIDED", 10)
     api.wait("HEARTBEAT", lambda m: m.get_srcComponent() == 1 and m.custom_mode == 4, 5)
     mavproxy.send("arm throttle")
-    mavproxy.expect(r"ARMED|COMPONENT_ARM_DISARM: ACCEPTED", 10)
+    mavproxy.expect(r"(^|> )ARMED$", 10)  # the heartbeat's, after which MAVProxy checks ARMING_SKIPCHK
+    mavproxy.send("param show ARMING_SKIPCHK")
+    assert float(mavproxy.expect(r"ARMING_SKIPCHK\s+([-\d.]+)").group(1)) == 0
+    assert not [line for line in mavproxy.output if "Arming checks disabled" in line]  # they are not
     api.wait(
         "HEARTBEAT",
         lambda m: m.get_srcComponent() == 1 and m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED,

@@ -102,6 +102,6 @@ def sensors(core) -> tuple[int, int, int]:
         health &= ~S.MAV_SYS_STATUS_SENSOR_BATTERY
     if core.failsafe == CONTROLLER_FAULT:
         health &= ~(CONTROL_LOOPS | S.MAV_SYS_STATUS_PREARM_CHECK)
-    if not core.depth_known:  # arming refused, as ArduPilot's barometer pre-arm check
+    if not core.depth_prearm_ok:  # arming refused, as ArduPilot's barometer pre-arm check
         health &= ~S.MAV_SYS_STATUS_PREARM_CHECK
     return PRESENT, enabled, health
